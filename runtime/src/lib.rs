@@ -1,0 +1,20 @@
+//! # grainflow-runtime
+//!
+//! A generic actor runtime with over-decomposition. It knows nothing of particles: it runs
+//! many [`Actor`]s (far more than cores), each talking to a fixed set of neighbours by
+//! messages, step after step.
+//!
+//! A tour:
+//! - [`actor`]: the [`Actor`] trait, the step contract (one message per neighbour per step)
+//!   and why it makes the engine dataflow-driven;
+//! - [`snapshot`]: packing whole actor states for migration and checkpoints;
+//! - [`exec`]: executors; [`exec::LocalExecutor`] runs actors on a fixed pool of compute
+//!   threads inside one process.
+#![warn(missing_docs, unreachable_pub)]
+
+pub mod actor;
+pub mod exec;
+pub mod snapshot;
+
+pub use actor::{Actor, ActorId, Inbox, Outbox, StepOutput};
+pub use snapshot::{pack, unpack, SnapshotError};

@@ -1,0 +1,154 @@
+//! The validated scene: everything a run needs, with every value checked and every default
+//! filled in. Built by [`super::load`] from a TOML file; the engine never sees raw TOML.
+
+use std::path::PathBuf;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::physics::{MaterialProps, ModelSpec};
+use crate::walls::WallSpec;
+
+/// One named material.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// Name as written in the scene (`[materials.glass]` → `glass`).
+    pub name: String,
+    /// Its properties.
+    pub props: MaterialProps,
+}
+
+/// The initial particles, as a struct of arrays (all vectors have the same length), sorted
+/// by ascending id. Ids are 0..n in the order the sources produced them.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct InitialParticles {
+    /// Global ids.
+    pub id: Vec<u64>,
+    /// Centre positions (m).
+    pub x: Vec<DVec3>,
+    /// Velocities (m/s).
+    pub v: Vec<DVec3>,
+    /// Angular velocities (rad/s).
+    pub omega: Vec<DVec3>,
+    /// Radii (m).
+    pub radius: Vec<f64>,
+    /// Material index into [`Scene::materials`].
+    pub material: Vec<u16>,
+}
+
+impl InitialParticles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+    /// Whether there is no particle.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+}
+
+/// How the time step was specified.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum TimeStepSpec {
+    /// A fixed step in seconds.
+    Fixed(f64),
+    /// A fraction of the critical step computed from the scene.
+    FractionOfCritical(f64),
+}
+
+/// Time integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TimeSpec {
+    /// The step as the user gave it.
+    pub dt: TimeStepSpec,
+    /// Number of steps to run (from `steps`, or `end / dt` rounded up).
+    pub steps: Option<u64>,
+    /// End time (s), when given instead of `steps`.
+    pub end: Option<f64>,
+    /// Run even if the step exceeds the critical step (`time.force = true`).
+    pub force: bool,
+}
+
+/// Neighbour-search settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NeighbourSpec {
+    /// Verlet skin (m); default 0.1 × the largest radius... see the scene docs.
+    pub skin: f64,
+    /// Check every list against brute force after each rebuild (slow; debugging).
+    pub check: bool,
+}
+
+/// Output settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutputSpec {
+    /// Output directory (relative paths are relative to the current directory).
+    pub dir: PathBuf,
+    /// Write VTK frames every this many steps (0 = never).
+    pub vtk_every: u64,
+    /// Write a statistics row every this many steps (0 = never).
+    pub stats_every: u64,
+    /// Write `final_state.csv` at the end.
+    pub final_state: bool,
+}
+
+/// Decomposition into blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BlocksSpec {
+    /// Chosen from the thread count and the domain (4–16 blocks per thread).
+    Auto,
+    /// Exactly Bx × By × Bz blocks.
+    Grid([u32; 3]),
+}
+
+/// How the run is executed (none of this may change the results).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// Block decomposition.
+    pub blocks: BlocksSpec,
+    /// Compute threads; 0 means all cores.
+    pub threads: usize,
+    /// Seed of the counter-based random generator (random fills).
+    pub seed: u64,
+}
+
+/// Run-time divergence detection thresholds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DivergenceSpec {
+    /// Largest allowed overlap as a fraction of the smaller radius of a contact (default
+    /// 0.25 — …); beyond it the run stops.
+    pub max_overlap_ratio: f64,
+    /// The run stops when the kinetic energy exceeds this factor times the initial total
+    /// mechanical energy budget (default 10).
+    pub energy_growth: f64,
+}
+
+/// A validated scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// File the scene was read from (for messages).
+    pub source: PathBuf,
+    /// Lower corner of the simulation domain (m).
+    pub domain_min: DVec3,
+    /// Upper corner of the simulation domain (m).
+    pub domain_max: DVec3,
+    /// Gravity (m/s²).
+    pub gravity: DVec3,
+    /// Materials, indexed by the particles' and walls' `material`.
+    pub materials: Vec<Material>,
+    /// Contact model.
+    pub model: ModelSpec,
+    /// Walls.
+    pub walls: Vec<WallSpec>,
+    /// Initial particles.
+    pub particles: InitialParticles,
+    /// Time integration.
+    pub time: TimeSpec,
+    /// Neighbour search.
+    pub neighbour: NeighbourSpec,
+    /// Output.
+    pub output: OutputSpec,
+    /// Execution.
+    pub run: RunSpec,
+    /// Divergence detection.
+    pub divergence: DivergenceSpec,
+}

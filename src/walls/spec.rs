@@ -1,0 +1,60 @@
+//! Plain-data description of the walls of a scene.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Prescribed motion of a wall.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub enum WallMotion {
+    /// The wall does not move.
+    #[default]
+    Fixed,
+    /// Constant translation velocity (m/s).
+    Translate {
+        /// Velocity, m/s.
+        velocity: DVec3,
+    },
+    /// Rotation at constant angular velocity about an axis through `origin`.
+    Rotate {
+        /// A point on the axis (m).
+        origin: DVec3,
+        /// Unit axis direction.
+        axis: DVec3,
+        /// Angular speed about `axis`, rad/s (right-hand rule).
+        omega: f64,
+    },
+}
+
+/// The shape of one wall.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum WallShape {
+    /// Infinite plane through `point` with unit `normal` pointing into the region where the
+    /// particles live; a particle touches it from the side the normal points to.
+    Plane {
+        /// A point on the plane (m).
+        point: DVec3,
+        /// Unit normal towards the particles.
+        normal: DVec3,
+    },
+    /// Axis-aligned box with the particles inside: six inward-facing planes, clipped to the
+    /// box faces.
+    Box {
+        /// Lower corner (m).
+        min: DVec3,
+        /// Upper corner (m).
+        max: DVec3,
+    },
+}
+
+/// One wall of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WallSpec {
+    /// Name given in the scene (or `wall<N>`), used in messages.
+    pub name: String,
+    /// Geometry.
+    pub shape: WallShape,
+    /// Index of its material in the scene's material list.
+    pub material: u16,
+    /// Prescribed motion.
+    pub motion: WallMotion,
+}
