@@ -3,6 +3,10 @@
 //! A soft-sphere Discrete Element Method simulator of granular flows.
 #![warn(missing_docs, unreachable_pub)]
 
+pub mod block;
+pub mod neighbour;
+pub mod output;
+pub mod particles;
 pub mod physics;
 pub mod rng;
 pub mod scene;

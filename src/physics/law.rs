@@ -71,7 +71,10 @@ pub struct ContactForce {
 /// `History` is the per-contact state carried from step to step (tangential spring,
 /// rolling spring); it is `()`-sized when the law has none, so frictionless scenes pay for no
 /// history. `History::default()` is the state of a fresh contact.
-pub trait ContactLaw: Send + Sync + Clone + 'static {
+///
+/// A law is plain data (its coefficient tables) and serialisable, so a block carries it when
+/// it migrates.
+pub trait ContactLaw: Send + Sync + Clone + std::fmt::Debug + Serialize + DeserializeOwned + 'static {
     /// Per-contact history; `Default` is a fresh contact.
     type History: Copy + Default + PartialEq + std::fmt::Debug + Serialize + DeserializeOwned + Send + Sync + 'static;
     /// Whether contacts produce torques (tangential or rolling terms present); when false the

@@ -1,0 +1,212 @@
+//! The force kernel: every candidate pair and wall contact evaluated once per step, results
+//! stored per contact (not scattered into particles), ready for the ordered gather.
+//!
+//! Pairs are oriented canonically (lower id first), so a pair that straddles two blocks is
+//! computed by both with identical inputs and identical bits.
+
+use glam::DVec3;
+
+use super::{Block, BlockError};
+use crate::physics::{ContactKinematics, ContactLaw};
+
+/// What the force pass saw, for statistics and divergence checks.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ContactSummary {
+    /// Pair contacts counted once (by the owner of the lower-id particle).
+    pub contacts: u64,
+    /// Wall contacts.
+    pub wall_contacts: u64,
+    /// Largest overlap / smaller radius.
+    pub max_overlap_ratio: f64,
+}
+
+impl<L: ContactLaw> Block<L> {
+    /// Computes all contact forces of step `step` into the scratch arrays.
+    pub(crate) fn compute_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
+        let n_pairs = self.pairs.len();
+        let s = &mut self.scratch;
+        s.force.resize(n_pairs, DVec3::ZERO);
+        s.active.resize(n_pairs, false);
+        if L::ROTATES {
+            s.lever.resize(n_pairs, DVec3::ZERO);
+        }
+        if L::ROLLS {
+            s.rolling.resize(n_pairs, DVec3::ZERO);
+        }
+        let (x, v, w) = (&self.p.x, &self.p.v, &self.p.omega);
+        let (r, inv_m, mat, id) = (
+            &self.p.radius,
+            &self.p.inv_mass,
+            &self.p.material,
+            &self.p.id,
+        );
+        let n_owned = self.p.n_owned;
+        let dt = self.params.dt;
+        let law = &self.law;
+        let mut summary = ContactSummary::default();
+        let mut worst = (0.0f64, 0usize);
+        for k in 0..n_pairs {
+            let a = self.pairs.a[k] as usize;
+            let b = self.pairs.b[k] as usize;
+            let d = x[a] - x[b];
+            let dist2 = d.dot(d);
+            let rsum = r[a] + r[b];
+            if dist2 >= rsum * rsum {
+                s.active[k] = false;
+                if L::HAS_HISTORY {
+                    self.pair_history[k] = L::History::default();
+                }
+                continue;
+            }
+            let dist = dist2.sqrt();
+            if dist == 0.0 {
+                return Err(BlockError::Diverged {
+                    step,
+                    particle: id[a],
+                    detail: format!("at the same position as particle {}", id[b]),
+                    cause: "overlapping initial positions or a diverged run".into(),
+                });
+            }
+            let overlap = rsum - dist;
+            let ratio = overlap / r[a].min(r[b]);
+            if ratio > worst.0 {
+                worst = (ratio, k);
+            }
+            if a < n_owned {
+                summary.contacts += 1;
+            }
+            let kin = ContactKinematics {
+                n: d / dist,
+                overlap,
+                distance: dist,
+                r_eff: r[a] * r[b] / rsum,
+                m_eff: 1.0 / (inv_m[a] + inv_m[b]),
+                v_rel: v[a] - v[b],
+                w_lever: if L::ROTATES {
+                    w[a] * r[a] + w[b] * r[b]
+                } else {
+                    DVec3::ZERO
+                },
+                w_rel: if L::ROLLS { w[a] - w[b] } else { DVec3::ZERO },
+            };
+            let f = law.force(mat[a], mat[b], &kin, &mut self.pair_history[k], dt);
+            s.force[k] = f.force;
+            if L::ROTATES {
+                s.lever[k] = f.lever;
+            }
+            if L::ROLLS {
+                s.rolling[k] = f.rolling;
+            }
+            s.active[k] = true;
+        }
+        summary.max_overlap_ratio = worst.0;
+        if worst.0 > self.params.max_overlap_ratio {
+            let k = worst.1;
+            let (a, b) = (self.pairs.a[k] as usize, self.pairs.b[k] as usize);
+            return Err(self.overlap_error(step, id[a], Some(id[b]), worst.0));
+        }
+        let wall = self.compute_wall_forces(step)?;
+        summary.wall_contacts = wall.wall_contacts;
+        summary.max_overlap_ratio = summary.max_overlap_ratio.max(wall.max_overlap_ratio);
+        Ok(summary)
+    }
+
+    fn compute_wall_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
+        let n = self.wall_list.particle.len();
+        let s = &mut self.scratch;
+        s.wall_force.resize(n, DVec3::ZERO);
+        s.wall_active.resize(n, false);
+        if L::ROTATES {
+            s.wall_lever.resize(n, DVec3::ZERO);
+        }
+        if L::ROLLS {
+            s.wall_rolling.resize(n, DVec3::ZERO);
+        }
+        let t = self.params.time(step);
+        let dt = self.params.dt;
+        let mut summary = ContactSummary::default();
+        let mut worst = (0.0f64, 0usize);
+        for k in 0..n {
+            let i = self.wall_list.particle[k] as usize;
+            let face = &self.params.walls[self.wall_list.face[k] as usize];
+            let xi = self.p.x[i];
+            let ri = self.p.radius[i];
+            let dist = face.distance(xi, t);
+            if dist >= ri {
+                s.wall_active[k] = false;
+                if L::HAS_HISTORY {
+                    self.wall_history[k] = L::History::default();
+                }
+                continue;
+            }
+            let overlap = ri - dist;
+            let ratio = overlap / ri;
+            if ratio > worst.0 {
+                worst = (ratio, k);
+            }
+            summary.wall_contacts += 1;
+            let wi = self.p.omega[i];
+            let kin = ContactKinematics {
+                n: face.normal,
+                overlap,
+                distance: dist,
+                r_eff: ri,
+                m_eff: 1.0 / self.p.inv_mass[i],
+                v_rel: self.p.v[i] - face.velocity,
+                w_lever: if L::ROTATES { wi * ri } else { DVec3::ZERO },
+                w_rel: if L::ROLLS { wi } else { DVec3::ZERO },
+            };
+            let f = self.law.force(
+                self.p.material[i],
+                face.material,
+                &kin,
+                &mut self.wall_history[k],
+                dt,
+            );
+            s.wall_force[k] = f.force;
+            if L::ROTATES {
+                s.wall_lever[k] = f.lever;
+            }
+            if L::ROLLS {
+                s.wall_rolling[k] = f.rolling;
+            }
+            s.wall_active[k] = true;
+        }
+        summary.max_overlap_ratio = worst.0;
+        if worst.0 > self.params.max_overlap_ratio {
+            let i = self.wall_list.particle[worst.1] as usize;
+            return Err(self.overlap_error(step, self.p.id[i], None, worst.0));
+        }
+        Ok(summary)
+    }
+
+    fn overlap_error(&self, step: u64, a: u64, b: Option<u64>, ratio: f64) -> BlockError {
+        let with = match b {
+            Some(b) => format!("particle {b}"),
+            None => "a wall".to_string(),
+        };
+        let p = &self.params;
+        let cause = if p.dt > 0.5 * p.dt_critical {
+            format!(
+                "the time step {:.3e} s is {:.2} × the critical step {:.3e} s: lower time.dt or time.dt_fraction",
+                p.dt,
+                p.dt / p.dt_critical,
+                p.dt_critical
+            )
+        } else {
+            "contacts too soft for the impact speeds (raise kn or young), or particles \
+             created overlapping or moving too fast"
+                .to_string()
+        };
+        BlockError::Diverged {
+            step,
+            particle: a,
+            detail: format!(
+                "overlap with {with} is {:.1} % of the radius (limit {:.1} %)",
+                100.0 * ratio,
+                100.0 * p.max_overlap_ratio
+            ),
+            cause,
+        }
+    }
+}

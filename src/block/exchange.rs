@@ -1,0 +1,281 @@
+//! Exchanges: handing off particles that left the block, choosing which owned particles
+//! each neighbour receives as ghosts, and producing the step's outgoing messages.
+//!
+//! A block exchanges when one of its owned particles has moved more than skin/2 since its
+//! last exchange (`x_exch`). Ghosts are chosen from `x_exch`, within the halo width
+//! (2 r_max + skin) of the neighbour's region: then a particle stays within skin/2 of where it
+//! was chosen until the next exchange, which is what makes the ghost sets sufficient for every
+//! contact (see DESIGN.md, "Blocks, halos").
+//!
+//! A particle handed off at the end of step n is still sent as a ghost by its old owner in the
+//! messages for step n+1 (to every neighbour but its new owner, which receives it as an
+//! arrival), and kept by the old owner itself as a ghost of its own (`departed`) for that one
+//! step; from step n+2 its new owner includes it in its own ghost sets.
+
+use super::{Block, BlockError, GhostPayload, GhostSet, HaloMsg, PairHistory, SendList, WallHistory};
+use crate::neighbour::CellGrid;
+use crate::physics::ContactLaw;
+use grainflow_runtime::Outbox;
+
+const STAYS: u32 = u32::MAX;
+
+impl<L: ContactLaw> Block<L> {
+    /// Exchanges if needed; returns the messages for step `step + 1` when it did.
+    pub(crate) fn exchange_if_needed(
+        &mut self,
+        step: u64,
+    ) -> Result<Option<Vec<HaloMsg<L::History>>>, BlockError> {
+        let half = 0.5 * self.params.skin;
+        let limit = half * half;
+        let n_owned = self.p.n_owned;
+        let needed = (0..n_owned).any(|i| (self.p.x[i] - self.p.x_exch[i]).length_squared() > limit);
+        if !needed {
+            return Ok(None);
+        }
+        self.extract_histories();
+        // Destination (neighbour index) of every owned particle.
+        let mut dest = vec![STAYS; n_owned];
+        let mut any_leaver = false;
+        for (i, d) in dest.iter_mut().enumerate() {
+            let owner = self.params.grid.owner_of(self.p.x[i]);
+            if owner != self.id {
+                match self.neighbours.binary_search(&owner) {
+                    Ok(k) => {
+                        *d = k as u32;
+                        any_leaver = true;
+                    }
+                    Err(_) => {
+                        return Err(BlockError::TooFast {
+                            step,
+                            particle: self.p.id[i],
+                            from: self.id,
+                            to: owner,
+                        })
+                    }
+                }
+            }
+        }
+        self.p.x_exch[..n_owned].copy_from_slice(&self.p.x[..n_owned]);
+        let lists = self.select_ghosts(&dest);
+        let mut out: Vec<HaloMsg<L::History>> = lists
+            .iter()
+            .map(|index| HaloMsg {
+                arrivals: Vec::new(),
+                pair_history: Vec::new(),
+                wall_history: Vec::new(),
+                ghosts: GhostPayload::Full(self.ghost_set(index)),
+            })
+            .collect();
+        if any_leaver {
+            self.hand_off(&dest, &mut out);
+            let leavers: Vec<u32> = (0..n_owned as u32)
+                .filter(|&i| dest[i as usize] != STAYS)
+                .collect();
+            let mut departed = self.ghost_set(&leavers);
+            if departed.omega.is_empty() {
+                departed.omega = vec![glam::DVec3::ZERO; leavers.len()];
+            }
+            self.departed = departed;
+        }
+        // Keep the stayers, sorted by cell for locality.
+        let grid = CellGrid::build(
+            &self.p.x[..n_owned],
+            2.0 * self.params.max_radius + self.params.skin,
+            8 * n_owned + 64,
+        );
+        let order: Vec<u32> = grid
+            .sorted()
+            .iter()
+            .copied()
+            .filter(|&i| dest[i as usize] == STAYS)
+            .collect();
+        self.p.reorder_owned_keep_ghosts(&order);
+        self.p.shrink();
+        // The sets just sent include leavers: recompute them for the next step.
+        self.send = lists
+            .into_iter()
+            .zip(&self.neighbours)
+            .zip(&out)
+            .map(|((_, &to), msg)| SendList {
+                to,
+                index: Vec::new(),
+                ids: match &msg.ghosts {
+                    GhostPayload::Full(set) => set.id.clone(),
+                    GhostPayload::Update { .. } => Vec::new(),
+                },
+            })
+            .collect();
+        self.owned_changed = true;
+        self.needs_rebuild = true;
+        Ok(Some(out))
+    }
+
+    /// Moves the leavers' states and contact histories into the messages of their new owners.
+    fn hand_off(&self, dest: &[u32], out: &mut [HaloMsg<L::History>]) {
+        let fresh = L::History::default();
+        for (i, &d) in dest.iter().enumerate() {
+            if d == STAYS {
+                continue;
+            }
+            let msg = &mut out[d as usize];
+            msg.arrivals.push(self.p.state(i));
+            if !L::HAS_HISTORY {
+                continue;
+            }
+            let g = &self.gather;
+            for &e in &g.entries[g.offsets[i] as usize..g.offsets[i + 1] as usize] {
+                let k = (e >> 1) as usize;
+                let h = self.pair_history[k];
+                if h != fresh {
+                    msg.pair_history.push(PairHistory {
+                        lo: self.p.id[self.pairs.a[k] as usize],
+                        hi: self.p.id[self.pairs.b[k] as usize],
+                        history: h,
+                    });
+                }
+            }
+            let wl = &self.wall_list;
+            for k in wl.offsets[i] as usize..wl.offsets[i + 1] as usize {
+                let h = self.wall_history[k];
+                if h != fresh {
+                    msg.wall_history.push(WallHistory {
+                        id: self.p.id[i],
+                        face: wl.face[k],
+                        history: h,
+                    });
+                }
+            }
+        }
+    }
+
+    /// For each neighbour, the owned particles whose `x_exch` lies within the halo width of
+    /// its region, skipping a particle's own destination (`dest`).
+    fn select_ghosts(&self, dest: &[u32]) -> Vec<Vec<u32>> {
+        let halo = self.params.halo;
+        let halo2 = halo * halo;
+        let mut lists = vec![Vec::new(); self.neighbours.len()];
+        for i in 0..self.p.n_owned {
+            let xe = self.p.x_exch[i];
+            if self.region.contains_with_margin(xe, halo) {
+                continue;
+            }
+            for (k, region) in self.neighbour_regions.iter().enumerate() {
+                if dest.get(i).copied().unwrap_or(STAYS) == k as u32 {
+                    continue;
+                }
+                if region.distance_squared(xe) <= halo2 {
+                    lists[k].push(i as u32);
+                }
+            }
+        }
+        lists
+    }
+
+    fn ghost_set(&self, index: &[u32]) -> GhostSet {
+        let p = &self.p;
+        let pick = |i: &u32| *i as usize;
+        GhostSet {
+            id: index.iter().map(|i| p.id[pick(i)]).collect(),
+            radius: index.iter().map(|i| p.radius[pick(i)]).collect(),
+            inv_mass: index.iter().map(|i| p.inv_mass[pick(i)]).collect(),
+            material: index.iter().map(|i| p.material[pick(i)]).collect(),
+            x: index.iter().map(|i| p.x[pick(i)]).collect(),
+            v: index.iter().map(|i| p.v[pick(i)]).collect(),
+            omega: if L::ROTATES {
+                index.iter().map(|i| p.omega[pick(i)]).collect()
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    fn update_payload(&self, index: &[u32]) -> GhostPayload {
+        let p = &self.p;
+        GhostPayload::Update {
+            x: index.iter().map(|&i| p.x[i as usize]).collect(),
+            v: index.iter().map(|&i| p.v[i as usize]).collect(),
+            omega: if L::ROTATES {
+                index.iter().map(|&i| p.omega[i as usize]).collect()
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    /// The messages for the next step: those prepared by an exchange, else full sets where
+    /// the owned set changed, else updates.
+    pub(crate) fn produce_messages(
+        &mut self,
+        prepared: Option<Vec<HaloMsg<L::History>>>,
+    ) -> Outbox<HaloMsg<L::History>> {
+        if let Some(msgs) = prepared {
+            return self.neighbours.iter().copied().zip(msgs).collect();
+        }
+        if self.owned_changed {
+            let lists = self.select_ghosts(&[]);
+            let old = std::mem::take(&mut self.send);
+            let mut out = Vec::with_capacity(self.neighbours.len());
+            for (k, index) in lists.into_iter().enumerate() {
+                let ids: Vec<u64> = index.iter().map(|&i| self.p.id[i as usize]).collect();
+                let unchanged = old.get(k).is_some_and(|o| o.ids == ids);
+                let ghosts = if unchanged {
+                    self.update_payload(&index)
+                } else {
+                    GhostPayload::Full(self.ghost_set(&index))
+                };
+                out.push((
+                    self.neighbours[k],
+                    HaloMsg {
+                        arrivals: Vec::new(),
+                        pair_history: Vec::new(),
+                        wall_history: Vec::new(),
+                        ghosts,
+                    },
+                ));
+                self.send.push(SendList {
+                    to: self.neighbours[k],
+                    index,
+                    ids,
+                });
+            }
+            self.owned_changed = false;
+            return out;
+        }
+        self.send
+            .iter()
+            .map(|s| {
+                (
+                    s.to,
+                    HaloMsg {
+                        arrivals: Vec::new(),
+                        pair_history: Vec::new(),
+                        wall_history: Vec::new(),
+                        ghosts: self.update_payload(&s.index),
+                    },
+                )
+            })
+            .collect()
+    }
+
+    /// Placeholder messages after the last step (never delivered).
+    pub(crate) fn produce_empty_messages(&self) -> Outbox<HaloMsg<L::History>> {
+        self.neighbours
+            .iter()
+            .map(|&to| {
+                (
+                    to,
+                    HaloMsg {
+                        arrivals: Vec::new(),
+                        pair_history: Vec::new(),
+                        wall_history: Vec::new(),
+                        ghosts: GhostPayload::Update {
+                            x: Vec::new(),
+                            v: Vec::new(),
+                            omega: Vec::new(),
+                        },
+                    },
+                )
+            })
+            .collect()
+    }
+}

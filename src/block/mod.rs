@@ -1,0 +1,323 @@
+//! The block actor: one box of the fixed block grid, owning the particles whose centres it
+//! holds and exchanging ghosts and hand-offs with its up-to-26 neighbours every step.
+//!
+//! One step `n` of a block, in a fixed order (the order of operations is part of the
+//! determinism contract):
+//! 1. [`layout`]: apply the neighbours' messages (arrivals, ghost sets or ghost updates);
+//! 2. [`rebuild`]: rebuild the Verlet lists if the layout changed or some particle moved more
+//!    than skin/2 since the last build, carrying contact histories over by global ids;
+//! 3. [`contacts`]: compute every pair and wall force once, canonically oriented;
+//! 4. [`integrate`]: gather each owned particle's forces in ascending partner-id order, finish
+//!    v(n), report, then kick and drift to x(n+1), v(n+½);
+//! 5. [`exchange`]: hand off particles that left, select ghosts, and produce the messages for
+//!    step n+1.
+//!
+//! Nothing here reads a clock or knows which thread or process runs it.
+
+pub mod contacts;
+pub mod error;
+pub mod exchange;
+pub mod grid;
+pub mod halo;
+pub mod integrate;
+pub mod layout;
+pub mod rebuild;
+pub mod report;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use grainflow_runtime::{Actor, ActorId, Inbox, Outbox, StepOutput};
+
+use crate::neighbour::{GatherIndex, PairList};
+use crate::particles::{ParticleState, Particles};
+use crate::physics::ContactLaw;
+use crate::walls::WallFace;
+
+pub use error::BlockError;
+pub use grid::{BlockGrid, Region};
+pub use halo::{GhostPayload, GhostSet, HaloMsg, PairHistory, WallHistory};
+pub use report::{BlockFrame, BlockReport, BlockStats};
+
+/// Settings shared by every block of a run (identical in all of them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockParams {
+    /// The block grid.
+    pub grid: BlockGrid,
+    /// Time step (s).
+    pub dt: f64,
+    /// Critical time step (s), for messages.
+    pub dt_critical: f64,
+    /// Gravity (m/s²).
+    pub gravity: DVec3,
+    /// Verlet skin (m).
+    pub skin: f64,
+    /// Largest particle radius of the scene (m).
+    pub max_radius: f64,
+    /// Halo width: 2 × largest radius + skin (m).
+    pub halo: f64,
+    /// Index of the last step: it only completes v(N), without drifting.
+    pub last_step: u64,
+    /// Report statistics every this many steps (0 = never; the last step always reports).
+    pub stats_every: u64,
+    /// Report frames every this many steps (0 = never).
+    pub frame_every: u64,
+    /// Stop when an overlap exceeds this fraction of the smaller radius.
+    pub max_overlap_ratio: f64,
+    /// Check neighbour lists against brute force every step.
+    pub check_lists: bool,
+    /// Wall faces.
+    pub walls: Vec<WallFace>,
+}
+
+impl BlockParams {
+    /// Time (s) at step `n`.
+    pub fn time(&self, n: u64) -> f64 {
+        n as f64 * self.dt
+    }
+
+    fn wants_stats(&self, n: u64) -> bool {
+        n == self.last_step || (self.stats_every > 0 && n % self.stats_every == 0)
+    }
+
+    fn wants_frame(&self, n: u64) -> bool {
+        self.frame_every > 0 && (n % self.frame_every == 0 || n == self.last_step)
+    }
+}
+
+/// A ghost section: the ghosts received from one neighbour, at `start..start + len` of the
+/// ghost part of the particle arrays (offsets relative to `n_owned`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct GhostSection {
+    /// Sending neighbour.
+    pub from: u32,
+    /// First ghost (relative to the first ghost).
+    pub start: u32,
+    /// Number of ghosts.
+    pub len: u32,
+}
+
+/// The owned particles a block sends as ghosts to one neighbour.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SendList {
+    /// Receiving neighbour.
+    pub to: u32,
+    /// Owned indices, in send order.
+    pub index: Vec<u32>,
+    /// Global ids of the set last sent as full (to tell whether it changed).
+    pub ids: Vec<u64>,
+}
+
+/// Contact histories waiting for the next list rebuild, keyed by global ids.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct CarriedHistory<L: ContactLaw> {
+    /// Pair histories.
+    pub pairs: Vec<PairHistory<L::History>>,
+    /// Wall histories.
+    pub walls: Vec<WallHistory<L::History>>,
+}
+
+impl<L: ContactLaw> Default for CarriedHistory<L> {
+    fn default() -> Self {
+        CarriedHistory {
+            pairs: Vec::new(),
+            walls: Vec::new(),
+        }
+    }
+}
+
+/// Per-step force scratch, not part of the block's state.
+#[derive(Debug, Clone, Default)]
+pub struct ForceScratch {
+    /// Pair force on `a` (N).
+    pub force: Vec<DVec3>,
+    /// Pair tangential lever n × Ft (N).
+    pub lever: Vec<DVec3>,
+    /// Pair rolling torque on `a` (N·m).
+    pub rolling: Vec<DVec3>,
+    /// Whether the pair is in contact this step.
+    pub active: Vec<bool>,
+    /// Wall contact force (N).
+    pub wall_force: Vec<DVec3>,
+    /// Wall contact lever (N).
+    pub wall_lever: Vec<DVec3>,
+    /// Wall rolling torque (N·m).
+    pub wall_rolling: Vec<DVec3>,
+    /// Whether the wall contact is active this step.
+    pub wall_active: Vec<bool>,
+}
+
+/// Wall contact candidates of the owned particles: `particle[k]` near face `face[k]`,
+/// grouped by particle (`offsets[i]..offsets[i+1]`), faces ascending within a particle.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct WallList {
+    /// Owned particle index.
+    pub particle: Vec<u32>,
+    /// Face index.
+    pub face: Vec<u16>,
+    /// Per owned particle, the range of its wall contacts.
+    pub offsets: Vec<u32>,
+}
+
+/// A block actor.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Block<L: ContactLaw> {
+    id: u32,
+    neighbours: Vec<u32>,
+    region: Region,
+    neighbour_regions: Vec<Region>,
+    params: BlockParams,
+    law: L,
+    /// Owned particles then ghosts.
+    p: Particles,
+    /// No step has run yet: `v` holds v(0), not v(−½).
+    first: bool,
+    ghost_sections: Vec<GhostSection>,
+    send: Vec<SendList>,
+    /// The owned set changed since the send lists were computed.
+    owned_changed: bool,
+    /// The lists must be rebuilt before the next force computation.
+    needs_rebuild: bool,
+    /// `carried` holds the histories of the current contacts (extracted before the layout
+    /// changed) and must be used by the next rebuild.
+    carried_valid: bool,
+    carried: CarriedHistory<L>,
+    /// Particles handed off at the last exchange. Their new owners only start sending them
+    /// as ghosts one step later, so for one step this block keeps them as its own ghost
+    /// section.
+    departed: GhostSet,
+    #[serde(skip)]
+    pairs: PairList,
+    pair_history: Vec<L::History>,
+    #[serde(skip)]
+    gather: GatherIndex,
+    wall_list: WallList,
+    wall_history: Vec<L::History>,
+    #[serde(skip)]
+    scratch: ForceScratch,
+    /// Steps run so far.
+    steps_done: u64,
+    /// Value of `steps_done` at the last list build.
+    list_step: u64,
+    rebuilds: u64,
+}
+
+impl<L: ContactLaw> Block<L> {
+    /// Creates block `id` owning `owned` (which must all lie in its region, ascending ids).
+    pub fn new(id: u32, params: BlockParams, law: L, owned: &[ParticleState]) -> Self {
+        let grid = params.grid;
+        let neighbours = grid.neighbours(id);
+        let neighbour_regions = neighbours.iter().map(|&n| grid.region(n)).collect();
+        let mut p = Particles::default();
+        for s in owned {
+            p.push_owned(s);
+        }
+        Block {
+            id,
+            region: grid.region(id),
+            neighbours,
+            neighbour_regions,
+            params,
+            law,
+            p,
+            first: true,
+            ghost_sections: Vec::new(),
+            send: Vec::new(),
+            owned_changed: true,
+            needs_rebuild: true,
+            carried_valid: true,
+            carried: CarriedHistory::default(),
+            departed: GhostSet::default(),
+            pairs: PairList::default(),
+            pair_history: Vec::new(),
+            gather: GatherIndex::default(),
+            wall_list: WallList::default(),
+            wall_history: Vec::new(),
+            scratch: ForceScratch::default(),
+            steps_done: 0,
+            list_step: 0,
+            rebuilds: 0,
+        }
+    }
+
+    /// The particles (owned first, then ghosts).
+    pub fn particles(&self) -> &Particles {
+        &self.p
+    }
+
+    /// The owned particles' states.
+    pub fn owned_states(&self) -> Vec<ParticleState> {
+        (0..self.p.n_owned).map(|i| self.p.state(i)).collect()
+    }
+
+    /// Number of neighbour-list rebuilds so far.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// Number of candidate pairs in the current Verlet list.
+    pub fn pair_count(&self) -> usize {
+        self.pair_history.len()
+    }
+
+    /// The shared run settings.
+    pub fn params(&self) -> &BlockParams {
+        &self.params
+    }
+}
+
+impl<L: ContactLaw> Actor for Block<L> {
+    type Message = HaloMsg<L::History>;
+    type Report = BlockReport;
+    type Error = BlockError;
+
+    fn id(&self) -> ActorId {
+        self.id
+    }
+
+    fn neighbours(&self) -> &[ActorId] {
+        &self.neighbours
+    }
+
+    fn start(&mut self) -> Result<Outbox<Self::Message>, BlockError> {
+        self.owned_changed = true;
+        Ok(self.produce_messages(None))
+    }
+
+    fn step(
+        &mut self,
+        step: u64,
+        inbox: Inbox<Self::Message>,
+    ) -> Result<StepOutput<Self::Message, BlockReport>, BlockError> {
+        self.apply_inbox(step, inbox)?;
+        if !self.needs_rebuild && self.moved_beyond_half_skin() {
+            self.needs_rebuild = true;
+        }
+        if self.needs_rebuild {
+            self.rebuild_lists(step);
+        }
+        if self.params.check_lists {
+            self.check_lists_against_brute_force(step)?;
+        }
+        let contact = self.compute_forces(step)?;
+        let report = self.integrate(step, contact)?;
+        self.steps_done += 1;
+        let outbox = if step == self.params.last_step {
+            self.produce_empty_messages()
+        } else {
+            let leavers = self.exchange_if_needed(step)?;
+            self.produce_messages(leavers)
+        };
+        Ok(StepOutput { outbox, report })
+    }
+
+    fn load(&self) -> f64 {
+        // Work estimate: particles plus candidate pairs (the force loop dominates).
+        (self.p.len() + 2 * self.pair_history.len()) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests;

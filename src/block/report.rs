@@ -1,0 +1,48 @@
+//! What a block reports to the run's reducer: statistics partial sums and output frames.
+
+use glam::DVec3;
+
+/// Partial sums of one block's owned particles at one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BlockStats {
+    /// Owned particles.
+    pub particles: u64,
+    /// Translational kinetic energy ½ m v² (J).
+    pub ke_translational: f64,
+    /// Rotational kinetic energy ½ I ω² (J).
+    pub ke_rotational: f64,
+    /// Gravitational potential energy −m g·(x − domain min) (J).
+    pub potential: f64,
+    /// Particle–particle contacts (each counted once, by the owner of its lower-id particle).
+    pub contacts: u64,
+    /// Particle–wall contacts.
+    pub wall_contacts: u64,
+    /// Largest overlap / smaller radius over this block's contacts.
+    pub max_overlap_ratio: f64,
+}
+
+/// One block's owned particles at one output step (for VTK pieces).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BlockFrame {
+    /// Global ids.
+    pub id: Vec<u64>,
+    /// Positions (m).
+    pub x: Vec<DVec3>,
+    /// Velocities v(n) (m/s).
+    pub v: Vec<DVec3>,
+    /// Angular velocities ω(n) (rad/s).
+    pub omega: Vec<DVec3>,
+    /// Radii (m).
+    pub radius: Vec<f64>,
+    /// Total contact force (N), gravity excluded.
+    pub force: Vec<DVec3>,
+}
+
+/// A block's report for one step.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BlockReport {
+    /// Statistics, on statistics steps.
+    pub stats: Option<BlockStats>,
+    /// Particles, on output steps.
+    pub frame: Option<BlockFrame>,
+}

@@ -1,0 +1,247 @@
+//! VTK output that ParaView opens: one PolyData piece (`.vtp`, appended raw binary) per block
+//! per frame, and a `.pvd` collection listing every piece with its time and block as `part`.
+//!
+//! The `.pvd` is rewritten after every frame, so an interrupted run still leaves a series that
+//! opens.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::block::BlockFrame;
+
+/// One dataset of the collection.
+#[derive(Debug, Clone, PartialEq)]
+struct Entry {
+    time: f64,
+    part: u32,
+    file: String,
+}
+
+/// Writes frames and keeps the `.pvd` collection up to date.
+#[derive(Debug)]
+pub struct VtkSeries {
+    dir: PathBuf,
+    name: String,
+    entries: Vec<Entry>,
+}
+
+impl VtkSeries {
+    /// A series named `name` (`name.pvd`) in `dir`; pieces go to `dir/frames/`.
+    pub fn new(dir: &Path, name: &str) -> io::Result<Self> {
+        std::fs::create_dir_all(dir.join("frames"))?;
+        Ok(VtkSeries {
+            dir: dir.to_path_buf(),
+            name: name.to_string(),
+            entries: Vec::new(),
+        })
+    }
+
+    /// Writes one frame (`pieces` in block-id order) at step `step`, time `time` (s).
+    pub fn write_frame(
+        &mut self,
+        step: u64,
+        time: f64,
+        pieces: &[(u32, &BlockFrame)],
+    ) -> io::Result<()> {
+        for (block, frame) in pieces {
+            let file = format!("frames/step{step:09}_block{block:05}.vtp");
+            write_piece(&self.dir.join(&file), *block, frame)?;
+            self.entries.push(Entry {
+                time,
+                part: *block,
+                file,
+            });
+        }
+        self.write_collection()
+    }
+
+    /// Path of the `.pvd` file.
+    pub fn collection_path(&self) -> PathBuf {
+        self.dir.join(format!("{}.pvd", self.name))
+    }
+
+    fn write_collection(&self) -> io::Result<()> {
+        let tmp = self.dir.join(format!(".{}.pvd.tmp", self.name));
+        {
+            let mut w = BufWriter::new(File::create(&tmp)?);
+            writeln!(w, "<?xml version=\"1.0\"?>")?;
+            writeln!(
+                w,
+                "<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">"
+            )?;
+            writeln!(w, "  <Collection>")?;
+            for e in &self.entries {
+                writeln!(
+                    w,
+                    "    <DataSet timestep=\"{}\" part=\"{}\" file=\"{}\"/>",
+                    e.time, e.part, e.file
+                )?;
+            }
+            writeln!(w, "  </Collection>")?;
+            writeln!(w, "</VTKFile>")?;
+            w.flush()?;
+        }
+        std::fs::rename(tmp, self.collection_path())
+    }
+}
+
+/// An appended-data array description.
+struct Array<'a> {
+    name: &'a str,
+    ty: &'a str,
+    components: usize,
+    bytes: Vec<u8>,
+}
+
+fn f64s(values: impl Iterator<Item = f64>) -> Vec<u8> {
+    values.flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn vec3s<'a>(values: impl Iterator<Item = &'a glam::DVec3>) -> Vec<u8> {
+    f64s(values.flat_map(|v| [v.x, v.y, v.z]))
+}
+
+/// Writes one block's particles as a `.vtp` file.
+pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()> {
+    let n = frame.id.len();
+    let point_data = vec![
+        Array {
+            name: "id",
+            ty: "Int64",
+            components: 1,
+            bytes: frame.id.iter().flat_map(|&i| (i as i64).to_le_bytes()).collect(),
+        },
+        Array {
+            name: "radius",
+            ty: "Float64",
+            components: 1,
+            bytes: f64s(frame.radius.iter().copied()),
+        },
+        Array {
+            name: "velocity",
+            ty: "Float64",
+            components: 3,
+            bytes: vec3s(frame.v.iter()),
+        },
+        Array {
+            name: "angular_velocity",
+            ty: "Float64",
+            components: 3,
+            bytes: vec3s(frame.omega.iter()),
+        },
+        Array {
+            name: "force",
+            ty: "Float64",
+            components: 3,
+            bytes: vec3s(frame.force.iter()),
+        },
+        Array {
+            name: "block",
+            ty: "Int32",
+            components: 1,
+            bytes: std::iter::repeat_n(block as i32, n)
+                .flat_map(|b| b.to_le_bytes())
+                .collect(),
+        },
+    ];
+    let points = Array {
+        name: "Points",
+        ty: "Float64",
+        components: 3,
+        bytes: vec3s(frame.x.iter()),
+    };
+    let connectivity = Array {
+        name: "connectivity",
+        ty: "Int64",
+        components: 1,
+        bytes: (0..n as i64).flat_map(|i| i.to_le_bytes()).collect(),
+    };
+    let offsets = Array {
+        name: "offsets",
+        ty: "Int64",
+        components: 1,
+        bytes: (1..=n as i64).flat_map(|i| i.to_le_bytes()).collect(),
+    };
+
+    let mut w = BufWriter::new(File::create(path)?);
+    let mut offset = 0usize;
+    let mut decl = |w: &mut BufWriter<File>, a: &Array, indent: &str| -> io::Result<()> {
+        writeln!(
+            w,
+            "{indent}<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"appended\" offset=\"{offset}\"/>",
+            a.ty, a.name, a.components
+        )?;
+        offset += 8 + a.bytes.len();
+        Ok(())
+    };
+    writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(w, "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">")?;
+    writeln!(w, "  <PolyData>")?;
+    writeln!(w, "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">")?;
+    writeln!(w, "      <PointData Scalars=\"radius\" Vectors=\"velocity\">")?;
+    for a in &point_data {
+        decl(&mut w, a, "        ")?;
+    }
+    writeln!(w, "      </PointData>")?;
+    writeln!(w, "      <Points>")?;
+    decl(&mut w, &points, "        ")?;
+    writeln!(w, "      </Points>")?;
+    writeln!(w, "      <Verts>")?;
+    decl(&mut w, &connectivity, "        ")?;
+    decl(&mut w, &offsets, "        ")?;
+    writeln!(w, "      </Verts>")?;
+    writeln!(w, "    </Piece>")?;
+    writeln!(w, "  </PolyData>")?;
+    writeln!(w, "  <AppendedData encoding=\"raw\">")?;
+    write!(w, "   _")?;
+    for a in point_data
+        .iter()
+        .chain([&points, &connectivity, &offsets])
+    {
+        w.write_all(&(a.bytes.len() as u64).to_le_bytes())?;
+        w.write_all(&a.bytes)?;
+    }
+    writeln!(w)?;
+    writeln!(w, "  </AppendedData>")?;
+    writeln!(w, "</VTKFile>")?;
+    w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    #[test]
+    fn piece_declares_consistent_offsets_and_sizes() {
+        let dir = tempfile::tempdir().unwrap();
+        let frame = BlockFrame {
+            id: vec![3, 9],
+            x: vec![DVec3::new(1.0, 2.0, 3.0), DVec3::ZERO],
+            v: vec![DVec3::X, DVec3::Y],
+            omega: vec![DVec3::Z, DVec3::ZERO],
+            radius: vec![0.5, 0.25],
+            force: vec![DVec3::ZERO, DVec3::ONE],
+        };
+        let mut s = VtkSeries::new(dir.path(), "run").unwrap();
+        s.write_frame(10, 0.5, &[(4, &frame)]).unwrap();
+        let bytes = std::fs::read(dir.path().join("frames/step000000010_block00004.vtp")).unwrap();
+        let start = bytes.windows(4).position(|w| w == b"   _").unwrap() + 4;
+        let text = String::from_utf8_lossy(&bytes[..start]);
+        // Walk the appended blocks: each declared offset must start a block whose length
+        // prefix matches the declared type and count.
+        let mut declared = 0;
+        for line in text.lines().filter(|l| l.contains("format=\"appended\"")) {
+            let off: usize = line.split("offset=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap();
+            let comps: usize = line.split("NumberOfComponents=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap();
+            let width = if line.contains("Int32") { 4 } else { 8 };
+            let len = u64::from_le_bytes(bytes[start + off..start + off + 8].try_into().unwrap()) as usize;
+            assert_eq!(len, 2 * comps * width, "{line}");
+            declared += 1;
+        }
+        assert_eq!(declared, 9);
+        let pvd = std::fs::read_to_string(s.collection_path()).unwrap();
+        assert!(pvd.contains("part=\"4\"") && pvd.contains("timestep=\"0.5\""));
+    }
+}
