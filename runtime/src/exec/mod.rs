@@ -1,1 +1,27 @@
-//! Executors.
+//! Executors: what runs actors' steps on threads.
+//!
+//! [`LocalExecutor`] runs every actor of a run inside one process on a fixed pool of compute
+//! threads. It is a *dataflow* engine, not a barrier loop: an actor runs step `n` as soon as it
+//! holds one step-`n` message from each neighbour, so a slow actor only holds back its
+//! neighbours (and, transitively, theirs one step later), never the whole run.
+//!
+//! A tour:
+//! - `local`: [`LocalExecutor`] and the calling thread's part of a run (reducing steps);
+//! - `mailbox`: per-actor message buffers keyed by step (two steps live at most);
+//! - `scheduler`: the shared state, readiness, priority and the compute threads' loop;
+//! - `topology`: up-front validation of ids and neighbour lists, and of each outbox;
+//! - `stats`: [`ExecStats`], the wall, compute and idle times of a run;
+//! - `error`: [`ExecError`], why a run stopped.
+//!
+//! Only this module spawns threads in `grainflow-runtime`.
+
+mod error;
+mod local;
+mod mailbox;
+mod scheduler;
+mod stats;
+mod topology;
+
+pub use error::ExecError;
+pub use local::{LocalExecutor, RunOutcome, DEFAULT_REDUCER_LAG};
+pub use stats::ExecStats;

@@ -1,0 +1,281 @@
+//! The in-process dataflow executor: [`LocalExecutor`].
+//!
+//! A run spawns a fixed pool of compute threads (scoped to the run) that execute actors'
+//! `start` and `step` as their inboxes complete (see the `scheduler` module for readiness,
+//! priority and stop). The calling thread never computes: it collects step completions and
+//! reports from a channel and calls the reducer for each step, in order, once every actor
+//! has completed it. Compute threads never wait for the reducer, except that a step may start
+//! only within [`LocalExecutor::reducer_lag`] steps of the oldest step not yet reduced, so
+//! unreduced reports stay bounded.
+
+use std::collections::VecDeque;
+use std::ops::Range;
+use std::sync::mpsc::{self, Receiver};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use super::error::ExecError;
+use super::scheduler::{Event, Shared, StopOnDrop};
+use super::stats::{ExecStats, ThreadStats};
+use super::topology::Topology;
+use crate::actor::{Actor, ActorId};
+
+/// One step's reports, by actor id.
+type Reports<R> = Vec<(ActorId, R)>;
+
+/// Default bound on how many steps compute may run ahead of the reducer.
+///
+/// Large enough that a reducer doing occasional slow work (writing an output frame) does not
+/// stall compute, small enough that pending reports stay a few hundred steps' worth.
+pub const DEFAULT_REDUCER_LAG: u64 = 256;
+
+/// Runs actors on a fixed pool of compute threads inside this process.
+///
+/// Use it for the in-process mode (one process, many blocks) and as the reference that
+/// distributed runs must match bit for bit: since each step is a pure function of the actor's
+/// state and its id-sorted inbox, results do not depend on the number of threads or on the
+/// order in which ready actors happen to run.
+#[derive(Debug, Clone)]
+pub struct LocalExecutor {
+    threads: usize,
+    reducer_lag: u64,
+}
+
+/// The result of a complete run.
+#[derive(Debug)]
+pub struct RunOutcome<A> {
+    /// The actors after the last step, by ascending id.
+    pub actors: Vec<A>,
+    /// Where the time went.
+    pub stats: ExecStats,
+}
+
+impl LocalExecutor {
+    /// An executor with `threads` compute threads; `threads == 0` means
+    /// [`std::thread::available_parallelism`] (1 if that is unknown).
+    pub fn new(threads: usize) -> Self {
+        let threads = if threads == 0 {
+            thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            threads
+        };
+        Self {
+            threads,
+            reducer_lag: DEFAULT_REDUCER_LAG,
+        }
+    }
+
+    /// Bounds how many steps compute may run ahead of the reducer: step `n` starts only once
+    /// every step up to `n - steps` has been reduced (at least 1; default
+    /// [`DEFAULT_REDUCER_LAG`]).
+    pub fn with_reducer_lag(mut self, steps: u64) -> Self {
+        self.reducer_lag = steps.max(1);
+        self
+    }
+
+    /// The number of compute threads a run uses (at most; a run with fewer actors uses one
+    /// thread per actor).
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The bound on how many steps compute may run ahead of the reducer.
+    pub fn reducer_lag(&self) -> u64 {
+        self.reducer_lag
+    }
+
+    /// Runs every actor through steps `steps.start .. steps.end` (calling `Actor::start` on
+    /// each first, which produces the messages for step `steps.start`), then returns the
+    /// actors sorted by ascending id.
+    ///
+    /// An actor runs step `n` as soon as it holds one step-`n` message from each neighbour;
+    /// its inbox is sorted by sender id, and messages for steps at or past `steps.end` are
+    /// dropped. `reduce(step, reports)` is called on the calling thread for every step in
+    /// increasing order, exactly once, when all actors have completed it, with that step's
+    /// reports sorted by actor id (possibly none).
+    ///
+    /// The topology is validated first ([`ExecError::Topology`]), even for an empty range,
+    /// which then returns at once without calling `start`. With no actors every step is
+    /// trivially complete, so the reducer is called for each step with no reports.
+    ///
+    /// # Errors
+    ///
+    /// The first failure (lowest `(step, actor id)` seen) stops the run: an actor's error
+    /// ([`ExecError::Actor`]), a panic in `start` or `step` ([`ExecError::Panic`]), an outbox
+    /// without exactly one message per neighbour ([`ExecError::Protocol`]) or the reducer's
+    /// error ([`ExecError::Reducer`]). Actor calls already under way finish; nothing new
+    /// starts, and the actors are dropped.
+    pub fn run<A, F>(
+        &self,
+        actors: Vec<A>,
+        steps: Range<u64>,
+        mut reduce: F,
+    ) -> Result<RunOutcome<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        let began = Instant::now();
+        let mut actors = actors;
+        actors.sort_by_key(Actor::id);
+        let topo = Topology::new(&actors).map_err(ExecError::Topology)?;
+        let trivial = |actors: Vec<A>, threads: usize| {
+            let actor_compute = actors.iter().map(|a| (a.id(), Duration::ZERO)).collect();
+            RunOutcome {
+                actors,
+                stats: ExecStats {
+                    wall: began.elapsed(),
+                    threads,
+                    steps: steps.end.saturating_sub(steps.start),
+                    actor_compute,
+                    ..ExecStats::default()
+                },
+            }
+        };
+        if steps.is_empty() {
+            return Ok(trivial(actors, 0));
+        }
+        if actors.is_empty() {
+            for step in steps.clone() {
+                reduce(step, Vec::new()).map_err(|source| ExecError::Reducer { step, source })?;
+            }
+            return Ok(trivial(actors, 0));
+        }
+
+        let threads = self.threads.min(actors.len());
+        let actor_count = actors.len();
+        let horizon = steps.start.saturating_add(self.reducer_lag);
+        let shared = Shared::new(actors, topo, steps.clone(), horizon);
+        let mut totals = ThreadStats::default();
+        let mut used = 0;
+        tracing::debug!(
+            actors = actor_count,
+            threads,
+            first = steps.start,
+            end = steps.end,
+            "local run"
+        );
+        thread::scope(|scope| {
+            // Created first: if anything below unwinds, the threads are told to stop before
+            // the scope joins them.
+            let stop = StopOnDrop(&shared);
+            let (events, received) = mpsc::channel();
+            let mut handles = Vec::with_capacity(threads);
+            for k in 0..threads {
+                let events = events.clone();
+                let shared = &shared;
+                let spawned = thread::Builder::new()
+                    .name(format!("grainflow-compute-{k}"))
+                    .spawn_scoped(scope, move || shared.work(events));
+                match spawned {
+                    Ok(handle) => handles.push(handle),
+                    // Run on the threads we got; with none, nothing can run.
+                    Err(e) if handles.is_empty() => panic!("cannot spawn a compute thread: {e}"),
+                    Err(e) => {
+                        tracing::warn!(
+                            wanted = threads,
+                            got = k,
+                            "cannot spawn more compute threads: {e}"
+                        );
+                        break;
+                    }
+                }
+            }
+            used = handles.len();
+            drop(events);
+            drive_reducer(
+                &shared,
+                &received,
+                steps.clone(),
+                actor_count,
+                self.reducer_lag,
+                &mut reduce,
+            );
+            drop(stop);
+            for handle in handles {
+                match handle.join() {
+                    Ok(t) => {
+                        totals.compute += t.compute;
+                        totals.idle += t.idle;
+                    }
+                    Err(payload) => std::panic::resume_unwind(payload),
+                }
+            }
+        });
+        let (actors, actor_compute) = shared.finish()?;
+        let stats = ExecStats {
+            wall: began.elapsed(),
+            compute: totals.compute,
+            idle: totals.idle,
+            threads: used,
+            steps: steps.end - steps.start,
+            actor_compute,
+        };
+        tracing::debug!(
+            wall_s = stats.wall.as_secs_f64(),
+            busy = stats.busy_fraction(),
+            "local run done"
+        );
+        Ok(RunOutcome { actors, stats })
+    }
+}
+
+/// The calling thread's part of a run: gathers completions per step and reduces each step
+/// once all `actors` completed it, in order, advancing the compute horizon as it goes.
+/// Returns when every step is reduced or the run stopped.
+fn drive_reducer<A, F>(
+    shared: &Shared<A>,
+    received: &Receiver<Event<A::Report>>,
+    steps: Range<u64>,
+    actors: usize,
+    lag: u64,
+    reduce: &mut F,
+) where
+    A: Actor,
+    F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+{
+    // `pending[k]`: actors yet to complete step `base + k`, and the reports so far.
+    let mut pending: VecDeque<(usize, Reports<A::Report>)> = VecDeque::new();
+    let mut base = steps.start;
+    while base < steps.end {
+        let Ok(Event::Completed {
+            step,
+            actor,
+            report,
+        }) = received.recv()
+        else {
+            // A failure was recorded, or every compute thread is gone.
+            return;
+        };
+        // Each actor completes each step once, so an unreduced step is never behind `base`,
+        // and the horizon keeps it within `lag` steps of it.
+        let Some(offset) = step.checked_sub(base).and_then(|k| usize::try_from(k).ok()) else {
+            unreachable!("grainflow-runtime bug: completion of step {step} already reduced")
+        };
+        while pending.len() <= offset {
+            pending.push_back((actors, Vec::new()));
+        }
+        let entry = &mut pending[offset];
+        entry.0 -= 1;
+        if let Some(report) = report {
+            entry.1.push((actor, report));
+        }
+        let mut advanced = false;
+        while pending.front().is_some_and(|(left, _)| *left == 0) {
+            let Some((_, mut reports)) = pending.pop_front() else {
+                break;
+            };
+            reports.sort_by_key(|(id, _)| *id);
+            if let Err(source) = reduce(base, reports) {
+                let error = ExecError::Reducer { step: base, source };
+                shared.fail((base, u64::MAX), error);
+                return;
+            }
+            base += 1;
+            advanced = true;
+        }
+        if advanced {
+            shared.advance_horizon(base.saturating_add(lag));
+        }
+    }
+}

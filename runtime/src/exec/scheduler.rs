@@ -1,0 +1,391 @@
+//! The shared scheduling state of a local run and the compute threads' loop.
+//!
+//! One mutex guards all bookkeeping (actor slots, mailboxes, the ready queue); no actor code
+//! ever runs while it is held, so holding it costs a few moves per message. A compute thread
+//! pops the most urgent ready task, releases the lock, runs `start` or `step` under
+//! `catch_unwind`, checks the outbox, then re-takes the lock to deliver the messages, mark the
+//! receivers that became ready, and report the completion to the calling thread.
+//!
+//! Priority: the ready queue is a min-heap on `(step, kind, index)`, so the lowest step runs
+//! first (laggards catch up), then the lowest id; `start` tasks precede every step.
+//!
+//! Stop: any failure (or the calling thread leaving, even by unwinding) sets `stop` and wakes
+//! every thread; a thread finishes the actor call it is in, then exits at its next look at
+//! the queue. Threads never block on anything but the condition variable, so no stop hangs.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::ops::Range;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::mpsc::Sender;
+use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+use super::error::ExecError;
+use super::mailbox::Mailbox;
+use super::stats::ThreadStats;
+use super::topology::Topology;
+use crate::actor::{Actor, ActorId};
+
+/// Queue kind of a `start` task (sorts before steps of the same number).
+const START: u8 = 0;
+/// Queue kind of a `step` task.
+const STEP: u8 = 1;
+
+/// What compute threads tell the calling thread.
+#[derive(Debug)]
+pub(crate) enum Event<R> {
+    /// An actor completed a step.
+    Completed {
+        /// The step completed.
+        step: u64,
+        /// The actor's id.
+        actor: ActorId,
+        /// The actor's report for that step, if any.
+        report: Option<R>,
+    },
+    /// A failure was recorded and the run is stopping.
+    Stopped,
+}
+
+/// Compute time of each actor, by ascending id.
+pub(crate) type ActorTimes = Vec<(ActorId, Duration)>;
+
+/// Where an actor is in its life cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// In the ready queue (initially: its `start`).
+    Queued,
+    /// A compute thread holds it.
+    Running,
+    /// Waiting for messages of its next step.
+    Waiting,
+    /// Ready, but its next step is beyond the reducer horizon.
+    Parked,
+    /// Ran its last step.
+    Done,
+}
+
+/// One actor's place in the run.
+struct Slot<A: Actor> {
+    /// The state, absent while a compute thread runs it.
+    actor: Option<A>,
+    /// The next step it runs (after `start`: the first step of the run).
+    next: u64,
+    phase: Phase,
+    mailbox: Mailbox<A::Message>,
+    /// Time spent in its `start` and `step`.
+    compute: Duration,
+}
+
+/// A recorded failure and its rank `(step, actor id)`; reducers rank as id `u64::MAX`.
+struct Failure<E> {
+    rank: (u64, u64),
+    error: ExecError<E>,
+}
+
+/// Everything the mutex guards.
+struct State<A: Actor> {
+    slots: Vec<Slot<A>>,
+    ready: BinaryHeap<Reverse<(u64, u8, usize)>>,
+    parked: Vec<usize>,
+    /// Steps `< horizon` may start (bounds how far compute runs ahead of the reducer).
+    horizon: u64,
+    /// Actors that ran their last step.
+    finished: usize,
+    stop: bool,
+    failure: Option<Failure<A::Error>>,
+}
+
+impl<A: Actor> State<A> {
+    /// Queues (or parks) actor `i` if it waits for a step whose inbox is complete; returns
+    /// whether it was queued.
+    fn make_ready(&mut self, i: usize, end: u64) -> bool {
+        let slot = &mut self.slots[i];
+        if slot.phase != Phase::Waiting || slot.next >= end || !slot.mailbox.is_complete(slot.next)
+        {
+            return false;
+        }
+        if slot.next >= self.horizon {
+            slot.phase = Phase::Parked;
+            self.parked.push(i);
+            return false;
+        }
+        slot.phase = Phase::Queued;
+        self.ready.push(Reverse((slot.next, STEP, i)));
+        true
+    }
+
+    /// Keeps the lowest-ranked failure and stops the run.
+    fn record(&mut self, rank: (u64, u64), error: ExecError<A::Error>) {
+        let lower = match &self.failure {
+            Some(f) => rank < f.rank,
+            None => true,
+        };
+        if lower {
+            self.failure = Some(Failure { rank, error });
+        }
+        self.stop = true;
+    }
+}
+
+/// The state shared by the compute threads and the calling thread of one run.
+pub(crate) struct Shared<A: Actor> {
+    state: Mutex<State<A>>,
+    work: Condvar,
+    topo: Topology,
+    steps: Range<u64>,
+}
+
+/// Sets `stop` when dropped, so that leaving a thread (normally or by unwinding) never leaves
+/// the others waiting.
+pub(crate) struct StopOnDrop<'a, A: Actor>(pub(crate) &'a Shared<A>);
+
+impl<A: Actor> Drop for StopOnDrop<'_, A> {
+    fn drop(&mut self) {
+        self.0.lock().stop = true;
+        self.0.work.notify_all();
+    }
+}
+
+/// Text of a panic payload.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_owned()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic payload is not a string".to_owned()
+    }
+}
+
+impl<A: Actor> Shared<A> {
+    /// Sets up a run of `actors` (sorted by id, validated as `topo`) over `steps` (not empty),
+    /// with every `start` queued and steps below `horizon` allowed.
+    pub(crate) fn new(actors: Vec<A>, topo: Topology, steps: Range<u64>, horizon: u64) -> Self {
+        let slots = actors
+            .into_iter()
+            .enumerate()
+            .map(|(i, actor)| Slot {
+                actor: Some(actor),
+                next: steps.start,
+                phase: Phase::Queued,
+                mailbox: Mailbox::new(topo.neighbours(i).len()),
+                compute: Duration::ZERO,
+            })
+            .collect::<Vec<_>>();
+        let ready = (0..slots.len())
+            .map(|i| Reverse((steps.start, START, i)))
+            .collect();
+        Self {
+            state: Mutex::new(State {
+                slots,
+                ready,
+                parked: Vec::new(),
+                horizon,
+                finished: 0,
+                stop: false,
+                failure: None,
+            }),
+            work: Condvar::new(),
+            topo,
+            steps,
+        }
+    }
+
+    /// Locks the state. A poisoned lock is recovered: actor code never runs under it, so a
+    /// panic while it is held is a runtime bug that propagates on its own (through the
+    /// thread's join), and recovering lets the other threads see `stop` and exit.
+    fn lock(&self) -> MutexGuard<'_, State<A>> {
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Records a failure (keeping the lowest-ranked one) and stops the run.
+    pub(crate) fn fail(&self, rank: (u64, u64), error: ExecError<A::Error>) {
+        self.lock().record(rank, error);
+        self.work.notify_all();
+    }
+
+    /// Lets steps below `horizon` start, queueing the actors that were parked on it.
+    pub(crate) fn advance_horizon(&self, horizon: u64) {
+        let end = self.steps.end;
+        let mut state = self.lock();
+        state.horizon = horizon;
+        let mut woken = 0;
+        for i in std::mem::take(&mut state.parked) {
+            state.slots[i].phase = Phase::Waiting;
+            woken += usize::from(state.make_ready(i, end));
+        }
+        drop(state);
+        for _ in 0..woken {
+            self.work.notify_one();
+        }
+    }
+
+    /// The compute threads' loop: runs ready tasks until every actor is done or the run stops.
+    pub(crate) fn work(&self, events: Sender<Event<A::Report>>) -> ThreadStats {
+        let _stop = StopOnDrop(self);
+        let (start, end) = (self.steps.start, self.steps.end);
+        let mut stats = ThreadStats::default();
+        let mut state = self.lock();
+        loop {
+            if state.stop || state.finished == self.topo.len() {
+                return stats;
+            }
+            let Some(Reverse((step, kind, i))) = state.ready.pop() else {
+                let waiting = Instant::now();
+                state = self
+                    .work
+                    .wait(state)
+                    .unwrap_or_else(PoisonError::into_inner);
+                stats.idle += waiting.elapsed();
+                continue;
+            };
+            let slot = &mut state.slots[i];
+            slot.phase = Phase::Running;
+            let actor = slot.actor.take();
+            let inbox = if kind == START {
+                Some(Vec::new())
+            } else {
+                slot.mailbox.take(step, self.topo.neighbours(i))
+            };
+            drop(state);
+            let (Some(mut actor), Some(inbox)) = (actor, inbox) else {
+                unreachable!("grainflow-runtime bug: actor {i} queued without state or inbox")
+            };
+
+            let id = self.topo.id(i);
+            let rank = (step, u64::from(id));
+            let began = Instant::now();
+            let ran = catch_unwind(AssertUnwindSafe(|| {
+                if kind == START {
+                    actor.start().map(|outbox| (outbox, None))
+                } else {
+                    actor.step(step, inbox).map(|out| (out.outbox, out.report))
+                }
+            }));
+            let spent = began.elapsed();
+            stats.compute += spent;
+            let routed = match ran {
+                Ok(Ok((outbox, report))) => match self.topo.route(i, outbox) {
+                    Ok(messages) => Ok((messages, report)),
+                    Err(detail) => Err(ExecError::Protocol {
+                        actor: id,
+                        step,
+                        detail,
+                    }),
+                },
+                Ok(Err(source)) => Err(ExecError::Actor {
+                    actor: id,
+                    step,
+                    source,
+                }),
+                Err(payload) => {
+                    let message = panic_message(payload.as_ref());
+                    // The state may be torn; a panic in its destructor must not kill us.
+                    let _ = catch_unwind(AssertUnwindSafe(move || drop(actor)));
+                    self.fail(
+                        rank,
+                        ExecError::Panic {
+                            actor: id,
+                            step,
+                            message,
+                        },
+                    );
+                    let _ = events.send(Event::Stopped);
+                    state = self.lock();
+                    continue;
+                }
+            };
+            let (messages, report) = match routed {
+                Ok(done) => done,
+                Err(error) => {
+                    self.fail(rank, error);
+                    let _ = events.send(Event::Stopped);
+                    state = self.lock();
+                    continue;
+                }
+            };
+            // Messages are for the step after this one (`start` produces the first step's).
+            let next = if kind == START { start } else { step + 1 };
+            let messages = if next < end {
+                messages
+            } else {
+                drop(messages);
+                Vec::new()
+            };
+
+            state = self.lock();
+            let mut woken = 0;
+            for (message, &(j, back)) in messages.into_iter().zip(self.topo.links(i)) {
+                if let Err(detail) = state.slots[j].mailbox.deliver(next, back, message) {
+                    let to = self.topo.id(j);
+                    let detail = format!("delivering to {to}: {detail}");
+                    state.record(
+                        rank,
+                        ExecError::Protocol {
+                            actor: id,
+                            step,
+                            detail,
+                        },
+                    );
+                    break;
+                }
+                woken += usize::from(state.make_ready(j, end));
+            }
+            if state.stop {
+                self.work.notify_all();
+                let _ = events.send(Event::Stopped);
+                continue;
+            }
+            let slot = &mut state.slots[i];
+            slot.actor = Some(actor);
+            slot.compute += spent;
+            slot.next = next;
+            slot.phase = Phase::Waiting;
+            if next >= end {
+                slot.phase = Phase::Done;
+                state.finished += 1;
+                if state.finished == self.topo.len() {
+                    self.work.notify_all();
+                }
+            } else {
+                woken += usize::from(state.make_ready(i, end));
+            }
+            // This thread takes one of the queued tasks itself.
+            for _ in 1..woken {
+                self.work.notify_one();
+            }
+            if kind == STEP {
+                let _ = events.send(Event::Completed {
+                    step,
+                    actor: id,
+                    report,
+                });
+            }
+        }
+    }
+
+    /// After the threads are gone: the actors (by ascending id) and their compute times, or
+    /// the lowest-ranked failure.
+    pub(crate) fn finish(self) -> Result<(Vec<A>, ActorTimes), ExecError<A::Error>> {
+        let state = self
+            .state
+            .into_inner()
+            .unwrap_or_else(PoisonError::into_inner);
+        if let Some(failure) = state.failure {
+            return Err(failure.error);
+        }
+        let mut actors = Vec::with_capacity(state.slots.len());
+        let mut times = Vec::with_capacity(state.slots.len());
+        for (i, slot) in state.slots.into_iter().enumerate() {
+            let id = self.topo.id(i);
+            let Some(actor) = slot.actor else {
+                unreachable!("grainflow-runtime bug: actor {id} lost after a complete run")
+            };
+            actors.push(actor);
+            times.push((id, slot.compute));
+        }
+        Ok((actors, times))
+    }
+}
