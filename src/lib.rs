@@ -10,4 +10,5 @@ pub mod particles;
 pub mod physics;
 pub mod rng;
 pub mod scene;
+pub mod sim;
 pub mod walls;

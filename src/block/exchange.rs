@@ -76,6 +76,7 @@ impl<L: ContactLaw> Block<L> {
                 departed.omega = vec![glam::DVec3::ZERO; leavers.len()];
             }
             self.departed = departed;
+            self.handoffs += leavers.len() as u64;
         }
         // Keep the stayers, sorted by cell for locality.
         let grid = CellGrid::build(

@@ -109,6 +109,10 @@ impl<L: ContactLaw> Block<L> {
                     stats.ke_rotational += 0.5 * w.dot(w) / p.inv_inertia[i];
                 }
                 stats.potential -= m * g.dot(p.x[i] - origin);
+                let speed2 = v.dot(v);
+                if speed2 > stats.fastest.1 {
+                    stats.fastest = (p.id[i], speed2);
+                }
             }
             if let Some(fr) = frame.as_mut() {
                 fr.id.push(p.id[i]);
@@ -143,6 +147,7 @@ impl<L: ContactLaw> Block<L> {
             });
         }
         self.first = false;
+        stats.fastest.1 = stats.fastest.1.sqrt();
         if !want_stats && frame.is_none() {
             return Ok(None);
         }

@@ -202,6 +202,7 @@ pub struct Block<L: ContactLaw> {
     /// Value of `steps_done` at the last list build.
     list_step: u64,
     rebuilds: u64,
+    handoffs: u64,
 }
 
 impl<L: ContactLaw> Block<L> {
@@ -239,6 +240,7 @@ impl<L: ContactLaw> Block<L> {
             steps_done: 0,
             list_step: 0,
             rebuilds: 0,
+            handoffs: 0,
         }
     }
 
@@ -255,6 +257,11 @@ impl<L: ContactLaw> Block<L> {
     /// Number of neighbour-list rebuilds so far.
     pub fn rebuilds(&self) -> u64 {
         self.rebuilds
+    }
+
+    /// Number of particles this block has handed off to neighbours so far.
+    pub fn handoffs(&self) -> u64 {
+        self.handoffs
     }
 
     /// Number of candidate pairs in the current Verlet list.

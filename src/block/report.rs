@@ -19,6 +19,8 @@ pub struct BlockStats {
     pub wall_contacts: u64,
     /// Largest overlap / smaller radius over this block's contacts.
     pub max_overlap_ratio: f64,
+    /// The fastest owned particle: (id, speed in m/s).
+    pub fastest: (u64, f64),
 }
 
 /// One block's owned particles at one output step (for VTK pieces).

@@ -30,6 +30,9 @@ impl StatsRow {
             t.contacts += p.contacts;
             t.wall_contacts += p.wall_contacts;
             t.max_overlap_ratio = t.max_overlap_ratio.max(p.max_overlap_ratio);
+            if p.fastest.1 > t.fastest.1 {
+                t.fastest = p.fastest;
+            }
         }
         StatsRow {
             step,

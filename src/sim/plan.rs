@@ -1,0 +1,171 @@
+//! Planning a run from a validated scene: the time step (checked against the critical step),
+//! the number of steps, and the block decomposition.
+
+use glam::DVec3;
+
+use crate::physics::timestep::{critical_time_step, CriticalStep, ParticleExtent};
+use crate::scene::{BlocksSpec, Scene, TimeStepSpec};
+
+use super::SimError;
+
+/// Everything about a run that follows from the scene and the thread count.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Time step (s).
+    pub dt: f64,
+    /// The critical step and its reason.
+    pub critical: CriticalStep,
+    /// Number of time steps.
+    pub steps: u64,
+    /// Blocks along x, y, z.
+    pub blocks: [u32; 3],
+    /// Compute threads.
+    pub threads: usize,
+    /// Largest radius (m).
+    pub max_radius: f64,
+    /// Halo width 2 r_max + skin (m).
+    pub halo: f64,
+    /// VTK frame interval (steps, 0 = never).
+    pub vtk_every: u64,
+    /// Statistics interval (steps, 0 = never).
+    pub stats_every: u64,
+}
+
+/// Mass (kg) of a sphere of radius `r` (m) and density `rho` (kg/m³).
+pub fn sphere_mass(r: f64, rho: f64) -> f64 {
+    rho * (4.0 / 3.0) * std::f64::consts::PI * r * r * r
+}
+
+/// The smallest particle of each material (`None` for materials no particle uses).
+pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
+    let mut out: Vec<Option<ParticleExtent>> = vec![None; scene.materials.len()];
+    for (k, &m) in scene.particles.material.iter().enumerate() {
+        let r = scene.particles.radius[k];
+        let mass = sphere_mass(r, scene.materials[m as usize].props.density);
+        let e = out[m as usize].get_or_insert(ParticleExtent {
+            min_radius: r,
+            min_mass: mass,
+        });
+        e.min_radius = e.min_radius.min(r);
+        e.min_mass = e.min_mass.min(mass);
+    }
+    out
+}
+
+/// Chooses Bx×By×Bz for `threads` threads: 4 to 16 blocks per thread, blocks no narrower
+/// than the halo, as cubic as possible.
+pub fn auto_blocks(extent: DVec3, halo: f64, threads: usize) -> [u32; 3] {
+    let max_axis = |l: f64| ((l / halo).floor() as u32).clamp(1, 64);
+    let limits = [max_axis(extent.x), max_axis(extent.y), max_axis(extent.z)];
+    let lo = 4 * threads as u32;
+    let hi = 16 * threads as u32;
+    let target = 8.0 * threads as f64;
+    let mut best = ([1, 1, 1], f64::INFINITY);
+    for bx in 1..=limits[0] {
+        for by in 1..=limits[1] {
+            for bz in 1..=limits[2] {
+                let n = bx * by * bz;
+                if n > hi {
+                    break;
+                }
+                let size = [extent.x / bx as f64, extent.y / by as f64, extent.z / bz as f64];
+                let big = size.iter().cloned().fold(0.0, f64::max);
+                let small = size.iter().cloned().fold(f64::INFINITY, f64::min);
+                // Prefer counts in range, near the target, then cubic blocks.
+                let out_of_range = if n < lo { (lo - n) as f64 * 100.0 } else { 0.0 };
+                let score = out_of_range + (n as f64 / target).ln().abs() + (big / small).ln();
+                if score < best.1 {
+                    best = ([bx, by, bz], score);
+                }
+            }
+        }
+    }
+    best.0
+}
+
+/// Plans a run of `scene` with `threads` compute threads (0 = all cores).
+pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
+    let critical = critical_time_step(&scene.model, &props, &extents(scene));
+    let dt = match scene.time.dt {
+        TimeStepSpec::Fixed(dt) => dt,
+        TimeStepSpec::FractionOfCritical(f) => {
+            if !critical.dt.is_finite() {
+                return Err(SimError::NoCriticalStep);
+            }
+            f * critical.dt
+        }
+    };
+    if dt > critical.dt && !scene.time.force {
+        return Err(SimError::TimeStepTooLarge {
+            dt,
+            critical: critical.dt,
+            reason: critical.reason.clone(),
+        });
+    }
+    let steps = match (scene.time.steps, scene.time.end) {
+        (Some(s), _) => s,
+        (None, Some(end)) => (end / dt).ceil() as u64,
+        (None, None) => return Err(SimError::NoDuration),
+    };
+    let max_radius = scene.particles.radius.iter().cloned().fold(0.0, f64::max);
+    let halo = 2.0 * max_radius + scene.neighbour.skin;
+    let extent = scene.domain_max - scene.domain_min;
+    let blocks = match scene.run.blocks {
+        BlocksSpec::Grid(b) => b,
+        BlocksSpec::Auto => auto_blocks(extent, halo, threads),
+    };
+    for axis in 0..3 {
+        let width = extent[axis] / blocks[axis] as f64;
+        if blocks[axis] > 1 && width < halo {
+            return Err(SimError::BlocksTooNarrow {
+                axis: ["x", "y", "z"][axis],
+                blocks,
+                width,
+                halo,
+                max: ((extent[axis] / halo).floor() as u32).max(1),
+            });
+        }
+    }
+    let default_every = |n: u64| (steps / n).max(1);
+    let vtk_every = if scene.output.vtk_every == u64::MAX {
+        default_every(50)
+    } else {
+        scene.output.vtk_every
+    };
+    let stats_every = if scene.output.stats_every == u64::MAX {
+        default_every(100)
+    } else {
+        scene.output.stats_every
+    };
+    Ok(Plan {
+        dt,
+        critical,
+        steps,
+        blocks,
+        threads,
+        max_radius,
+        halo,
+        vtk_every,
+        stats_every,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_blocks_respect_halo_and_thread_count() {
+        let b = auto_blocks(DVec3::new(0.02, 0.02, 0.09), 0.0012, 2);
+        let n = b[0] * b[1] * b[2];
+        assert!((8..=32).contains(&n), "{b:?}");
+        let b1 = auto_blocks(DVec3::new(0.003, 0.003, 0.003), 0.0012, 8);
+        assert!(b1.iter().all(|&k| k <= 2), "{b1:?}");
+    }
+}

@@ -1,0 +1,115 @@
+//! The determinism contract: the final state is bitwise identical whatever the number of
+//! blocks and threads (and, in other test files, workers, placement and migrations).
+
+use grainflow::output::FinalState;
+use grainflow::scene;
+use grainflow::sim::{self, RunOptions};
+
+/// A loose polydisperse cloud that falls, collides and piles up in a box: many contacts,
+/// many hand-offs between blocks, friction history and rolling resistance carried across.
+fn scene_text(normal: &str, rolling: &str) -> String {
+    format!(
+        r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.016]
+
+[materials.glass]
+density = 2500.0
+kn = 400.0
+young = 5.0e6
+poisson = 0.3
+restitution = 0.6
+friction = 0.4
+rolling_friction = 0.05
+
+[contact]
+normal = "{normal}"
+rolling = "{rolling}"
+
+[[walls]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.016]
+material = "glass"
+
+[[particles]]
+type = "random_box"
+min = [0.0, 0.0, 0.002]
+max = [0.012, 0.012, 0.016]
+count = 600
+material = "glass"
+velocity = [0.05, -0.03, -0.1]
+radius = {{ distribution = "uniform", min = 0.0004, max = 0.0006 }}
+
+[time]
+dt_fraction = 0.15
+steps = 3000
+
+[neighbour]
+skin = 0.0001
+check = false
+
+[run]
+seed = 11
+"#
+    )
+}
+
+fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64) {
+    let path = std::path::Path::new("determinism.toml");
+    let sets = vec![format!(
+        "run.blocks=[{},{},{}]",
+        blocks[0], blocks[1], blocks[2]
+    )];
+    let scene = scene::parse_str(text, path, &sets).expect("scene");
+    let opts = RunOptions {
+        threads: Some(threads),
+        ..RunOptions::default()
+    };
+    let s = sim::run(&scene, &opts).expect("run");
+    (s.final_state, s.handoffs)
+}
+
+fn bits(s: &FinalState) -> Vec<(u64, [u64; 9])> {
+    (0..s.len())
+        .map(|k| {
+            let mut b = [0u64; 9];
+            for (j, v) in [s.x[k], s.v[k], s.omega[k]].iter().enumerate() {
+                for c in 0..3 {
+                    b[3 * j + c] = v[c].to_bits();
+                }
+            }
+            (s.id[k], b)
+        })
+        .collect()
+}
+
+fn assert_all_equal(text: &str) {
+    let (reference, _) = run(text, [1, 1, 1], 1);
+    assert_eq!(reference.len(), 600);
+    for (blocks, threads) in [([2, 2, 2], 1), ([2, 2, 2], 2), ([3, 2, 4], 1), ([3, 2, 4], 2)] {
+        let (got, handoffs) = run(text, blocks, threads);
+        assert!(
+            handoffs > 100,
+            "blocks {blocks:?}: only {handoffs} hand-offs, the test would prove little"
+        );
+        let (a, b) = (bits(&reference), bits(&got));
+        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        assert!(
+            first.is_none(),
+            "blocks {blocks:?}, {threads} threads: particle {:?} differs",
+            first.map(|k| a[k].0)
+        );
+    }
+}
+
+#[test]
+fn hooke_with_friction_and_rolling_is_bitwise_independent_of_blocks_and_threads() {
+    assert_all_equal(&scene_text("hooke", "epsd"));
+}
+
+#[test]
+fn hertz_with_friction_and_constant_rolling_torque_is_bitwise_independent() {
+    assert_all_equal(&scene_text("hertz", "constant"));
+}
