@@ -1,6 +1,34 @@
 //! Contact physics: material properties, the contact-law interface and its sub-models.
+//!
+//! A tour:
+//! - [`spec`]: what a scene asks for ([`MaterialProps`], [`ModelSpec`]);
+//! - [`law`]: what the force kernel calls ([`ContactLaw`], [`ContactKinematics`],
+//!   [`ContactForce`]);
+//! - [`submodel`]: the four slots (normal, damping, tangential, rolling) a law is composed
+//!   of, implemented in [`normal`], [`damping`], [`tangential`] and [`rolling`], one file
+//!   per sub-model; [`mixing`] holds the pair mixing rules;
+//! - [`table`]: per-material-pair coefficients; [`composed`]: the [`Composed`] law;
+//! - [`mod@dispatch`]: spec → monomorphised law, once per run ([`dispatch()`], [`LawVisitor`]);
+//! - [`timestep`]: the critical time step ([`critical_time_step`]).
+pub mod composed;
+pub mod damping;
+pub mod dispatch;
 pub mod law;
+pub mod mixing;
+pub mod normal;
+pub mod rolling;
 pub mod spec;
+pub mod submodel;
+pub mod table;
+pub mod tangential;
+pub mod timestep;
 
+#[cfg(test)]
+mod tests;
+
+pub use composed::{Composed, ComposedHistory};
+pub use dispatch::{describe, dispatch, LawVisitor};
 pub use law::{ContactForce, ContactKinematics, ContactLaw};
 pub use spec::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
+pub use table::{PairCoeffs, PairTable};
+pub use timestep::{critical_time_step, CriticalStep, ParticleExtent};
