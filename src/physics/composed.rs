@@ -33,21 +33,21 @@ pub struct ComposedHistory<TH, RH> {
 
 /// A contact law made of a normal spring `N`, a damping `D`, a tangential model `T` and a
 /// rolling model `R`, holding the per-pair coefficient table (shared, cheap to clone).
+///
+/// It serialises as the material list it was built from (the table is rebuilt on
+/// deserialisation), so a migrating block carries its law.
 pub struct Composed<N: Normal, D: Damping, T: Tangential, R: Rolling> {
     table: Arc<PairTable<N, D, T, R>>,
+    materials: Arc<Vec<MaterialProps>>,
     _models: Models<N, D, T, R>,
 }
 
 impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Composed<N, D, T, R> {
     /// Builds the law and its coefficient table from the scene's materials.
     pub fn new(materials: &[MaterialProps]) -> Self {
-        Self::from_table(PairTable::new(materials))
-    }
-
-    /// Wraps an existing table.
-    pub fn from_table(table: PairTable<N, D, T, R>) -> Self {
         Composed {
-            table: Arc::new(table),
+            table: Arc::new(PairTable::new(materials)),
+            materials: Arc::new(materials.to_vec()),
             _models: PhantomData,
         }
     }
@@ -68,8 +68,24 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Clone for Composed<N, D, 
     fn clone(&self) -> Self {
         Composed {
             table: Arc::clone(&self.table),
+            materials: Arc::clone(&self.materials),
             _models: PhantomData,
         }
+    }
+}
+
+impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Serialize for Composed<N, D, T, R> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.materials.as_slice().serialize(s)
+    }
+}
+
+impl<'de, N: Normal, D: Damping, T: Tangential, R: Rolling> Deserialize<'de>
+    for Composed<N, D, T, R>
+{
+    fn deserialize<De: serde::Deserializer<'de>>(d: De) -> Result<Self, De::Error> {
+        let materials = Vec::<MaterialProps>::deserialize(d)?;
+        Ok(Composed::new(&materials))
     }
 }
 
