@@ -3,6 +3,7 @@
 //! Raw flags are parsed by clap into [`Cli`]; each subcommand lives in its own module and
 //! returns `anyhow::Result`, so `main` prints one message with its causes and exits 2.
 
+mod bench;
 mod check;
 mod run;
 
@@ -37,6 +38,8 @@ pub enum Command {
     Run(run::RunArgs),
     /// Validate a scene and print what would be run, without running it.
     Check(check::CheckArgs),
+    /// Measure the engine's speed and memory (ratios within one run).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs the parsed command line.
@@ -50,5 +53,6 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => run::run(args),
         Command::Check(args) => check::check(args),
+        Command::Bench(args) => bench::bench(args),
     }
 }

@@ -23,6 +23,9 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+    /// Print the process's peak resident set size at the end (for `grainflow bench`).
+    #[arg(long, hide = true)]
+    report_peak_rss: bool,
 }
 
 pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
@@ -70,6 +73,11 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     if let Some(dir) = s.output_dir {
         println!("output in {}", dir.display());
+    }
+    if args.report_peak_rss {
+        if let Some(rss) = super::bench::own_peak_rss() {
+            println!("peak_rss_bytes {rss}");
+        }
     }
     Ok(())
 }

@@ -1,0 +1,174 @@
+//! `grainflow bench`: the engine's speed and memory figures, measured as ratios within one
+//! run (the machines are shared and noisy, so absolute numbers mean little).
+//!
+//! Each configuration runs the block-settle scene with output off; memory is measured in child
+//! processes (peak resident set size, `VmHWM`), so each figure comes from a fresh process.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use anyhow::{bail, Context};
+
+use grainflow::scene;
+use grainflow::sim::{self, RunOptions};
+
+/// Arguments of `grainflow bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// The scene to measure.
+    #[arg(long, default_value = "examples/block_settle.toml")]
+    scene: PathBuf,
+    /// Steps per measured run.
+    #[arg(long, default_value_t = 2000)]
+    steps: u64,
+    /// Repetitions of each timing (the best is kept).
+    #[arg(long, default_value_t = 2)]
+    repeat: usize,
+    /// Skip the 128 000-particle runs.
+    #[arg(long)]
+    small: bool,
+    /// Override a scene key for every run (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+/// One timed configuration: particle-steps per second of wall time.
+struct Timing {
+    rate: f64,
+}
+
+fn timed(args: &BenchArgs, label: &str, extra: &[String], threads: usize) -> anyhow::Result<Timing> {
+    let mut sets = args.overrides.clone();
+    sets.push(format!("time.steps={}", args.steps));
+    sets.extend_from_slice(extra);
+    let scene = scene::load(&args.scene, &sets)?;
+    let mut best: Option<Timing> = None;
+    for _ in 0..args.repeat.max(1) {
+        let s = sim::run(
+            &scene,
+            &RunOptions {
+                threads: Some(threads),
+                ..RunOptions::default()
+            },
+        )
+        .with_context(|| format!("{label}: {}", args.scene.display()))?;
+        let t = Timing {
+            rate: s.particle_steps_per_second,
+        };
+        eprintln!(
+            "  {label:<44} {:>8.3} s  {:>10.3e} particle-steps/s",
+            s.wall.as_secs_f64(),
+            t.rate
+        );
+        if best.as_ref().is_none_or(|b| t.rate > b.rate) {
+            best = Some(t);
+        }
+    }
+    best.context("no run")
+}
+
+/// Peak RSS (bytes) of a child `grainflow run` with the given overrides.
+fn peak_rss(args: &BenchArgs, extra: &[String]) -> anyhow::Result<u64> {
+    let exe = std::env::current_exe().context("cannot find the grainflow executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("run")
+        .arg(&args.scene)
+        .args(["--quiet", "--no-output", "--threads", "1", "--report-peak-rss"]);
+    for s in args.overrides.iter().chain(extra) {
+        cmd.arg("--set").arg(s);
+    }
+    cmd.arg("--set").arg("time.steps=200");
+    let out = cmd.output().context("cannot run the child process")?;
+    if !out.status.success() {
+        bail!(
+            "child run failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.lines()
+        .find_map(|l| l.strip_prefix("peak_rss_bytes "))
+        .and_then(|v| v.trim().parse().ok())
+        .context("child did not report its peak RSS")
+}
+
+fn lattice(nx: u32, ny: u32, nz: u32) -> Vec<String> {
+    // The block-settle lattice scaled in x and y; the domain and box follow.
+    let (lx, ly, lz) = (nx as f64 * 1e-3, ny as f64 * 1e-3, nz as f64 * 1e-3 + 10e-3);
+    vec![
+        format!("particles.0.count=[{nx},{ny},{nz}]"),
+        format!("domain.max=[{lx},{ly},{lz}]"),
+        format!("walls.0.max=[{lx},{ly},{lz}]"),
+    ]
+}
+
+pub(super) fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    let blocks = |b: [u32; 3]| format!("run.blocks=[{},{},{}]", b[0], b[1], b[2]);
+    let mut report = Vec::new();
+    eprintln!("timings ({} steps, best of {}):", args.steps, args.repeat);
+
+    let one = timed(&args, "32k, 1 block, 1 thread", &[blocks([1, 1, 1])], 1)?;
+    let b16 = timed(&args, "32k, 16 blocks, 1 thread", &[blocks([2, 2, 4])], 1)?;
+    let b64 = timed(&args, "32k, 64 blocks, 1 thread", &[blocks([4, 4, 4])], 1)?;
+    let t2 = timed(&args, "32k, 16 blocks, 2 threads", &[blocks([2, 2, 4])], 2)?;
+    report.push(format!(
+        "single thread, 1 block:            {:.3e} particle-steps/s",
+        one.rate
+    ));
+    report.push(format!(
+        "32k: 16 blocks / 1 block cost:     {:.3} (time ratio)",
+        one.rate / b16.rate
+    ));
+    report.push(format!(
+        "32k: 64 blocks / 1 block cost:     {:.3} (time ratio)",
+        one.rate / b64.rate
+    ));
+    report.push(format!(
+        "32k: 2 threads / 1 thread speed-up: {:.3} (16 blocks)",
+        t2.rate / b16.rate
+    ));
+    if !args.small {
+        let big = lattice(40, 40, 80);
+        let with = |b: [u32; 3]| {
+            let mut v = big.clone();
+            v.push(blocks(b));
+            v
+        };
+        let big1 = timed(&args, "128k, 1 block, 1 thread", &with([1, 1, 1]), 1)?;
+        let big16 = timed(&args, "128k, 16 blocks, 1 thread", &with([4, 4, 1]), 1)?;
+        let big16t2 = timed(&args, "128k, 16 blocks, 2 threads", &with([4, 4, 1]), 2)?;
+        report.push(format!(
+            "128k: 16 blocks / 1 block cost:    {:.3} (time ratio; target <= 1.10)",
+            big1.rate / big16.rate
+        ));
+        report.push(format!(
+            "128k: 2 threads / 1 thread:        {:.3} (target >= 1.8)",
+            big16t2.rate / big16.rate
+        ));
+        let small = lattice(20, 20, 20);
+        let mut small_sets = small.clone();
+        small_sets.push(blocks([1, 1, 1]));
+        let mut big_sets = big.clone();
+        big_sets.push(blocks([1, 1, 1]));
+        let rss_small = peak_rss(&args, &small_sets)?;
+        let rss_big = peak_rss(&args, &big_sets)?;
+        let per = (rss_big as f64 - rss_small as f64) / 120_000.0;
+        report.push(format!(
+            "memory: (peak RSS 128k - peak RSS 8k) / 120000 = {per:.0} bytes/particle (target <= 400; {} and {} bytes)",
+            rss_big, rss_small
+        ));
+    }
+    println!("grainflow bench: {}", args.scene.display());
+    for line in report {
+        println!("  {line}");
+    }
+    Ok(())
+}
+
+/// Peak resident set size of this process (bytes), from `/proc/self/status`.
+pub(super) fn own_peak_rss() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
