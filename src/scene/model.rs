@@ -45,6 +45,10 @@ impl InitialParticles {
     pub fn is_empty(&self) -> bool {
         self.id.is_empty()
     }
+    /// The largest radius (m), 0 when there is no particle.
+    pub fn max_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(0.0, f64::max)
+    }
 }
 
 /// How the time step was specified.
@@ -61,18 +65,39 @@ pub enum TimeStepSpec {
 pub struct TimeSpec {
     /// The step as the user gave it.
     pub dt: TimeStepSpec,
-    /// Number of steps to run (from `steps`, or `end / dt` rounded up).
+    /// Number of steps to run: from `steps`, or `end / dt` rounded up when `dt` is fixed.
+    /// `None` only when `end` is given with `dt_fraction`: the step count is then known once
+    /// the engine has computed the critical step, and [`Scene::resolve_steps`] fills it.
     pub steps: Option<u64>,
     /// End time (s), when given instead of `steps`.
     pub end: Option<f64>,
-    /// Run even if the step exceeds the critical step (`time.force = true`).
+    /// Run even if the step exceeds the critical step (`time.force = true`). The check itself
+    /// is the engine's, once it knows the critical step.
     pub force: bool,
+}
+
+impl TimeSpec {
+    /// The number of steps of length `dt` (s) that reach `end` (s): `end / dt` rounded up,
+    /// but a quotient within 1e-9 (relative) of a whole number counts as that number, so
+    /// `end = 0.01, dt = 5e-6` gives 2000 and not 2001. At least 1.
+    pub fn steps_for(end: f64, dt: f64) -> u64 {
+        let n = end / dt;
+        let r = n.round();
+        let steps = if (n - r).abs() <= 1e-9 * r.max(1.0) {
+            r
+        } else {
+            n.ceil()
+        };
+        // `as` saturates: an absurd end/dt gives u64::MAX rather than wrapping.
+        (steps as u64).max(1)
+    }
 }
 
 /// Neighbour-search settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NeighbourSpec {
-    /// Verlet skin (m); default 0.1 × the largest radius... see the scene docs.
+    /// Verlet skin (m); default 0.4 × the largest radius. Lists are rebuilt when a particle
+    /// may have moved half the skin since the last build.
     pub skin: f64,
     /// Check every list against brute force after each rebuild (slow; debugging).
     pub check: bool,
@@ -83,12 +108,24 @@ pub struct NeighbourSpec {
 pub struct OutputSpec {
     /// Output directory (relative paths are relative to the current directory).
     pub dir: PathBuf,
-    /// Write VTK frames every this many steps (0 = never).
-    pub vtk_every: u64,
-    /// Write a statistics row every this many steps (0 = never).
-    pub stats_every: u64,
+    /// Write VTK frames every this many steps (0 = never). The default, max(1, steps / 50),
+    /// depends on the step count: `None` means "default, not yet known" and happens only
+    /// when [`TimeSpec::steps`] is `None`; [`Scene::resolve_steps`] fills it.
+    pub vtk_every: Option<u64>,
+    /// Write a statistics row every this many steps (0 = never). Default max(1, steps / 100),
+    /// `None` until known, like [`OutputSpec::vtk_every`].
+    pub stats_every: Option<u64>,
     /// Write `final_state.csv` at the end.
     pub final_state: bool,
+}
+
+impl OutputSpec {
+    /// Fills the intervals left to their defaults, for a run of `steps` steps: VTK every
+    /// max(1, steps / 50), statistics every max(1, steps / 100).
+    pub fn fill_defaults(&mut self, steps: u64) {
+        self.vtk_every.get_or_insert((steps / 50).max(1));
+        self.stats_every.get_or_insert((steps / 100).max(1));
+    }
 }
 
 /// Decomposition into blocks.
@@ -114,11 +151,12 @@ pub struct RunSpec {
 /// Run-time divergence detection thresholds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DivergenceSpec {
-    /// Largest allowed overlap as a fraction of the smaller radius of a contact (default
-    /// 0.25 — …); beyond it the run stops.
+    /// Largest allowed overlap as a fraction of the smaller radius of a contact, in (0, 1)
+    /// (default 0.25: real contacts stay below a few per cent, so a quarter of a radius
+    /// means the step is too large or the stiffness too low); beyond it the run stops.
     pub max_overlap_ratio: f64,
-    /// The run stops when the kinetic energy exceeds this factor times the initial total
-    /// mechanical energy budget (default 10).
+    /// The run stops when the kinetic energy exceeds this factor (> 1) times the initial
+    /// total mechanical energy budget (default 10).
     pub energy_growth: f64,
 }
 
@@ -151,4 +189,22 @@ pub struct Scene {
     pub run: RunSpec,
     /// Divergence detection.
     pub divergence: DivergenceSpec,
+}
+
+impl Scene {
+    /// Fixes the step count once the time step `dt` (s) is known and returns it: `steps` if
+    /// the scene gave it, else `end / dt` rounded up ([`TimeSpec::steps_for`]). Also fills
+    /// the output intervals left to their defaults. The engine calls this after computing
+    /// the critical step for `dt_fraction` scenes; for other scenes it changes nothing.
+    pub fn resolve_steps(&mut self, dt: f64) -> u64 {
+        let steps = match (self.time.steps, self.time.end) {
+            (Some(n), _) => n,
+            (None, Some(end)) => TimeSpec::steps_for(end, dt),
+            // Validation guarantees steps or end; a hand-built scene without either runs 1.
+            (None, None) => 1,
+        };
+        self.time.steps = Some(steps);
+        self.output.fill_defaults(steps);
+        steps
+    }
 }

@@ -1,0 +1,228 @@
+//! Validation of the numerical and run sections of a scene: `[time]`, `[neighbour]`,
+//! `[output]`, `[run]` (including the check that explicit blocks are wider than the halo)
+//! and `[divergence]`.
+
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+
+use super::errors::fmt_len;
+use super::model::{
+    BlocksSpec, DivergenceSpec, NeighbourSpec, OutputSpec, RunSpec, TimeSpec, TimeStepSpec,
+};
+use super::raw::Tab;
+use super::validate::{axis_name, section};
+use super::SceneError;
+
+/// `[time]`.
+pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
+    let t = root
+        .req(
+            "time",
+            ": add [time] with steps = N (or end = seconds); the step defaults to 0.2 of the critical step",
+        )?
+        .table()?;
+    t.check_keys(&["dt", "dt_fraction", "steps", "end", "force"])?;
+    let dt = match (t.get("dt"), t.get("dt_fraction")) {
+        (Some(_), Some(_)) => {
+            return Err(t.rule("give dt (seconds) or dt_fraction (of the critical step), not both"))
+        }
+        (Some(f), None) => TimeStepSpec::Fixed(f.f64_where(|v| v > 0.0, "must be > 0 (s)")?),
+        (None, Some(f)) => TimeStepSpec::FractionOfCritical(f.f64_where(
+            |v| v > 0.0 && v <= 1.0,
+            "must be in (0, 1] (fraction of the critical step)",
+        )?),
+        (None, None) => TimeStepSpec::FractionOfCritical(0.2),
+    };
+    let (steps, end) = match (t.get("steps"), t.get("end")) {
+        (Some(_), Some(_)) => return Err(t.rule("give steps or end, not both")),
+        (Some(f), None) => {
+            let n = f.u64()?;
+            if n == 0 {
+                return Err(f.invalid("must be > 0"));
+            }
+            (Some(n), None)
+        }
+        (None, Some(f)) => {
+            let end = f.f64_where(|v| v > 0.0, "must be > 0 (s)")?;
+            let steps = match dt {
+                TimeStepSpec::Fixed(dt) => Some(TimeSpec::steps_for(end, dt)),
+                TimeStepSpec::FractionOfCritical(_) => None,
+            };
+            (steps, Some(end))
+        }
+        (None, None) => {
+            return Err(t.missing(
+                "steps",
+                ": give the number of steps (steps = N) or the end time in seconds (end = T)",
+            ))
+        }
+    };
+    Ok(TimeSpec {
+        dt,
+        steps,
+        end,
+        force: t.bool_or("force", false)?,
+    })
+}
+
+/// `[neighbour]`; the skin defaults to 0.4 × the largest radius.
+pub(crate) fn neighbour(root: &Tab<'_>, r_max: f64) -> Result<NeighbourSpec, SceneError> {
+    let n = section(root, "neighbour")?;
+    let Some(n) = n else {
+        return Ok(NeighbourSpec {
+            skin: 0.4 * r_max,
+            check: false,
+        });
+    };
+    n.check_keys(&["skin", "check"])?;
+    Ok(NeighbourSpec {
+        skin: n.num("skin", Some(0.4 * r_max), |v| v > 0.0, "must be > 0 (m)")?,
+        check: n.bool_or("check", false)?,
+    })
+}
+
+/// `[output]`; `steps` (when known) sets the default intervals.
+pub(crate) fn output(
+    root: &Tab<'_>,
+    source: &Path,
+    steps: Option<u64>,
+) -> Result<OutputSpec, SceneError> {
+    let o = section(root, "output")?;
+    if let Some(o) = &o {
+        o.check_keys(&["dir", "vtk_every", "stats_every", "final_state"])?;
+    }
+    let get = |k: &str| o.as_ref().and_then(|o| o.get(k));
+    let dir = match get("dir") {
+        Some(d) => {
+            let s = d.str()?;
+            if s.is_empty() {
+                return Err(d.invalid("must not be empty"));
+            }
+            PathBuf::from(s)
+        }
+        None => {
+            let stem = source
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scene".into());
+            PathBuf::from("out").join(stem)
+        }
+    };
+    let every = |k: &str| get(k).map(|f| f.u64()).transpose();
+    let mut out = OutputSpec {
+        dir,
+        vtk_every: every("vtk_every")?,
+        stats_every: every("stats_every")?,
+        final_state: match get("final_state") {
+            Some(f) => f.bool()?,
+            None => true,
+        },
+    };
+    if let Some(steps) = steps {
+        out.fill_defaults(steps);
+    }
+    Ok(out)
+}
+
+/// `[run]`.
+pub(crate) fn run(root: &Tab<'_>) -> Result<RunSpec, SceneError> {
+    let r = section(root, "run")?;
+    let Some(r) = r else {
+        return Ok(RunSpec {
+            blocks: BlocksSpec::Auto,
+            threads: 0,
+            seed: 0,
+        });
+    };
+    r.check_keys(&["blocks", "threads", "seed"])?;
+    let blocks = match r.get("blocks") {
+        None => BlocksSpec::Auto,
+        Some(f) if f.str().is_ok() => {
+            f.choice(&["auto"])?;
+            BlocksSpec::Auto
+        }
+        Some(f) => {
+            let b = f
+                .u64x3()
+                .map_err(|_| f.invalid("expected \"auto\" or [bx, by, bz] with each ≥ 1"))?;
+            let mut g = [0u32; 3];
+            for (o, v) in g.iter_mut().zip(b) {
+                *o = u32::try_from(v)
+                    .ok()
+                    .filter(|&v| v >= 1)
+                    .ok_or_else(|| f.invalid("expected \"auto\" or [bx, by, bz] with each ≥ 1"))?;
+            }
+            BlocksSpec::Grid(g)
+        }
+    };
+    let threads = match r.get("threads") {
+        Some(f) => usize::try_from(f.u64()?).map_err(|_| f.invalid("too large"))?,
+        None => 0,
+    };
+    let seed = match r.get("seed") {
+        Some(f) => f.u64()?,
+        None => 0,
+    };
+    Ok(RunSpec {
+        blocks,
+        threads,
+        seed,
+    })
+}
+
+/// With explicit blocks, every block must be at least the halo width (2 × largest radius +
+/// skin) wide along each axis, or a ghost could come from beyond the nearest neighbour.
+pub(crate) fn check_blocks(
+    root: &Tab<'_>,
+    run: &RunSpec,
+    domain: (DVec3, DVec3),
+    r_max: f64,
+    skin: f64,
+) -> Result<(), SceneError> {
+    let BlocksSpec::Grid(b) = run.blocks else {
+        return Ok(());
+    };
+    let halo = 2.0 * r_max + skin;
+    for (a, &count) in b.iter().enumerate() {
+        let len = domain.1[a] - domain.0[a];
+        let width = len / f64::from(count);
+        if width < halo {
+            let most = ((len / halo).floor() as u64).max(1);
+            let reason = format!(
+                "make blocks {} wide along {}, narrower than the halo width {} (2 × largest radius + skin): use at most {most} blocks along {}",
+                fmt_len(width),
+                axis_name(a),
+                fmt_len(halo),
+                axis_name(a),
+            );
+            let f = section(root, "run")?.and_then(|r| r.get("blocks"));
+            return Err(match f {
+                Some(f) => f.invalid(reason),
+                None => root.rule(reason),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `[divergence]`.
+pub(crate) fn divergence(root: &Tab<'_>) -> Result<DivergenceSpec, SceneError> {
+    let d = section(root, "divergence")?;
+    let Some(d) = d else {
+        return Ok(DivergenceSpec {
+            max_overlap_ratio: 0.25,
+            energy_growth: 10.0,
+        });
+    };
+    d.check_keys(&["max_overlap_ratio", "energy_growth"])?;
+    Ok(DivergenceSpec {
+        max_overlap_ratio: d.num(
+            "max_overlap_ratio",
+            Some(0.25),
+            |v| v > 0.0 && v < 1.0,
+            "must be in (0, 1)",
+        )?,
+        energy_growth: d.num("energy_growth", Some(10.0), |v| v > 1.0, "must be > 1")?,
+    })
+}

@@ -1,0 +1,312 @@
+//! Validation of the physical sections of a scene: `[domain]`, `[materials.NAME]`,
+//! `[contact]` and `[[walls]]`. Each function reads one section from the raw tree, checks
+//! every value against its allowed range and fills the defaults.
+
+use glam::DVec3;
+
+use super::model::Material;
+use super::raw::{Field, Tab};
+use super::SceneError;
+use crate::physics::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
+use crate::walls::{WallMotion, WallShape, WallSpec};
+
+/// Top-level sections.
+pub(crate) const SECTIONS: &[&str] = &[
+    "domain",
+    "materials",
+    "contact",
+    "walls",
+    "particles",
+    "time",
+    "neighbour",
+    "output",
+    "run",
+    "divergence",
+];
+
+/// An optional sub-table (absent → `None`).
+pub(crate) fn section<'a>(root: &Tab<'a>, key: &str) -> Result<Option<Tab<'a>>, SceneError> {
+    root.get(key).map(|f| f.table()).transpose()
+}
+
+/// `[domain]`: lower corner, upper corner, gravity.
+pub(crate) fn domain(root: &Tab<'_>) -> Result<(DVec3, DVec3, DVec3), SceneError> {
+    let d = root
+        .req(
+            "domain",
+            ": add [domain] with min = [x, y, z] and max = [x, y, z] in metres",
+        )?
+        .table()?;
+    d.check_keys(&["min", "max", "gravity"])?;
+    let min = d.req("min", ": lower corner [x, y, z] in m")?.vec3()?;
+    let max_f = d.req("max", ": upper corner [x, y, z] in m")?;
+    let max = max_f.vec3()?;
+    if let Some(axis) = (0..3).find(|&i| max[i] <= min[i]) {
+        return Err(max_f.invalid(format!(
+            "must exceed domain.min = [{}, {}, {}] along {}",
+            min.x,
+            min.y,
+            min.z,
+            axis_name(axis)
+        )));
+    }
+    let gravity = match d.get("gravity") {
+        Some(g) => g.vec3()?,
+        None => DVec3::new(0.0, 0.0, -9.81),
+    };
+    Ok((min, max, gravity))
+}
+
+/// `x`, `y` or `z`.
+pub(crate) fn axis_name(i: usize) -> &'static str {
+    ["x", "y", "z"].get(i).copied().unwrap_or("?")
+}
+
+const MATERIAL_KEYS: &[&str] = &[
+    "density",
+    "young",
+    "poisson",
+    "restitution",
+    "friction",
+    "rolling_friction",
+    "kn",
+    "kt",
+    "tangential_damping_ratio",
+];
+
+/// `[materials.NAME]`, in file order.
+pub(crate) fn materials(root: &Tab<'_>) -> Result<Vec<Material>, SceneError> {
+    let all = root
+        .req(
+            "materials",
+            ": add at least one [materials.NAME] table with density = … (kg/m³)",
+        )?
+        .table()?;
+    let mut out = Vec::new();
+    for (name, f) in all.fields() {
+        let t = f.table()?;
+        t.check_keys(MATERIAL_KEYS)?;
+        let d = MaterialProps::default();
+        let kn = t.num("kn", Some(d.kn), |v| v > 0.0, "must be > 0 (N/m)")?;
+        let props = MaterialProps {
+            density: t.num("density", None, |v| v > 0.0, "must be > 0 (kg/m³)")?,
+            young: t.num("young", Some(d.young), |v| v > 0.0, "must be > 0 (Pa)")?,
+            poisson: t.num(
+                "poisson",
+                Some(d.poisson),
+                |v| v > -1.0 && v < 0.5,
+                "must be in (-1, 0.5)",
+            )?,
+            restitution: t.num(
+                "restitution",
+                Some(d.restitution),
+                |v| v > 0.0 && v <= 1.0,
+                "must be in (0, 1]",
+            )?,
+            friction: t.num("friction", Some(d.friction), |v| v >= 0.0, "must be ≥ 0")?,
+            rolling_friction: t.num(
+                "rolling_friction",
+                Some(d.rolling_friction),
+                |v| v >= 0.0,
+                "must be ≥ 0",
+            )?,
+            kn,
+            kt: t.num("kt", Some(kn * 2.0 / 7.0), |v| v > 0.0, "must be > 0 (N/m)")?,
+            tangential_damping_ratio: t.num(
+                "tangential_damping_ratio",
+                Some(d.tangential_damping_ratio),
+                |v| (0.0..=1.0).contains(&v),
+                "must be in [0, 1]",
+            )?,
+        };
+        out.push(Material {
+            name: name.to_string(),
+            props,
+        });
+    }
+    if out.is_empty() {
+        return Err(all.rule("no material defined: add a [materials.NAME] table with density = …"));
+    }
+    if out.len() > usize::from(u16::MAX) {
+        return Err(all.rule(format!(
+            "{} materials: at most {} are supported",
+            out.len(),
+            u16::MAX
+        )));
+    }
+    Ok(out)
+}
+
+/// Resolves a `material = "NAME"` key of `t`; absent is allowed only when there is exactly
+/// one material.
+pub(crate) fn material_ref(t: &Tab<'_>, mats: &[Material]) -> Result<u16, SceneError> {
+    let names = || {
+        mats.iter()
+            .map(|m| format!("\"{}\"", m.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let Some(f) = t.get("material") else {
+        if mats.len() == 1 {
+            return Ok(0);
+        }
+        return Err(t.missing(
+            "material",
+            &format!(": the scene has several materials ({})", names()),
+        ));
+    };
+    material_index(&f, mats).ok_or_else(|| {
+        let hint = f
+            .str()
+            .ok()
+            .and_then(|s| super::errors::closest(s, mats.iter().map(|m| m.name.as_str())))
+            .map(|c| format!(" (did you mean \"{c}\"?)"))
+            .unwrap_or_default();
+        match f.str() {
+            Ok(_) => f.invalid(format!("no such material; defined: {}{hint}", names())),
+            Err(e) => e,
+        }
+    })
+}
+
+/// The index of the material named by `f`, if it is a string naming one.
+pub(crate) fn material_index(f: &Field<'_>, mats: &[Material]) -> Option<u16> {
+    let s = f.str().ok()?;
+    mats.iter()
+        .position(|m| m.name == s)
+        .and_then(|i| u16::try_from(i).ok())
+}
+
+/// `[contact]`: the sub-model choice, resolving `auto`.
+pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, SceneError> {
+    let c = section(root, "contact")?;
+    if let Some(c) = &c {
+        c.check_keys(&["normal", "tangential", "rolling"])?;
+    }
+    let pick = |key: &str, allowed: &[&str]| -> Result<String, SceneError> {
+        match c.as_ref().and_then(|c| c.get(key)) {
+            Some(f) => f.choice(allowed).map(str::to_string),
+            None => Ok(allowed[0].to_string()),
+        }
+    };
+    let normal = match pick("normal", &["hooke", "hertz"])?.as_str() {
+        "hertz" => NormalModel::Hertz,
+        _ => NormalModel::Hooke,
+    };
+    let any_friction = mats.iter().any(|m| m.props.friction > 0.0);
+    let tangential = match pick("tangential", &["auto", "history", "none"])?.as_str() {
+        "history" => TangentialModel::History,
+        "none" => TangentialModel::None,
+        _ if any_friction => TangentialModel::History,
+        _ => TangentialModel::None,
+    };
+    let any_rolling = mats.iter().any(|m| m.props.rolling_friction > 0.0);
+    let rolling = match pick("rolling", &["auto", "none", "constant", "epsd"])?.as_str() {
+        "constant" => RollingModel::ConstantTorque,
+        "epsd" => RollingModel::ElasticPlastic,
+        "none" => RollingModel::None,
+        _ if any_rolling => RollingModel::ConstantTorque,
+        _ => RollingModel::None,
+    };
+    Ok(ModelSpec {
+        normal,
+        tangential,
+        rolling,
+    })
+}
+
+const WALL_KEYS: &[&str] = &[
+    "type", "name", "material", "point", "normal", "min", "max", "velocity", "rotate",
+];
+
+/// `[[walls]]`.
+pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, SceneError> {
+    let Some(f) = root.get("walls") else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for (i, w) in f.array()?.into_iter().enumerate() {
+        let t = w.table()?;
+        t.check_keys(WALL_KEYS)?;
+        let ty = t
+            .req("type", ": \"plane\" (point, normal) or \"box\" (min, max)")?
+            .choice(&["plane", "box"])?;
+        let (shape, own): (WallShape, &[&str]) = if ty == "plane" {
+            let point = t
+                .req("point", ": a point on the plane [x, y, z] in m")?
+                .vec3()?;
+            let nf = t.req(
+                "normal",
+                ": normal [x, y, z] pointing towards the particles",
+            )?;
+            let normal = unit(&nf)?;
+            (WallShape::Plane { point, normal }, &["point", "normal"])
+        } else {
+            let min = t.req("min", ": lower corner [x, y, z] in m")?.vec3()?;
+            let mf = t.req("max", ": upper corner [x, y, z] in m")?;
+            let max = mf.vec3()?;
+            if let Some(a) = (0..3).find(|&a| max[a] <= min[a]) {
+                return Err(mf.invalid(format!(
+                    "must exceed {}.min along {}",
+                    t.path,
+                    axis_name(a)
+                )));
+            }
+            (WallShape::Box { min, max }, &["min", "max"])
+        };
+        for geometric in ["point", "normal", "min", "max"] {
+            if !own.contains(&geometric) {
+                if let Some(g) = t.get(geometric) {
+                    return Err(g.invalid(format!(
+                        "not used by {ty} walls (they take {})",
+                        own.join(", ")
+                    )));
+                }
+            }
+        }
+        let material = material_ref(&t, mats)?;
+        let name = match t.get("name") {
+            Some(n) => n.str()?.to_string(),
+            None => format!("wall{i}"),
+        };
+        let motion = match (t.get("velocity"), t.get("rotate")) {
+            (Some(_), Some(_)) => {
+                return Err(t.rule("give velocity (translation) or rotate, not both"))
+            }
+            (Some(v), None) => WallMotion::Translate {
+                velocity: v.vec3()?,
+            },
+            (None, Some(r)) => {
+                let r = r.table()?;
+                r.check_keys(&["origin", "axis", "omega"])?;
+                WallMotion::Rotate {
+                    origin: r
+                        .req("origin", ": a point on the axis [x, y, z] in m")?
+                        .vec3()?,
+                    axis: unit(&r.req("axis", ": axis direction [x, y, z]")?)?,
+                    omega: r.num("omega", None, |_| true, "")?,
+                }
+            }
+            (None, None) => WallMotion::Fixed,
+        };
+        out.push(WallSpec {
+            name,
+            shape,
+            material,
+            motion,
+        });
+    }
+    Ok(out)
+}
+
+/// A direction, normalised; the zero vector is an error.
+fn unit(f: &Field<'_>) -> Result<DVec3, SceneError> {
+    let v = f.vec3()?;
+    let m = v.abs().max_element();
+    if m > 0.0 {
+        let w = v / m;
+        Ok(w / w.length())
+    } else {
+        Err(f.invalid("must be a non-zero vector (its direction is used)"))
+    }
+}
