@@ -88,7 +88,12 @@ fn bits(s: &FinalState) -> Vec<(u64, [u64; 9])> {
 fn assert_all_equal(text: &str) {
     let (reference, _) = run(text, [1, 1, 1], 1);
     assert_eq!(reference.len(), 600);
-    for (blocks, threads) in [([2, 2, 2], 1), ([2, 2, 2], 2), ([3, 2, 4], 1), ([3, 2, 4], 2)] {
+    for (blocks, threads) in [
+        ([2, 2, 2], 1),
+        ([2, 2, 2], 2),
+        ([3, 2, 4], 1),
+        ([3, 2, 4], 2),
+    ] {
         let (got, handoffs) = run(text, blocks, threads);
         assert!(
             handoffs > 100,

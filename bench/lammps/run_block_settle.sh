@@ -6,7 +6,9 @@
 #   e.g.      bench/lammps/run_block_settle.sh 40 40 80 2000
 #             bench/lammps/run_block_settle.sh 20 20 80 2000 -var dumpend 1
 # Env: LAMMPS_BIN  (override binary), LAMMPS_OUT (work dir for log/dumps;
-#      default: a fresh mktemp dir, printed on stderr).
+#      default: a fresh mktemp dir, printed on stderr),
+#      LAMMPS_ATOMS=data|lattice (default data if python3 exists: positions from
+#      make_block_data.py as exact decimals; lattice: LAMMPS create_atoms, <=1 ulp off).
 # Runs single-threaded, single process (no mpirun), and prints one summary line:
 #   lammps: particles=N steps=S loop_seconds=T particle_steps_per_s=P ke_trans=.. ke_rot=.. com_z=..
 set -euo pipefail
@@ -38,9 +40,20 @@ mkdir -p "$out"
 log="$out/log.lammps"
 echo "# lammps binary: $lmp_bin; log: $log" >&2
 
+atoms_mode="${LAMMPS_ATOMS:-}"
+if [ -z "$atoms_mode" ]; then
+  if command -v python3 >/dev/null 2>&1; then atoms_mode=data; else atoms_mode=lattice; fi
+fi
+data_args=()
+if [ "$atoms_mode" = data ]; then
+  python3 "$here/make_block_data.py" "$nx" "$ny" "$nz" "$out/block.data"
+  data_args=(-var usedata 1 -var data "$out/block.data")
+fi
+echo "# atoms from: $atoms_mode" >&2
+
 export OMP_NUM_THREADS=1
 ( cd "$out" && "$lmp_bin" -in "$input" -log "$log" -screen none -nocite \
-    -var nx "$nx" -var ny "$ny" -var nz "$nz" -var steps "$steps" "$@" ) || {
+    -var nx "$nx" -var ny "$ny" -var nz "$nz" -var steps "$steps" "${data_args[@]}" "$@" ) || {
   echo "error: lmp failed (exit $?); tail of $log:" >&2; tail -n 20 "$log" >&2; exit 1; }
 
 # "Loop time of 1.234 on 1 procs for 2000 steps with 32000 atoms"

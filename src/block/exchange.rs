@@ -12,7 +12,9 @@
 //! arrival), and kept by the old owner itself as a ghost of its own (`departed`) for that one
 //! step; from step n+2 its new owner includes it in its own ghost sets.
 
-use super::{Block, BlockError, GhostPayload, GhostSet, HaloMsg, PairHistory, SendList, WallHistory};
+use super::{
+    Block, BlockError, GhostPayload, GhostSet, HaloMsg, PairHistory, SendList, WallHistory,
+};
 use crate::neighbour::CellGrid;
 use crate::physics::ContactLaw;
 use grainflow_runtime::Outbox;
@@ -28,7 +30,8 @@ impl<L: ContactLaw> Block<L> {
         let half = 0.5 * self.params.skin;
         let limit = half * half;
         let n_owned = self.p.n_owned;
-        let needed = (0..n_owned).any(|i| (self.p.x[i] - self.p.x_exch[i]).length_squared() > limit);
+        let needed =
+            (0..n_owned).any(|i| (self.p.x[i] - self.p.x_exch[i]).length_squared() > limit);
         if !needed {
             return Ok(None);
         }

@@ -183,7 +183,10 @@ mod tests {
             let o = g.owner_of(p);
             assert_eq!(g.region(o).distance_squared(p), 0.0, "{p:?} owner {o}");
         }
-        assert_eq!(g.owner_of(DVec3::new(f64::NAN, 0.5, 0.5)), g.id_of([0, 0, 0]));
+        assert_eq!(
+            g.owner_of(DVec3::new(f64::NAN, 0.5, 0.5)),
+            g.id_of([0, 0, 0])
+        );
     }
 
     #[test]

@@ -67,7 +67,10 @@ impl<L: ContactLaw> Block<L> {
                 ),
             ));
         }
-        let own_section = self.ghost_sections.last().is_some_and(|s| s.from == self.id);
+        let own_section = self
+            .ghost_sections
+            .last()
+            .is_some_and(|s| s.from == self.id);
         if !inbox.iter().any(|(_, m)| m.is_structural())
             && self.departed.id.is_empty()
             && !own_section

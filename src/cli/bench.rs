@@ -37,7 +37,12 @@ struct Timing {
     rate: f64,
 }
 
-fn timed(args: &BenchArgs, label: &str, extra: &[String], threads: usize) -> anyhow::Result<Timing> {
+fn timed(
+    args: &BenchArgs,
+    label: &str,
+    extra: &[String],
+    threads: usize,
+) -> anyhow::Result<Timing> {
     let mut sets = args.overrides.clone();
     sets.push(format!("time.steps={}", args.steps));
     sets.extend_from_slice(extra);
@@ -71,9 +76,13 @@ fn timed(args: &BenchArgs, label: &str, extra: &[String], threads: usize) -> any
 fn peak_rss(args: &BenchArgs, extra: &[String]) -> anyhow::Result<u64> {
     let exe = std::env::current_exe().context("cannot find the grainflow executable")?;
     let mut cmd = Command::new(exe);
-    cmd.arg("run")
-        .arg(&args.scene)
-        .args(["--quiet", "--no-output", "--threads", "1", "--report-peak-rss"]);
+    cmd.arg("run").arg(&args.scene).args([
+        "--quiet",
+        "--no-output",
+        "--threads",
+        "1",
+        "--report-peak-rss",
+    ]);
     for s in args.overrides.iter().chain(extra) {
         cmd.arg("--set").arg(s);
     }

@@ -38,9 +38,8 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
         progress: !args.quiet,
         write_output: !args.no_output,
     };
-    let s = sim::run(&scene, &opts).map_err(|e| {
-        anyhow::anyhow!("{}: {e}", args.scene.scene.display())
-    })?;
+    let s = sim::run(&scene, &opts)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.scene.display()))?;
     let wall = s.wall.as_secs_f64();
     println!(
         "{}: {} particles, {} steps of {:.4e} s ({}), blocks {:?} on {} thread(s)",

@@ -141,7 +141,11 @@ mod tests {
         let x: Vec<DVec3> = (0..500)
             .map(|i| {
                 let f = i as f64;
-                DVec3::new((f * 0.37).sin(), (f * 0.11).cos() * 2.0, (f * 0.05).sin() * 3.0)
+                DVec3::new(
+                    (f * 0.37).sin(),
+                    (f * 0.11).cos() * 2.0,
+                    (f * 0.05).sin() * 3.0,
+                )
             })
             .collect();
         let g = CellGrid::build(&x, 0.3, 1 << 20);

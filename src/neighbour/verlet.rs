@@ -187,7 +187,11 @@ mod tests {
                     let k = (e >> 1) as usize;
                     let (a, b) = (list.a[k] as usize, list.b[k] as usize);
                     assert!(a == i || b == i);
-                    if e & 1 == 0 { id[b] } else { id[a] }
+                    if e & 1 == 0 {
+                        id[b]
+                    } else {
+                        id[a]
+                    }
                 })
                 .collect();
             assert!(partners.windows(2).all(|w| w[0] < w[1]));

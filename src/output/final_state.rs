@@ -118,7 +118,10 @@ mod tests {
         assert_eq!(r.id, s.id);
         for k in 0..s.len() {
             for (a, b) in [(r.x[k], s.x[k]), (r.v[k], s.v[k]), (r.omega[k], s.omega[k])] {
-                assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
+                assert_eq!(
+                    a.to_array().map(f64::to_bits),
+                    b.to_array().map(f64::to_bits)
+                );
             }
         }
     }

@@ -110,7 +110,11 @@ pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()
             name: "id",
             ty: "Int64",
             components: 1,
-            bytes: frame.id.iter().flat_map(|&i| (i as i64).to_le_bytes()).collect(),
+            bytes: frame
+                .id
+                .iter()
+                .flat_map(|&i| (i as i64).to_le_bytes())
+                .collect(),
         },
         Array {
             name: "radius",
@@ -179,7 +183,10 @@ pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()
     writeln!(w, "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">")?;
     writeln!(w, "  <PolyData>")?;
     writeln!(w, "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">")?;
-    writeln!(w, "      <PointData Scalars=\"radius\" Vectors=\"velocity\">")?;
+    writeln!(
+        w,
+        "      <PointData Scalars=\"radius\" Vectors=\"velocity\">"
+    )?;
     for a in &point_data {
         decl(&mut w, a, "        ")?;
     }
@@ -195,10 +202,7 @@ pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()
     writeln!(w, "  </PolyData>")?;
     writeln!(w, "  <AppendedData encoding=\"raw\">")?;
     write!(w, "   _")?;
-    for a in point_data
-        .iter()
-        .chain([&points, &connectivity, &offsets])
-    {
+    for a in point_data.iter().chain([&points, &connectivity, &offsets]) {
         w.write_all(&(a.bytes.len() as u64).to_le_bytes())?;
         w.write_all(&a.bytes)?;
     }
@@ -233,10 +237,27 @@ mod tests {
         // prefix matches the declared type and count.
         let mut declared = 0;
         for line in text.lines().filter(|l| l.contains("format=\"appended\"")) {
-            let off: usize = line.split("offset=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap();
-            let comps: usize = line.split("NumberOfComponents=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap();
+            let off: usize = line
+                .split("offset=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            let comps: usize = line
+                .split("NumberOfComponents=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
             let width = if line.contains("Int32") { 4 } else { 8 };
-            let len = u64::from_le_bytes(bytes[start + off..start + off + 8].try_into().unwrap()) as usize;
+            let len = u64::from_le_bytes(bytes[start + off..start + off + 8].try_into().unwrap())
+                as usize;
             assert_eq!(len, 2 * comps * width, "{line}");
             declared += 1;
         }

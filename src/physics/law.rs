@@ -74,9 +74,19 @@ pub struct ContactForce {
 ///
 /// A law is plain data (its coefficient tables) and serialisable, so a block carries it when
 /// it migrates.
-pub trait ContactLaw: Send + Sync + Clone + std::fmt::Debug + Serialize + DeserializeOwned + 'static {
+pub trait ContactLaw:
+    Send + Sync + Clone + std::fmt::Debug + Serialize + DeserializeOwned + 'static
+{
     /// Per-contact history; `Default` is a fresh contact.
-    type History: Copy + Default + PartialEq + std::fmt::Debug + Serialize + DeserializeOwned + Send + Sync + 'static;
+    type History: Copy
+        + Default
+        + PartialEq
+        + std::fmt::Debug
+        + Serialize
+        + DeserializeOwned
+        + Send
+        + Sync
+        + 'static;
     /// Whether contacts produce torques (tangential or rolling terms present); when false the
     /// kernel skips rotation entirely.
     const ROTATES: bool;

@@ -243,10 +243,10 @@ fn run_with_law<L: ContactLaw>(
     let (stats, vtk) = if opts.write_output {
         std::fs::create_dir_all(&out_dir).map_err(io_err(&out_dir))?;
         let stats = StatsWriter::create(&stats_path).map_err(io_err(&stats_path))?;
-        let name = scene
-            .source
-            .file_stem()
-            .map_or_else(|| "grainflow".to_string(), |s| s.to_string_lossy().into_owned());
+        let name = scene.source.file_stem().map_or_else(
+            || "grainflow".to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
         let vtk = VtkSeries::new(&out_dir, &name).map_err(io_err(&out_dir))?;
         (Some(stats), Some(vtk))
     } else {

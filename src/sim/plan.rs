@@ -68,7 +68,11 @@ pub fn auto_blocks(extent: DVec3, halo: f64, threads: usize) -> [u32; 3] {
                 if n > hi {
                     break;
                 }
-                let size = [extent.x / bx as f64, extent.y / by as f64, extent.z / bz as f64];
+                let size = [
+                    extent.x / bx as f64,
+                    extent.y / by as f64,
+                    extent.z / bz as f64,
+                ];
                 let big = size.iter().cloned().fold(0.0, f64::max);
                 let small = size.iter().cloned().fold(f64::INFINITY, f64::min);
                 // Prefer counts in range, near the target, then cubic blocks.
@@ -110,7 +114,7 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
     }
     let steps = match (scene.time.steps, scene.time.end) {
         (Some(s), _) => s,
-        (None, Some(end)) => (end / dt).ceil() as u64,
+        (None, Some(end)) => crate::scene::TimeSpec::steps_for(end, dt),
         (None, None) => return Err(SimError::NoDuration),
     };
     let max_radius = scene.particles.radius.iter().cloned().fold(0.0, f64::max);
@@ -132,17 +136,10 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
             });
         }
     }
-    let default_every = |n: u64| (steps / n).max(1);
-    let vtk_every = if scene.output.vtk_every == u64::MAX {
-        default_every(50)
-    } else {
-        scene.output.vtk_every
-    };
-    let stats_every = if scene.output.stats_every == u64::MAX {
-        default_every(100)
-    } else {
-        scene.output.stats_every
-    };
+    let mut output = scene.output.clone();
+    output.fill_defaults(steps);
+    let vtk_every = output.vtk_every.unwrap_or(0);
+    let stats_every = output.stats_every.unwrap_or(0);
     Ok(Plan {
         dt,
         critical,
