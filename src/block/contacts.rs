@@ -20,10 +20,31 @@ pub struct ContactSummary {
     pub max_overlap_ratio: f64,
 }
 
+/// `s[i]` without a bounds check.
+///
+/// The hot loops index particle arrays by the pair list's local indices. Those are checked
+/// once per step instead of per access: [`Block::compute_forces`] verifies that the lists
+/// were built for the current particle count (every layout change forces a rebuild), and the
+/// list builder only produces indices below that count.
+#[inline(always)]
+pub(crate) fn at<T: Copy>(s: &[T], i: usize) -> T {
+    debug_assert!(i < s.len());
+    // SAFETY: callers guarantee `i < s.len()` (see above).
+    unsafe { *s.get_unchecked(i) }
+}
+
 impl<L: ContactLaw> Block<L> {
     /// Computes all contact forces of step `step` into the scratch arrays.
     pub(crate) fn compute_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
         let n_pairs = self.pairs.len();
+        if self.lists_built_for != self.p.len() || self.pair_history.len() != n_pairs {
+            return Err(BlockError::BadMessage {
+                block: self.id,
+                step,
+                from: self.id,
+                detail: "neighbour lists out of date (internal error)".into(),
+            });
+        }
         let s = &mut self.scratch;
         s.force.resize(n_pairs, DVec3::ZERO);
         s.active.resize(n_pairs, false);
@@ -45,16 +66,22 @@ impl<L: ContactLaw> Block<L> {
         let law = &self.law;
         let mut summary = ContactSummary::default();
         let mut worst = (0.0f64, 0usize);
+        let (pa, pb) = (&self.pairs.a[..n_pairs], &self.pairs.b[..n_pairs]);
+        let hist = &mut self.pair_history[..n_pairs];
+        let (force, active) = (&mut s.force[..n_pairs], &mut s.active[..n_pairs]);
+        let lever = &mut s.lever[..if L::ROTATES { n_pairs } else { 0 }];
+        let rolling = &mut s.rolling[..if L::ROLLS { n_pairs } else { 0 }];
         for k in 0..n_pairs {
-            let a = self.pairs.a[k] as usize;
-            let b = self.pairs.b[k] as usize;
-            let d = x[a] - x[b];
+            let a = pa[k] as usize;
+            let b = pb[k] as usize;
+            let d = at(x, a) - at(x, b);
             let dist2 = d.dot(d);
-            let rsum = r[a] + r[b];
+            let (ra, rb) = (at(r, a), at(r, b));
+            let rsum = ra + rb;
             if dist2 >= rsum * rsum {
-                s.active[k] = false;
+                active[k] = false;
                 if L::HAS_HISTORY {
-                    self.pair_history[k] = L::History::default();
+                    hist[k] = L::History::default();
                 }
                 continue;
             }
@@ -68,7 +95,7 @@ impl<L: ContactLaw> Block<L> {
                 });
             }
             let overlap = rsum - dist;
-            let ratio = overlap / r[a].min(r[b]);
+            let ratio = overlap / ra.min(rb);
             if ratio > worst.0 {
                 worst = (ratio, k);
             }
@@ -79,25 +106,29 @@ impl<L: ContactLaw> Block<L> {
                 n: d / dist,
                 overlap,
                 distance: dist,
-                r_eff: r[a] * r[b] / rsum,
-                m_eff: 1.0 / (inv_m[a] + inv_m[b]),
-                v_rel: v[a] - v[b],
+                r_eff: ra * rb / rsum,
+                m_eff: 1.0 / (at(inv_m, a) + at(inv_m, b)),
+                v_rel: at(v, a) - at(v, b),
                 w_lever: if L::ROTATES {
-                    w[a] * r[a] + w[b] * r[b]
+                    at(w, a) * ra + at(w, b) * rb
                 } else {
                     DVec3::ZERO
                 },
-                w_rel: if L::ROLLS { w[a] - w[b] } else { DVec3::ZERO },
+                w_rel: if L::ROLLS {
+                    at(w, a) - at(w, b)
+                } else {
+                    DVec3::ZERO
+                },
             };
-            let f = law.force(mat[a], mat[b], &kin, &mut self.pair_history[k], dt);
-            s.force[k] = f.force;
+            let f = law.force(at(mat, a), at(mat, b), &kin, &mut hist[k], dt);
+            force[k] = f.force;
             if L::ROTATES {
-                s.lever[k] = f.lever;
+                lever[k] = f.lever;
             }
             if L::ROLLS {
-                s.rolling[k] = f.rolling;
+                rolling[k] = f.rolling;
             }
-            s.active[k] = true;
+            active[k] = true;
         }
         summary.max_overlap_ratio = worst.0;
         if worst.0 > self.params.max_overlap_ratio {

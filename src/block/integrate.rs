@@ -7,7 +7,7 @@
 
 use glam::DVec3;
 
-use super::contacts::ContactSummary;
+use super::contacts::{at, ContactSummary};
 use super::{Block, BlockError, BlockFrame, BlockReport, BlockStats};
 use crate::physics::ContactLaw;
 
@@ -45,6 +45,9 @@ impl<L: ContactLaw> Block<L> {
         });
         let s = &self.scratch;
         let gi = &self.gather;
+        // The gather index and the scratch arrays were built together from one pair list
+        // (checked in `compute_forces`), so every entry indexes them in bounds.
+        debug_assert!(gi.entries.iter().all(|&e| ((e >> 1) as usize) < s.force.len()));
         let wl = &self.wall_list;
         let p = &mut self.p;
         let mut bad: Option<usize> = None;
@@ -54,24 +57,24 @@ impl<L: ContactLaw> Block<L> {
             let ri = p.radius[i];
             for &e in &gi.entries[gi.offsets[i] as usize..gi.offsets[i + 1] as usize] {
                 let k = (e >> 1) as usize;
-                if !s.active[k] {
+                if !at(&s.active, k) {
                     continue;
                 }
                 if e & 1 == 0 {
-                    f += s.force[k];
+                    f += at(&s.force, k);
                     if L::ROTATES {
-                        t += s.lever[k] * -ri;
+                        t += at(&s.lever, k) * -ri;
                     }
                     if L::ROLLS {
-                        t += s.rolling[k];
+                        t += at(&s.rolling, k);
                     }
                 } else {
-                    f -= s.force[k];
+                    f -= at(&s.force, k);
                     if L::ROTATES {
-                        t += s.lever[k] * -ri;
+                        t += at(&s.lever, k) * -ri;
                     }
                     if L::ROLLS {
-                        t -= s.rolling[k];
+                        t -= at(&s.rolling, k);
                     }
                 }
             }

@@ -188,10 +188,8 @@ pub struct Block<L: ContactLaw> {
     /// as ghosts one step later, so for one step this block keeps them as its own ghost
     /// section.
     departed: GhostSet,
-    #[serde(skip)]
     pairs: PairList,
     pair_history: Vec<L::History>,
-    #[serde(skip)]
     gather: GatherIndex,
     wall_list: WallList,
     wall_history: Vec<L::History>,
@@ -203,6 +201,8 @@ pub struct Block<L: ContactLaw> {
     list_step: u64,
     rebuilds: u64,
     handoffs: u64,
+    /// Particle count (owned + ghosts) the current lists index into.
+    lists_built_for: usize,
 }
 
 impl<L: ContactLaw> Block<L> {
@@ -241,6 +241,7 @@ impl<L: ContactLaw> Block<L> {
             list_step: 0,
             rebuilds: 0,
             handoffs: 0,
+            lists_built_for: usize::MAX,
         }
     }
 

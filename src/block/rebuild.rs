@@ -105,6 +105,7 @@ impl<L: ContactLaw> Block<L> {
         self.needs_rebuild = false;
         self.list_step = self.steps_done;
         self.rebuilds += 1;
+        self.lists_built_for = self.p.len();
     }
 
     /// Debug check: every pair and wall contact in contact now must be in the lists.

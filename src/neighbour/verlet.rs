@@ -7,11 +7,12 @@
 //! blocks that see an owned–ghost pair compute exactly opposite forces.
 
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
 use super::CellGrid;
 
 /// Verlet list: candidate pairs `(a[k], b[k])` (local indices, `id[a] < id[b]`).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairList {
     /// Local index of the lower-id particle of each pair.
     pub a: Vec<u32>,
@@ -80,7 +81,7 @@ impl PairList {
 ///
 /// Summing in this order makes a particle's total force independent of list order, block
 /// layout and rebuild timing: it is always the same sequence of additions.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct GatherIndex {
     /// `offsets[i]..offsets[i+1]` indexes `entries` for owned particle `i`.
     pub offsets: Vec<u32>,

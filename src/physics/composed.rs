@@ -104,7 +104,7 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> ContactLaw for Composed<N
     const ROLLS: bool = R::PRESENT;
     const HAS_HISTORY: bool = std::mem::size_of::<Self::History>() > 0;
 
-    #[inline]
+    #[inline(always)]
     fn force(
         &self,
         mi: u16,

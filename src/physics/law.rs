@@ -38,14 +38,14 @@ pub struct ContactKinematics {
 impl ContactKinematics {
     /// Normal component of the relative velocity, (v_i − v_j)·n (m/s); negative while the
     /// bodies approach.
-    #[inline]
+    #[inline(always)]
     pub fn vn(&self) -> f64 {
         self.v_rel.dot(self.n)
     }
 
     /// Relative tangential (slip) velocity at the contact point (m/s):
     /// (v_rel − (v_rel·n) n) + n × (r_i ω_i + r_j ω_j).
-    #[inline]
+    #[inline(always)]
     pub fn slip_velocity(&self) -> DVec3 {
         let vt = self.v_rel - self.n * self.vn();
         vt + self.n.cross(self.w_lever)

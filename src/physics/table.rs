@@ -99,7 +99,7 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> PairTable<N, D, T, R> {
     }
 
     /// The coefficients of the pair (`mi`, `mj`). Panics if either index is out of range.
-    #[inline]
+    #[inline(always)]
     pub fn get(&self, mi: u16, mj: u16) -> &PairCoeffs<N, D, T, R> {
         let (mi, mj) = (mi as usize, mj as usize);
         assert!(mi < self.n && mj < self.n, "material index out of range");

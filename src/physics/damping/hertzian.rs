@@ -52,7 +52,7 @@ impl Damping for HertzViscous {
         HertzViscousCoeffs::from_restitution(arithmetic_mean(a.restitution, b.restitution))
     }
 
-    #[inline]
+    #[inline(always)]
     fn coefficient(c: &HertzViscousCoeffs, s: &NormalState, m_eff: f64) -> f64 {
         // LIGGGHTS order: -2.*sqrtFiveOverSix*betaeff*sqrt(Sn*meff).
         -2.0 * SQRT_5_6 * c.beta * (s.tangent_stiffness * m_eff).sqrt()

@@ -41,7 +41,7 @@ impl Damping for LinearViscous {
         LinearViscousCoeffs::from_restitution(arithmetic_mean(a.restitution, b.restitution))
     }
 
-    #[inline]
+    #[inline(always)]
     fn coefficient(c: &LinearViscousCoeffs, s: &NormalState, m_eff: f64) -> f64 {
         2.0 * c.zeta * (m_eff * s.tangent_stiffness).sqrt()
     }

@@ -38,7 +38,7 @@ impl Normal for Hertz {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn elastic(c: &HertzCoeffs, k: &ContactKinematics) -> NormalState {
         let a = (k.r_eff * k.overlap).max(0.0).sqrt();
         // Same evaluation order as LIGGGHTS: kn = 4./3.*Yeff*sqrtval; Fn = kn*deltan.

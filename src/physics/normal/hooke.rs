@@ -32,7 +32,7 @@ impl Normal for Hooke {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn elastic(c: &HookeCoeffs, k: &ContactKinematics) -> NormalState {
         NormalState {
             elastic: c.kn * k.overlap,

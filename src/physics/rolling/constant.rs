@@ -45,7 +45,7 @@ impl Rolling for ConstantTorque {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn torque(c: &ConstantTorqueCoeffs, s: &ContactState<'_>, _: &mut ()) -> DVec3 {
         let w = tangent_part(s.kin.w_rel, s.kin.n);
         let wmag = w.length();

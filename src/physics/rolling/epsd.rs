@@ -51,7 +51,7 @@ impl Rolling for Epsd {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn torque(c: &EpsdCoeffs, s: &ContactState<'_>, m: &mut DVec3) -> DVec3 {
         let n = s.kin.n;
         let r = s.kin.r_eff;

@@ -18,7 +18,7 @@ impl Rolling for NoRolling {
 
     fn mix(_: &MaterialProps, _: &MaterialProps) {}
 
-    #[inline]
+    #[inline(always)]
     fn torque(_: &(), _: &ContactState<'_>, _: &mut ()) -> DVec3 {
         DVec3::ZERO
     }

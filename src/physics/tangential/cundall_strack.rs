@@ -48,7 +48,7 @@ impl Tangential for CundallStrack {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn force(c: &CundallStrackCoeffs, s: &ContactState<'_>, xi: &mut DVec3) -> DVec3 {
         let ct = c.damping_ratio * s.damping;
         let limit = c.mu * s.normal_force.abs();

@@ -54,7 +54,7 @@ impl Tangential for Mindlin {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn force(c: &MindlinCoeffs, s: &ContactState<'_>, xi: &mut DVec3) -> DVec3 {
         let kt = 8.0 * c.g_star * s.normal.contact_radius;
         let ct = -2.0 * SQRT_5_6 * c.beta * (kt * s.kin.m_eff).sqrt();

@@ -29,7 +29,7 @@ pub use none::NoTangential;
 /// (LAMMPS' `meff*gammat`), `limit` (N) the Coulomb limit, `dt` (s) the step; returns the
 /// force on `i` (N). A `kt` of 0 (Mindlin at δ = 0) skips the ct/kt correction rather than
 /// dividing by zero.
-#[inline]
+#[inline(always)]
 pub fn history_spring(
     xi: &mut DVec3,
     v_slip: DVec3,

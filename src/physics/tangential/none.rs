@@ -18,7 +18,7 @@ impl Tangential for NoTangential {
 
     fn mix(_: &MaterialProps, _: &MaterialProps) {}
 
-    #[inline]
+    #[inline(always)]
     fn force(_: &(), _: &ContactState<'_>, _: &mut ()) -> DVec3 {
         DVec3::ZERO
     }
