@@ -5,8 +5,12 @@
 //!   acceleration, so x(t) = x0 + v0 t + ½ g t² and v(t) = v0 + g t to rounding;
 //! - conservation of the mechanical energy of elastic (e = 1), frictionless spheres
 //!   bouncing in a box under gravity, at every step without contact;
-//! - a sphere rolling without slip down an inclined plane: a = 5/7 g sin θ;
+//! - a sphere rolling without slip down an inclined plane, and along a floor under tilted
+//!   gravity (a chute): a = 5/7 g sin θ;
 //! - a sphere rolling on a floor against a constant rolling torque: a = −5/7 μr g.
+//!
+//! The chute also pins down an engine bug (an `#[ignore]`d test): the divergence check's
+//! energy budget is wrong when gravity has a positive component.
 //!
 //! Single impacts (Chung & Ooi 2011 tests 1–3) are in `physics_impact.rs`. Every figure is
 //! printed (`cargo test --release --test physics_analytic -- --nocapture`).
@@ -163,7 +167,10 @@ fn free_fall_is_exact() {
     eprintln!("free fall: position error {ex:.3e}, velocity error {ev:.3e} (relative)");
     assert!(ex <= 1e-10, "position {x} vs {x_want}: {ex:e}");
     assert!(ev <= 1e-10, "velocity {v} vs {v_want}: {ev:e}");
-    assert!(s.handoffs > 0, "the sphere should have crossed a block boundary");
+    assert!(
+        s.handoffs > 0,
+        "the sphere should have crossed a block boundary"
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -189,19 +196,21 @@ fn bouncing_spheres(normal: &str) -> String {
         ([0.010, 0.008, 0.003], [0.15, 0.25, 0.30]),
     ];
     for (x, v) in starts {
-        text += &sphere(DVec3::from(x), r, DVec3::from(v), DVec3::ZERO);
+        text += &sphere(DVec3::from(x), r, 2.0 * DVec3::from(v), DVec3::ZERO);
     }
     text
 }
 
-/// Six elastic (e = 1), frictionless spheres of 1 mm bouncing for 0.1 s in a 20 mm box under
-/// gravity, at dt = 0.02 × the critical step: ~70 wall and pair collisions. Between contacts
-/// velocity Verlet conserves KE + PE exactly (constant acceleration), so every
-/// contact-free step must show the initial energy; the overlap energy is not in the
+/// Six elastic (e = 1), frictionless spheres of 1 mm at 0.5–0.85 m/s bouncing for 0.1 s in
+/// a 20 mm box under gravity, at dt = 0.02 × the critical step: dozens of wall and pair
+/// collisions. Between contacts velocity Verlet conserves KE + PE exactly (constant
+/// acceleration), so every contact-free step must show the initial energy; the overlap energy is not in the
 /// statistics, so steps with a contact are skipped. What remains is the energy error a
 /// collision leaves behind: velocity Verlet is symplectic but the force's kink at δ = 0
 /// (contact start and end fall between steps) costs O((ω dt)²) of the normal kinetic energy
-/// per collision, with random sign. Measured: see the printed figures; asserted 1e-3.
+/// per collision, with random sign (ω dt = 0.04 for a pair at this step). Measured worst
+/// over all contact-free steps: 3.4e-5 (Hooke, 36 collisions), 3.0e-6 (Hertz, 38);
+/// asserted 1e-4 relative.
 #[test]
 fn elastic_collisions_conserve_energy() {
     for normal in ["hooke", "hertz"] {
@@ -236,7 +245,7 @@ fn elastic_collisions_conserve_energy() {
         );
         assert!(collisions >= 20, "{normal}: only {collisions} collisions");
         assert!(
-            worst <= 1e-3,
+            worst <= 1e-4,
             "{normal}: energy drifted by {worst:e} (relative) at a contact-free step"
         );
     }
@@ -275,13 +284,17 @@ fn resting_overlap(normal: &str, r: f64, force: f64) -> f64 {
 }
 
 /// A sphere (r = 5 mm) released at rest on a plane tilted by θ = 20° (normal
-/// (sin θ, 0, cos θ)), at its equilibrium overlap, μ = 0.5 ≥ 2/7 tan θ = 0.104 so it rolls
+/// (sin θ, 0, cos θ)), μ = 0.5 ≥ 2/7 tan θ = 0.104 so it rolls
 /// without slipping. Newton for the centre and for the spin about the contact,
 /// m a = m g sin θ − Ft and (2/5) m r² a/r = Ft r, give a = 5/7 g sin θ. Measured as
 /// Δv/Δt between t = 0.02 s (the tangential spring's start-up oscillation, period 2.3 ms,
 /// ζt ≈ 0.6, has died out) and t = 0.1 s from two runs, for Hooke/Cundall–Strack and
-/// Hertz–Mindlin, on a domain cut in several blocks. Asserted within 1 %; the no-slip
-/// condition |ω| r = |v| within 1 %, and no motion off the plane.
+/// Hertz–Mindlin, on a domain cut in several blocks (one hand-off on the way, carrying
+/// the tangential history). The brief's bound is 1 %; measured ~1e-12 (after the transient
+/// the motion is a uniform acceleration, which velocity Verlet integrates exactly, and the
+/// transient has decayed by e^−30), so 1e-4 is asserted. The no-slip condition
+/// |ω| r = |v| and the resting overlap (kn δ or 4/3 E* sqrt(r) δ^1.5 = m g cos θ) within
+/// 1 %, and no motion off the plane.
 #[test]
 fn sphere_rolls_down_incline_at_five_sevenths_g_sin_theta() {
     let theta = 20.0f64.to_radians();
@@ -291,8 +304,9 @@ fn sphere_rolls_down_incline_at_five_sevenths_g_sin_theta() {
     let m = sphere_mass(r, rho);
     let want = 5.0 / 7.0 * G * theta.sin();
     for normal in ["hooke", "hertz"] {
-        let delta = resting_overlap(normal, r, m * G * theta.cos());
-        let x0 = n * (r - delta);
+        // Released 1 nm above the plane (a scene may not start overlapping a wall): it
+        // settles to the resting overlap within a few damped normal periods.
+        let x0 = n * (r + 1e-9);
         let text = format!(
             "[domain]\nmin = [-0.01, -0.01, -0.01]\nmax = [0.03, 0.01, 0.02]\n\
              gravity = [0.0, 0.0, -9.81]\n\n{}\
@@ -308,7 +322,7 @@ fn sphere_rolls_down_incline_at_five_sevenths_g_sin_theta() {
         let b = run_steps(&scene, 10000);
         let (v1, v2) = (a.final_state.v[0], b.final_state.v[0]);
         let acc = (v2 - v1).dot(down) / (t2 - t1);
-        assert_rel(&format!("{normal}: incline acceleration"), acc, want, 0.01);
+        assert_rel(&format!("{normal}: incline acceleration"), acc, want, 1e-4);
         let w = b.final_state.omega[0];
         assert_rel(
             &format!("{normal}: no slip |ω| r vs |v|"),
@@ -317,9 +331,22 @@ fn sphere_rolls_down_incline_at_five_sevenths_g_sin_theta() {
             0.01,
         );
         let off_plane = v2.dot(n).abs() / v2.length();
-        assert!(off_plane < 1e-3, "{normal}: velocity leaves the plane: {v2}");
+        assert!(
+            off_plane < 1e-3,
+            "{normal}: velocity leaves the plane: {v2}"
+        );
+        // The normal spring carries m g cos θ at rest: δ = r − x·n.
+        assert_rel(
+            &format!("{normal}: resting overlap"),
+            r - b.final_state.x[0].dot(n),
+            resting_overlap(normal, r, m * G * theta.cos()),
+            0.01,
+        );
         let travelled = (b.final_state.x[0] - x0).dot(down);
-        eprintln!("{normal}: travelled {travelled:.4e} m, {} hand-offs", b.handoffs);
+        eprintln!(
+            "{normal}: travelled {travelled:.4e} m, {} hand-offs",
+            b.handoffs
+        );
     }
 }
 
@@ -333,22 +360,22 @@ fn sphere_rolls_down_incline_at_five_sevenths_g_sin_theta() {
 /// I a/r = −m a r − M, so a = −M r/(I + m r²) = −(5/7) M/(m r) = −(5/7) μr g
 /// (−0.3504 m/s²), constant until rest at t = v0/|a| = 0.285 s. Measured as Δv/Δt between
 /// t = 0.02 s and 0.2 s; the friction needed, (5/7) μr m g, is far below μ m g, so no
-/// slip. Asserted within 2 % (the brief's "a few %"), and |ω| r = v within 1 %.
+/// slip. The brief's bound is a few %; measured ~1e-11 (uniform deceleration again, exact
+/// in velocity Verlet), asserted 1e-4; |ω| r = v and the resting overlap within 1 %.
 #[test]
 fn constant_rolling_torque_decelerates_at_five_sevenths_mu_r_g() {
     let (r, rho, v0, mu_r) = (0.005, 2500.0, 0.1, 0.05);
     let m = sphere_mass(r, rho);
     let want = -5.0 / 7.0 * mu_r * G;
     for normal in ["hooke", "hertz"] {
-        let delta = resting_overlap(normal, r, m * G);
         let text = format!(
-            "[domain]\nmin = [-0.01, -0.01, 0.0]\nmax = [0.04, 0.01, 0.02]\n\
+            "[domain]\nmin = [-0.01, -0.01, -0.01]\nmax = [0.04, 0.01, 0.02]\n\
              gravity = [0.0, 0.0, -9.81]\n\n{}\
              [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\n{}\
              [time]\ndt = 1e-5\nsteps = 20000\n",
             rolling_material(normal, mu_r),
             sphere(
-                DVec3::new(0.0, 0.0, r - delta),
+                DVec3::new(0.0, 0.0, r + 1e-9),
                 r,
                 DVec3::new(v0, 0.0, 0.0),
                 DVec3::new(0.0, v0 / r, 0.0)
@@ -359,19 +386,73 @@ fn constant_rolling_torque_decelerates_at_five_sevenths_mu_r_g() {
         let a = run_steps(&scene, 2000);
         let b = run_steps(&scene, 20000);
         let (v1, v2) = (a.final_state.v[0].x, b.final_state.v[0].x);
-        assert!(v2 > 0.0, "{normal}: the sphere stopped before t2 ({v2} m/s)");
+        assert!(
+            v2 > 0.0,
+            "{normal}: the sphere stopped before t2 ({v2} m/s)"
+        );
         assert_rel(
             &format!("{normal}: rolling-resistance deceleration"),
             (v2 - v1) / (t2 - t1),
             want,
-            0.02,
+            1e-4,
         );
         let w = b.final_state.omega[0];
+        assert_rel(&format!("{normal}: no slip ω_y r vs v"), w.y * r, v2, 0.01);
         assert_rel(
-            &format!("{normal}: no slip ω_y r vs v"),
-            w.y * r,
-            v2,
+            &format!("{normal}: resting overlap"),
+            r - b.final_state.x[0].z,
+            resting_overlap(normal, r, m * G),
             0.01,
         );
     }
+}
+
+/// A 0.4 m chute modelled the usual DEM way: a horizontal floor and gravity tilted by
+/// θ = 20°, g = 9.81 (sin θ, 0, −cos θ); a sphere (r = 5 mm) starts at rest near the
+/// upstream end and rolls 0.26 m in 0.47 s. Returns the scene text (Hooke, μ = 0.5).
+fn chute(overrides: &str) -> String {
+    let theta = 20.0f64.to_radians();
+    let r = 0.005;
+    format!(
+        "[domain]\nmin = [0.0, -0.01, 0.0]\nmax = [0.4, 0.01, 0.02]\ngravity = {}\n\n{}\
+         [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\n{}\
+         [time]\ndt = 2e-5\nsteps = 23500\n\n[run]\nblocks = [1, 1, 1]\n\n{overrides}",
+        v3(G * DVec3::new(theta.sin(), 0.0, -theta.cos())),
+        rolling_material("hooke", 0.0),
+        sphere(DVec3::new(0.01, 0.0, r + 1e-9), r, DVec3::ZERO, DVec3::ZERO)
+    )
+}
+
+/// The chute: a = 5/7 g sin θ from Δv/Δt between 0.02 s and 0.47 s, asserted 1e-4 (as on
+/// the tilted plane). Runs with `divergence.energy_growth = 1e6` to step around the engine
+/// bug that [`tilted_gravity_does_not_trip_the_divergence_check`] pins down.
+#[test]
+fn sphere_rolls_down_tilted_gravity_chute() {
+    let want = 5.0 / 7.0 * G * 20.0f64.to_radians().sin();
+    let scene = load(&chute("[divergence]\nenergy_growth = 1e6\n"));
+    let a = run_steps(&scene, 1000);
+    let b = run(&scene);
+    let acc = (b.final_state.v[0].x - a.final_state.v[0].x) / (0.47 - 0.02);
+    assert_rel("tilted-gravity chute acceleration", acc, want, 1e-4);
+}
+
+/// The chute with the default divergence check (kinetic energy ≤ 10 × the initial
+/// mechanical energy). The sphere gains m g sin θ × 0.26 m = 1.2e-3 J, all of it from the
+/// potential energy of its height along gravity inside the domain, so a budget measured
+/// from the domain corner lowest along gravity ((max x, ·, min z) here: 1.8e-3 J) is never
+/// exceeded, let alone 10 times. The engine measures it from `domain.min` whatever the direction of
+/// gravity (`sim::lowest_point`), which counts the x part of the potential as negative: a
+/// budget of 1.64e-5 J, exceeded ten-fold at step 8930 → a false "diverged … energy is being
+/// created: the time step is too large" error on a healthy run.
+#[test]
+#[ignore = "engine bug: the divergence energy budget takes domain.min as the lowest point \
+            even when gravity has positive components (sim::lowest_point); this valid run \
+            is stopped as diverged at step 8930"]
+fn tilted_gravity_does_not_trip_the_divergence_check() {
+    let s = sim::run(&load(&chute("")), &opts(false));
+    assert!(
+        s.is_ok(),
+        "{}",
+        s.err().map_or(String::new(), |e| e.to_string())
+    );
 }

@@ -1,8 +1,11 @@
-//! The force kernel: every candidate pair and wall contact evaluated once per step, results
-//! stored per contact (not scattered into particles), ready for the ordered gather.
+//! The force kernel: every candidate pair and wall contact evaluated once per step and added
+//! into the particles' force and torque accumulators.
 //!
 //! Pairs are oriented canonically (lower id first), so a pair that straddles two blocks is
-//! computed by both with identical inputs and identical bits.
+//! computed by both with identical inputs and identical bits; the pair list is sorted by ids,
+//! so the additions into each particle happen in ascending partner-id order (see
+//! [`crate::neighbour::verlet`]); wall forces follow, in face order. Only contacts add
+//! anything (a non-touching pair adds not even +0.0, which could flip the sign of a zero).
 
 use glam::DVec3;
 
@@ -45,14 +48,13 @@ impl<L: ContactLaw> Block<L> {
                 detail: "neighbour lists out of date (internal error)".into(),
             });
         }
+        let n_local = self.p.len();
         let s = &mut self.scratch;
-        s.force.resize(n_pairs, DVec3::ZERO);
-        s.active.resize(n_pairs, false);
+        s.force.clear();
+        s.force.resize(n_local, DVec3::ZERO);
         if L::ROTATES {
-            s.lever.resize(n_pairs, DVec3::ZERO);
-        }
-        if L::ROLLS {
-            s.rolling.resize(n_pairs, DVec3::ZERO);
+            s.torque.clear();
+            s.torque.resize(n_local, DVec3::ZERO);
         }
         let (x, v, w) = (&self.p.x, &self.p.v, &self.p.omega);
         let (r, inv_m, mat, id) = (
@@ -68,9 +70,8 @@ impl<L: ContactLaw> Block<L> {
         let mut worst = (0.0f64, 0usize);
         let (pa, pb) = (&self.pairs.a[..n_pairs], &self.pairs.b[..n_pairs]);
         let hist = &mut self.pair_history[..n_pairs];
-        let (force, active) = (&mut s.force[..n_pairs], &mut s.active[..n_pairs]);
-        let lever = &mut s.lever[..if L::ROTATES { n_pairs } else { 0 }];
-        let rolling = &mut s.rolling[..if L::ROLLS { n_pairs } else { 0 }];
+        let acc_f = &mut s.force[..n_local];
+        let acc_t = &mut s.torque[..if L::ROTATES { n_local } else { 0 }];
         for k in 0..n_pairs {
             let a = pa[k] as usize;
             let b = pb[k] as usize;
@@ -79,7 +80,6 @@ impl<L: ContactLaw> Block<L> {
             let (ra, rb) = (at(r, a), at(r, b));
             let rsum = ra + rb;
             if dist2 >= rsum * rsum {
-                active[k] = false;
                 if L::HAS_HISTORY {
                     hist[k] = L::History::default();
                 }
@@ -121,14 +121,23 @@ impl<L: ContactLaw> Block<L> {
                 },
             };
             let f = law.force(at(mat, a), at(mat, b), &kin, &mut hist[k], dt);
-            force[k] = f.force;
+            // SAFETY (both): a, b < n_local, see `at`.
+            unsafe {
+                *acc_f.get_unchecked_mut(a) += f.force;
+                *acc_f.get_unchecked_mut(b) -= f.force;
+            }
             if L::ROTATES {
-                lever[k] = f.lever;
+                let mut ta = f.lever * -ra;
+                let mut tb = f.lever * -rb;
+                if L::ROLLS {
+                    ta += f.rolling;
+                    tb -= f.rolling;
+                }
+                unsafe {
+                    *acc_t.get_unchecked_mut(a) += ta;
+                    *acc_t.get_unchecked_mut(b) += tb;
+                }
             }
-            if L::ROLLS {
-                rolling[k] = f.rolling;
-            }
-            active[k] = true;
         }
         summary.max_overlap_ratio = worst.0;
         if worst.0 > self.params.max_overlap_ratio {
@@ -145,14 +154,6 @@ impl<L: ContactLaw> Block<L> {
     fn compute_wall_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
         let n = self.wall_list.particle.len();
         let s = &mut self.scratch;
-        s.wall_force.resize(n, DVec3::ZERO);
-        s.wall_active.resize(n, false);
-        if L::ROTATES {
-            s.wall_lever.resize(n, DVec3::ZERO);
-        }
-        if L::ROLLS {
-            s.wall_rolling.resize(n, DVec3::ZERO);
-        }
         let t = self.params.time(step);
         let dt = self.params.dt;
         let mut summary = ContactSummary::default();
@@ -164,7 +165,6 @@ impl<L: ContactLaw> Block<L> {
             let ri = self.p.radius[i];
             let dist = face.distance(xi, t);
             if dist >= ri {
-                s.wall_active[k] = false;
                 if L::HAS_HISTORY {
                     self.wall_history[k] = L::History::default();
                 }
@@ -194,14 +194,14 @@ impl<L: ContactLaw> Block<L> {
                 &mut self.wall_history[k],
                 dt,
             );
-            s.wall_force[k] = f.force;
+            s.force[i] += f.force;
             if L::ROTATES {
-                s.wall_lever[k] = f.lever;
+                let mut t = f.lever * -ri;
+                if L::ROLLS {
+                    t += f.rolling;
+                }
+                s.torque[i] += t;
             }
-            if L::ROLLS {
-                s.wall_rolling[k] = f.rolling;
-            }
-            s.wall_active[k] = true;
         }
         summary.max_overlap_ratio = worst.0;
         if worst.0 > self.params.max_overlap_ratio {

@@ -116,38 +116,42 @@ impl<L: ContactLaw> Block<L> {
 
     /// Moves the leavers' states and contact histories into the messages of their new owners.
     fn hand_off(&self, dest: &[u32], out: &mut [HaloMsg<L::History>]) {
-        let fresh = L::History::default();
         for (i, &d) in dest.iter().enumerate() {
-            if d == STAYS {
+            if d != STAYS {
+                out[d as usize].arrivals.push(self.p.state(i));
+            }
+        }
+        if !L::HAS_HISTORY {
+            return;
+        }
+        let fresh = L::History::default();
+        let leaving = |i: u32| dest.get(i as usize).is_some_and(|&d| d != STAYS);
+        for (k, h) in self.pair_history.iter().enumerate() {
+            if *h == fresh {
                 continue;
             }
-            let msg = &mut out[d as usize];
-            msg.arrivals.push(self.p.state(i));
-            if !L::HAS_HISTORY {
-                continue;
+            let (a, b) = (self.pairs.a[k], self.pairs.b[k]);
+            let entry = PairHistory {
+                lo: self.p.id[a as usize],
+                hi: self.p.id[b as usize],
+                history: *h,
+            };
+            if leaving(a) {
+                out[dest[a as usize] as usize].pair_history.push(entry);
             }
-            let g = &self.gather;
-            for &e in &g.entries[g.offsets[i] as usize..g.offsets[i + 1] as usize] {
-                let k = (e >> 1) as usize;
-                let h = self.pair_history[k];
-                if h != fresh {
-                    msg.pair_history.push(PairHistory {
-                        lo: self.p.id[self.pairs.a[k] as usize],
-                        hi: self.p.id[self.pairs.b[k] as usize],
-                        history: h,
-                    });
-                }
+            if leaving(b) && !(leaving(a) && dest[a as usize] == dest[b as usize]) {
+                out[dest[b as usize] as usize].pair_history.push(entry);
             }
-            let wl = &self.wall_list;
-            for k in wl.offsets[i] as usize..wl.offsets[i + 1] as usize {
-                let h = self.wall_history[k];
-                if h != fresh {
-                    msg.wall_history.push(WallHistory {
-                        id: self.p.id[i],
-                        face: wl.face[k],
-                        history: h,
-                    });
-                }
+        }
+        let wl = &self.wall_list;
+        for (k, h) in self.wall_history.iter().enumerate() {
+            let i = wl.particle[k];
+            if *h != fresh && leaving(i) {
+                out[dest[i as usize] as usize].wall_history.push(WallHistory {
+                    id: self.p.id[i as usize],
+                    face: wl.face[k],
+                    history: *h,
+                });
             }
         }
     }

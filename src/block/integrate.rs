@@ -1,13 +1,13 @@
-//! The ordered gather and velocity-Verlet integration of the owned particles.
+//! Velocity-Verlet integration of the owned particles.
 //!
-//! Each particle's force is summed from its pair contacts in ascending partner-id order, then
-//! its wall contacts in face order; gravity is added as an acceleration. The half-kick that
+//! Each particle's contact force was summed by [`super::contacts`] (pairs in ascending
+//! partner-id order, then walls in face order); gravity is added here as an acceleration. The half-kick that
 //! completes v(n) is followed by the half-kick and drift of step n+1 (as in LAMMPS, the
 //! forces of a step use the positions x(n) and the velocities v(n−½)).
 
 use glam::DVec3;
 
-use super::contacts::{at, ContactSummary};
+use super::contacts::ContactSummary;
 use super::{Block, BlockError, BlockFrame, BlockReport, BlockStats};
 use crate::physics::ContactLaw;
 
@@ -44,52 +44,12 @@ impl<L: ContactLaw> Block<L> {
             force: Vec::with_capacity(n_owned),
         });
         let s = &self.scratch;
-        let gi = &self.gather;
-        // The gather index and the scratch arrays were built together from one pair list
-        // (checked in `compute_forces`), so every entry indexes them in bounds.
-        debug_assert!(gi.entries.iter().all(|&e| ((e >> 1) as usize) < s.force.len()));
-        let wl = &self.wall_list;
         let p = &mut self.p;
         let mut bad: Option<usize> = None;
         for i in 0..n_owned {
-            let mut f = DVec3::ZERO;
-            let mut t = DVec3::ZERO;
+            let f = s.force[i];
+            let t = if L::ROTATES { s.torque[i] } else { DVec3::ZERO };
             let ri = p.radius[i];
-            for &e in &gi.entries[gi.offsets[i] as usize..gi.offsets[i + 1] as usize] {
-                let k = (e >> 1) as usize;
-                if !at(&s.active, k) {
-                    continue;
-                }
-                if e & 1 == 0 {
-                    f += at(&s.force, k);
-                    if L::ROTATES {
-                        t += at(&s.lever, k) * -ri;
-                    }
-                    if L::ROLLS {
-                        t += at(&s.rolling, k);
-                    }
-                } else {
-                    f -= at(&s.force, k);
-                    if L::ROTATES {
-                        t += at(&s.lever, k) * -ri;
-                    }
-                    if L::ROLLS {
-                        t -= at(&s.rolling, k);
-                    }
-                }
-            }
-            for k in wl.offsets[i] as usize..wl.offsets[i + 1] as usize {
-                if !s.wall_active[k] {
-                    continue;
-                }
-                f += s.wall_force[k];
-                if L::ROTATES {
-                    t += s.wall_lever[k] * -ri;
-                }
-                if L::ROLLS {
-                    t += s.wall_rolling[k];
-                }
-            }
             let inv_m = p.inv_mass[i];
             let acc = f * inv_m + g;
             let mut v = p.v[i];

@@ -6,9 +6,10 @@
 //! 1. [`layout`]: apply the neighbours' messages (arrivals, ghost sets or ghost updates);
 //! 2. [`rebuild`]: rebuild the Verlet lists if the layout changed or some particle moved more
 //!    than skin/2 since the last build, carrying contact histories over by global ids;
-//! 3. [`contacts`]: compute every pair and wall force once, canonically oriented;
-//! 4. [`integrate`]: gather each owned particle's forces in ascending partner-id order, finish
-//!    v(n), report, then kick and drift to x(n+1), v(n+½);
+//! 3. [`contacts`]: compute every pair force once, canonically oriented, and add it into both
+//!    particles in id order (so each particle's forces are summed in ascending partner-id
+//!    order), then the wall forces in face order;
+//! 4. [`integrate`]: finish v(n), report, then kick and drift to x(n+1), v(n+½);
 //! 5. [`exchange`]: hand off particles that left, select ghosts, and produce the messages for
 //!    step n+1.
 //!
@@ -29,7 +30,7 @@ use serde::{Deserialize, Serialize};
 
 use grainflow_runtime::{Actor, ActorId, Inbox, Outbox, StepOutput};
 
-use crate::neighbour::{GatherIndex, PairList};
+use crate::neighbour::PairList;
 use crate::particles::{ParticleState, Particles};
 use crate::physics::ContactLaw;
 use crate::walls::WallFace;
@@ -127,25 +128,15 @@ impl<L: ContactLaw> Default for CarriedHistory<L> {
     }
 }
 
-/// Per-step force scratch, not part of the block's state.
+/// Per-step force accumulators, not part of the block's state: one entry per local particle
+/// (owned and ghosts; the ghosts' entries are written and ignored, which is cheaper than a
+/// branch).
 #[derive(Debug, Clone, Default)]
 pub struct ForceScratch {
-    /// Pair force on `a` (N).
+    /// Total contact force (N).
     pub force: Vec<DVec3>,
-    /// Pair tangential lever n × Ft (N).
-    pub lever: Vec<DVec3>,
-    /// Pair rolling torque on `a` (N·m).
-    pub rolling: Vec<DVec3>,
-    /// Whether the pair is in contact this step.
-    pub active: Vec<bool>,
-    /// Wall contact force (N).
-    pub wall_force: Vec<DVec3>,
-    /// Wall contact lever (N).
-    pub wall_lever: Vec<DVec3>,
-    /// Wall rolling torque (N·m).
-    pub wall_rolling: Vec<DVec3>,
-    /// Whether the wall contact is active this step.
-    pub wall_active: Vec<bool>,
+    /// Total contact torque (N·m).
+    pub torque: Vec<DVec3>,
 }
 
 /// Wall contact candidates of the owned particles: `particle[k]` near face `face[k]`,
@@ -190,7 +181,6 @@ pub struct Block<L: ContactLaw> {
     departed: GhostSet,
     pairs: PairList,
     pair_history: Vec<L::History>,
-    gather: GatherIndex,
     wall_list: WallList,
     wall_history: Vec<L::History>,
     #[serde(skip)]
@@ -233,7 +223,6 @@ impl<L: ContactLaw> Block<L> {
             departed: GhostSet::default(),
             pairs: PairList::default(),
             pair_history: Vec::new(),
-            gather: GatherIndex::default(),
             wall_list: WallList::default(),
             wall_history: Vec::new(),
             scratch: ForceScratch::default(),

@@ -6,7 +6,7 @@
 //! by global ids.
 
 use super::{Block, BlockError, WallList};
-use crate::neighbour::{brute, GatherIndex, PairList};
+use crate::neighbour::{brute, PairList};
 use crate::physics::ContactLaw;
 
 impl<L: ContactLaw> Block<L> {
@@ -67,7 +67,6 @@ impl<L: ContactLaw> Block<L> {
                 .resize(self.pairs.len(), L::History::default());
         }
         self.pair_history.shrink_to_fit();
-        self.gather = GatherIndex::build(&self.pairs, &self.p.id, n_owned);
 
         let t = self.params.time(step);
         let mut wl = WallList {

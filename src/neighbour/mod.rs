@@ -9,4 +9,4 @@ pub mod cells;
 pub mod verlet;
 
 pub use cells::CellGrid;
-pub use verlet::{GatherIndex, PairList};
+pub use verlet::PairList;

@@ -1,10 +1,17 @@
-//! Verlet pair lists over a block's owned particles and ghosts, and the gather index that
-//! sums each particle's contributions in a fixed order.
+//! Verlet pair lists over a block's owned particles and ghosts.
 //!
 //! A pair is stored once, oriented canonically: `a` is the particle with the lower global id.
 //! Owned–owned and owned–ghost pairs are listed; ghost–ghost pairs are not (their owner
 //! computes them). Because every pair force is a function of the ordered pair only, the two
 //! blocks that see an owned–ghost pair compute exactly opposite forces.
+//!
+//! The list is sorted by `(id[a], id[b])`. Then, for every particle, the pairs it belongs to
+//! come in ascending order of the partner's id: first the partners with lower ids (as `a` of
+//! earlier pairs, ascending), then those with higher ids (its own run, ascending). Adding
+//! each pair's force into both particles in list order therefore sums every particle's forces
+//! in ascending partner-id order — the same additions, in the same order, whatever the block
+//! layout, the list's extent or the rebuild timing. That is the determinism contract's
+//! summation rule, at the cost of one sort per rebuild and no per-pair force storage.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -70,67 +77,21 @@ impl PairList {
                 }
             });
         }
-        list.a.shrink_to_fit();
-        list.b.shrink_to_fit();
+        list.sort_by_ids(id);
         list
     }
-}
 
-/// For each owned particle, its pairs sorted by ascending partner id, as entries
-/// `pair << 1 | side` (`side` = 1 when the particle is the pair's `b`).
-///
-/// Summing in this order makes a particle's total force independent of list order, block
-/// layout and rebuild timing: it is always the same sequence of additions.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct GatherIndex {
-    /// `offsets[i]..offsets[i+1]` indexes `entries` for owned particle `i`.
-    pub offsets: Vec<u32>,
-    /// Encoded pair references.
-    pub entries: Vec<u32>,
-}
-
-impl GatherIndex {
-    /// Builds the index of `pairs` for the first `n_owned` particles.
-    pub fn build(pairs: &PairList, id: &[u64], n_owned: usize) -> GatherIndex {
-        let mut counts = vec![0u32; n_owned + 1];
-        for k in 0..pairs.len() {
-            let (a, b) = (pairs.a[k] as usize, pairs.b[k] as usize);
-            if a < n_owned {
-                counts[a + 1] += 1;
-            }
-            if b < n_owned {
-                counts[b + 1] += 1;
-            }
-        }
-        for i in 0..n_owned {
-            counts[i + 1] += counts[i];
-        }
-        let total = counts[n_owned] as usize;
-        let mut entries = vec![0u32; total];
-        let mut fill = counts.clone();
-        for k in 0..pairs.len() {
-            let (a, b) = (pairs.a[k] as usize, pairs.b[k] as usize);
-            if a < n_owned {
-                entries[fill[a] as usize] = (k as u32) << 1;
-                fill[a] += 1;
-            }
-            if b < n_owned {
-                entries[fill[b] as usize] = ((k as u32) << 1) | 1;
-                fill[b] += 1;
-            }
-        }
-        for i in 0..n_owned {
-            let seg = &mut entries[counts[i] as usize..counts[i + 1] as usize];
-            seg.sort_unstable_by_key(|&e| {
-                let k = (e >> 1) as usize;
-                let partner = if e & 1 == 0 { pairs.b[k] } else { pairs.a[k] };
-                id[partner as usize]
-            });
-        }
-        GatherIndex {
-            offsets: counts,
-            entries,
-        }
+    /// Sorts the pairs by `(id[a], id[b])` (see the module docs for why).
+    fn sort_by_ids(&mut self, id: &[u64]) {
+        let mut keyed: Vec<(u64, u64, u32, u32)> = self
+            .a
+            .iter()
+            .zip(&self.b)
+            .map(|(&a, &b)| (id[a as usize], id[b as usize], a, b))
+            .collect();
+        keyed.sort_unstable_by_key(|k| (k.0, k.1));
+        self.a = keyed.iter().map(|k| k.2).collect();
+        self.b = keyed.iter().map(|k| k.3).collect();
     }
 }
 
@@ -172,31 +133,32 @@ mod tests {
     }
 
     #[test]
-    fn gather_index_is_sorted_by_partner_id() {
+    fn each_particle_meets_its_partners_in_ascending_id_order() {
         let x: Vec<DVec3> = (0..60)
             .map(|i| DVec3::new((i % 4) as f64, ((i / 4) % 4) as f64, (i / 16) as f64) * 0.9e-3)
             .collect();
         let r = vec![0.5e-3; x.len()];
-        let id: Vec<u64> = (0..x.len() as u64).rev().collect();
+        let id: Vec<u64> = (0..x.len() as u64).map(|i| (i * 37) % 61).collect();
         let list = PairList::build(&x, &r, &id, 40, 0.5e-3, 0.1e-3);
-        let g = GatherIndex::build(&list, &id, 40);
-        for i in 0..40 {
-            let seg = &g.entries[g.offsets[i] as usize..g.offsets[i + 1] as usize];
-            let partners: Vec<u64> = seg
+        for i in 0..x.len() {
+            let partners: Vec<u64> = list
+                .a
                 .iter()
-                .map(|&e| {
-                    let k = (e >> 1) as usize;
-                    let (a, b) = (list.a[k] as usize, list.b[k] as usize);
-                    assert!(a == i || b == i);
-                    if e & 1 == 0 {
-                        id[b]
+                .zip(&list.b)
+                .filter_map(|(&a, &b)| {
+                    if a as usize == i {
+                        Some(id[b as usize])
+                    } else if b as usize == i {
+                        Some(id[a as usize])
                     } else {
-                        id[a]
+                        None
                     }
                 })
                 .collect();
-            assert!(partners.windows(2).all(|w| w[0] < w[1]));
-            assert!(!partners.is_empty());
+            assert!(partners.windows(2).all(|w| w[0] < w[1]), "particle {i}: {partners:?}");
+            if i < 40 {
+                assert!(!partners.is_empty());
+            }
         }
     }
 }
