@@ -9,8 +9,8 @@
 //!   gravity (a chute): a = 5/7 g sin θ;
 //! - a sphere rolling on a floor against a constant rolling torque: a = −5/7 μr g.
 //!
-//! The chute also pins down an engine bug (an `#[ignore]`d test): the divergence check's
-//! energy budget is wrong when gravity has a positive component.
+//! The chute also checks that the divergence watch measures the energy budget from the
+//! domain corner lowest along gravity (tilted gravity must not trip it).
 //!
 //! Single impacts (Chung & Ooi 2011 tests 1–3) are in `physics_impact.rs`. Every figure is
 //! printed (`cargo test --release --test physics_analytic -- --nocapture`).
@@ -424,12 +424,11 @@ fn chute(overrides: &str) -> String {
 }
 
 /// The chute: a = 5/7 g sin θ from Δv/Δt between 0.02 s and 0.47 s, asserted 1e-4 (as on
-/// the tilted plane). Runs with `divergence.energy_growth = 1e6` to step around the engine
-/// bug that [`tilted_gravity_does_not_trip_the_divergence_check`] pins down.
+/// the tilted plane).
 #[test]
 fn sphere_rolls_down_tilted_gravity_chute() {
     let want = 5.0 / 7.0 * G * 20.0f64.to_radians().sin();
-    let scene = load(&chute("[divergence]\nenergy_growth = 1e6\n"));
+    let scene = load(&chute(""));
     let a = run_steps(&scene, 1000);
     let b = run(&scene);
     let acc = (b.final_state.v[0].x - a.final_state.v[0].x) / (0.47 - 0.02);
@@ -440,14 +439,10 @@ fn sphere_rolls_down_tilted_gravity_chute() {
 /// mechanical energy). The sphere gains m g sin θ × 0.26 m = 1.2e-3 J, all of it from the
 /// potential energy of its height along gravity inside the domain, so a budget measured
 /// from the domain corner lowest along gravity ((max x, ·, min z) here: 1.8e-3 J) is never
-/// exceeded, let alone 10 times. The engine measures it from `domain.min` whatever the direction of
-/// gravity (`sim::lowest_point`), which counts the x part of the potential as negative: a
-/// budget of 1.64e-5 J, exceeded ten-fold at step 8930 → a false "diverged … energy is being
-/// created: the time step is too large" error on a healthy run.
+/// exceeded, let alone 10 times. Measured from `domain.min` instead, the x part of the
+/// potential counts as negative: a budget of 1.64e-5 J, exceeded ten-fold at step 8930 → a
+/// false "diverged" error on a healthy run (a bug this test caught).
 #[test]
-#[ignore = "engine bug: the divergence energy budget takes domain.min as the lowest point \
-            even when gravity has positive components (sim::lowest_point); this valid run \
-            is stopped as diverged at step 8930"]
 fn tilted_gravity_does_not_trip_the_divergence_check() {
     let s = sim::run(&load(&chute("")), &opts(false));
     assert!(

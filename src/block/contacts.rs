@@ -95,15 +95,18 @@ impl<L: ContactLaw> Block<L> {
                 });
             }
             let overlap = rsum - dist;
-            let ratio = overlap / ra.min(rb);
-            if ratio > worst.0 {
-                worst = (ratio, k);
+            // Divergence watch without a division per contact: the ratio itself is only
+            // computed for the (rare) contacts that beat the current worst.
+            let rmin = ra.min(rb);
+            if overlap > worst.0 * rmin {
+                worst = (overlap / rmin, k);
             }
             if a < n_owned {
                 summary.contacts += 1;
             }
+            let inv_dist = 1.0 / dist;
             let kin = ContactKinematics {
-                n: d / dist,
+                n: d * inv_dist,
                 overlap,
                 distance: dist,
                 r_eff: ra * rb / rsum,

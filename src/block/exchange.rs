@@ -147,11 +147,13 @@ impl<L: ContactLaw> Block<L> {
         for (k, h) in self.wall_history.iter().enumerate() {
             let i = wl.particle[k];
             if *h != fresh && leaving(i) {
-                out[dest[i as usize] as usize].wall_history.push(WallHistory {
-                    id: self.p.id[i as usize],
-                    face: wl.face[k],
-                    history: *h,
-                });
+                out[dest[i as usize] as usize]
+                    .wall_history
+                    .push(WallHistory {
+                        id: self.p.id[i as usize],
+                        face: wl.face[k],
+                        history: *h,
+                    });
             }
         }
     }

@@ -26,7 +26,7 @@ impl<L: ContactLaw> Block<L> {
         let dt = params.dt;
         let half = 0.5 * dt;
         let g = params.gravity;
-        let origin = params.grid.min;
+        let origin = params.potential_origin;
         let n_owned = self.p.n_owned;
         let mut stats = BlockStats {
             particles: n_owned as u64,

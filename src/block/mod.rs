@@ -69,6 +69,9 @@ pub struct BlockParams {
     pub check_lists: bool,
     /// Wall faces.
     pub walls: Vec<WallFace>,
+    /// Reference point of the gravitational potential energy (the domain corner lowest
+    /// along gravity), m.
+    pub potential_origin: DVec3,
 }
 
 impl BlockParams {

@@ -67,6 +67,7 @@ fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
         frame_every: 0,
         max_overlap_ratio: 0.5,
         check_lists: true,
+        potential_origin: DVec3::ZERO,
         walls: crate::walls::faces(&[crate::walls::WallSpec {
             name: "box".into(),
             shape: crate::walls::WallShape::Box {
@@ -115,6 +116,9 @@ fn cloud() -> Vec<ParticleState> {
     out
 }
 
+/// Messages waiting per receiving block.
+type Mailboxes = BTreeMap<u32, Vec<(u32, HaloMsg<[f64; 3]>)>>;
+
 /// Runs all blocks serially (the reference driver) and returns the final states by id.
 fn run_serial(dims: [u32; 3], steps: u64) -> Vec<ParticleState> {
     let p = params(dims, steps);
@@ -134,7 +138,7 @@ fn run_serial(dims: [u32; 3], steps: u64) -> Vec<ParticleState> {
             Block::new(b, p.clone(), law.clone(), &owned)
         })
         .collect();
-    let mut inbox: BTreeMap<u32, Vec<(u32, HaloMsg<[f64; 3]>)>> = BTreeMap::new();
+    let mut inbox: Mailboxes = BTreeMap::new();
     for b in blocks.iter_mut() {
         let from = b.id();
         for (to, m) in b.start().unwrap() {
@@ -142,7 +146,7 @@ fn run_serial(dims: [u32; 3], steps: u64) -> Vec<ParticleState> {
         }
     }
     for step in 0..=steps {
-        let mut next: BTreeMap<u32, Vec<(u32, HaloMsg<[f64; 3]>)>> = BTreeMap::new();
+        let mut next: Mailboxes = BTreeMap::new();
         for b in blocks.iter_mut() {
             let mut msgs = inbox.remove(&b.id()).unwrap_or_default();
             msgs.sort_by_key(|m| m.0);

@@ -155,7 +155,10 @@ mod tests {
                     }
                 })
                 .collect();
-            assert!(partners.windows(2).all(|w| w[0] < w[1]), "particle {i}: {partners:?}");
+            assert!(
+                partners.windows(2).all(|w| w[0] < w[1]),
+                "particle {i}: {partners:?}"
+            );
             if i < 40 {
                 assert!(!partners.is_empty());
             }

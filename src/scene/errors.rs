@@ -160,7 +160,7 @@ pub(crate) fn closest<'a>(
         let limit = k.chars().count().max(lower.chars().count()) / 3;
         let prefix =
             k.len() >= 3 && lower.len() >= 3 && (k.starts_with(&lower) || lower.starts_with(k));
-        if (d <= limit || prefix) && best.map_or(true, |(bd, _)| d < bd) {
+        if (d <= limit || prefix) && best.is_none_or(|(bd, _)| d < bd) {
             best = Some((d, k));
         }
     }

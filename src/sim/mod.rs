@@ -76,7 +76,7 @@ pub enum SimError {
 }
 
 /// How to run (nothing here changes the results).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct RunOptions {
     /// Compute threads (overrides the scene's `run.threads`; 0 = all cores).
     pub threads: Option<usize>,
@@ -84,16 +84,6 @@ pub struct RunOptions {
     pub progress: bool,
     /// Write VTK, statistics and the final state to the scene's output directory.
     pub write_output: bool,
-}
-
-impl Default for RunOptions {
-    fn default() -> Self {
-        RunOptions {
-            threads: None,
-            progress: false,
-            write_output: false,
-        }
-    }
 }
 
 /// What a finished run reports.
@@ -211,6 +201,7 @@ fn run_with_law<L: ContactLaw>(
         max_overlap_ratio: scene.divergence.max_overlap_ratio,
         check_lists: scene.neighbour.check,
         walls: faces.clone(),
+        potential_origin: lowest_point(scene),
     };
     let states = initial_states(scene);
     let mut per_block: Vec<Vec<ParticleState>> = vec![Vec::new(); grid.len()];
@@ -226,11 +217,12 @@ fn run_with_law<L: ContactLaw>(
     // Energy budget: initial kinetic + potential energy (relative to the domain's lowest
     // point along gravity). Moving walls can add energy, so the check is off with them.
     let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
+    let origin = lowest_point(scene);
     let mut budget = 0.0;
     for s in &states {
         let m = 1.0 / s.inv_mass;
         budget += 0.5 * m * s.v.dot(s.v) + 0.5 * s.omega.dot(s.omega) / s.inv_inertia
-            - m * scene.gravity.dot(s.x - lowest_point(scene));
+            - m * scene.gravity.dot(s.x - origin);
     }
     let energy_limit = if moving_walls || budget <= 0.0 {
         f64::INFINITY
@@ -319,7 +311,14 @@ fn run_with_law<L: ContactLaw>(
     })
 }
 
-/// The domain corner that is lowest along gravity (reference of the potential energy).
-fn lowest_point(scene: &Scene) -> glam::DVec3 {
-    scene.domain_min
+/// The domain corner that is lowest along gravity (reference of the potential energy, so
+/// that it is ≥ 0 everywhere in the domain).
+pub fn lowest_point(scene: &Scene) -> glam::DVec3 {
+    let mut p = scene.domain_min;
+    for axis in 0..3 {
+        if scene.gravity[axis] > 0.0 {
+            p[axis] = scene.domain_max[axis];
+        }
+    }
+    p
 }

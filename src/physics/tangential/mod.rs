@@ -40,14 +40,15 @@ pub fn history_spring(
     dt: f64,
 ) -> DVec3 {
     *xi += v_slip * dt;
-    let shrmag = xi.length();
+    // |ξ| is only needed (for a zero test) when sliding: compare squares, no square root.
+    let shr2 = xi.length_squared();
     let rsht = xi.dot(n);
     *xi -= n * rsht;
     let ft = -(*xi * kt + v_slip * ct);
-    let fs = ft.length();
-    if fs > limit {
-        if shrmag != 0.0 {
-            let ratio = limit / fs;
+    let fs2 = ft.length_squared();
+    if fs2 > limit * limit {
+        if shr2 != 0.0 {
+            let ratio = limit / fs2.sqrt();
             let d = if kt > 0.0 {
                 v_slip * ct / kt
             } else {

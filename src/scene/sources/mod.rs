@@ -211,7 +211,7 @@ fn check(
         grid.any_near(x, |j| {
             let ju = j as usize;
             let gap = (x - p.x[ju]).length() - (r + p.radius[ju]);
-            if gap < -TOUCH_TOL * (r + p.radius[ju]) && hit.map_or(true, |(h, _)| j < h) {
+            if gap < -TOUCH_TOL * (r + p.radius[ju]) && hit.is_none_or(|(h, _)| j < h) {
                 hit = Some((j, -gap));
             }
             false
