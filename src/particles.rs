@@ -79,6 +79,32 @@ impl Particles {
         self.id.is_empty()
     }
 
+    /// An empty store with room for `n` owned particles.
+    pub fn with_capacity(n: usize) -> Self {
+        Particles {
+            n_owned: 0,
+            id: Vec::with_capacity(n),
+            x: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            radius: Vec::with_capacity(n),
+            inv_mass: Vec::with_capacity(n),
+            material: Vec::with_capacity(n),
+            x_list: Vec::with_capacity(n),
+            inv_inertia: Vec::with_capacity(n),
+            x_exch: Vec::with_capacity(n),
+        }
+    }
+
+    /// A store owning exactly `states`.
+    pub fn from_states(states: &[ParticleState]) -> Self {
+        let mut p = Particles::with_capacity(states.len());
+        for s in states {
+            p.push_owned(s);
+        }
+        p
+    }
+
     /// Number of ghosts.
     pub fn n_ghosts(&self) -> usize {
         self.id.len() - self.n_owned

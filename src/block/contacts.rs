@@ -68,13 +68,12 @@ impl<L: ContactLaw> Block<L> {
         let law = &self.law;
         let mut summary = ContactSummary::default();
         let mut worst = (0.0f64, 0usize);
-        let (pa, pb) = (&self.pairs.a[..n_pairs], &self.pairs.b[..n_pairs]);
+        let ab = &self.pairs.ab[..n_pairs];
         let hist = &mut self.pair_history[..n_pairs];
         let acc_f = &mut s.force[..n_local];
         let acc_t = &mut s.torque[..if L::ROTATES { n_local } else { 0 }];
         for k in 0..n_pairs {
-            let a = pa[k] as usize;
-            let b = pb[k] as usize;
+            let (a, b) = (ab[k].0 as usize, ab[k].1 as usize);
             let d = at(x, a) - at(x, b);
             let dist2 = d.dot(d);
             let (ra, rb) = (at(r, a), at(r, b));
@@ -145,7 +144,7 @@ impl<L: ContactLaw> Block<L> {
         summary.max_overlap_ratio = worst.0;
         if worst.0 > self.params.max_overlap_ratio {
             let k = worst.1;
-            let (a, b) = (self.pairs.a[k] as usize, self.pairs.b[k] as usize);
+            let (a, b) = (self.pairs.ab[k].0 as usize, self.pairs.ab[k].1 as usize);
             return Err(self.overlap_error(step, id[a], Some(id[b]), worst.0));
         }
         let wall = self.compute_wall_forces(step)?;

@@ -130,7 +130,7 @@ impl<L: ContactLaw> Block<L> {
             if *h == fresh {
                 continue;
             }
-            let (a, b) = (self.pairs.a[k], self.pairs.b[k]);
+            let (a, b) = self.pairs.ab[k];
             let entry = PairHistory {
                 lo: self.p.id[a as usize],
                 hi: self.p.id[b as usize],

@@ -25,8 +25,8 @@ impl<L: ContactLaw> Block<L> {
             for (k, h) in self.pair_history.iter().enumerate() {
                 if *h != fresh {
                     self.carried.pairs.push(PairHistory {
-                        lo: self.p.id[self.pairs.a[k] as usize],
-                        hi: self.p.id[self.pairs.b[k] as usize],
+                        lo: self.p.id[self.pairs.ab[k].0 as usize],
+                        hi: self.p.id[self.pairs.ab[k].1 as usize],
                         history: *h,
                     });
                 }

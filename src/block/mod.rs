@@ -199,15 +199,12 @@ pub struct Block<L: ContactLaw> {
 }
 
 impl<L: ContactLaw> Block<L> {
-    /// Creates block `id` owning `owned` (which must all lie in its region, ascending ids).
-    pub fn new(id: u32, params: BlockParams, law: L, owned: &[ParticleState]) -> Self {
+    /// Creates block `id` owning the particles of `p` (which must lie in its region and
+    /// have no ghosts).
+    pub fn new(id: u32, params: BlockParams, law: L, p: Particles) -> Self {
         let grid = params.grid;
         let neighbours = grid.neighbours(id);
         let neighbour_regions = neighbours.iter().map(|&n| grid.region(n)).collect();
-        let mut p = Particles::default();
-        for s in owned {
-            p.push_owned(s);
-        }
         Block {
             id,
             region: grid.region(id),
@@ -240,6 +237,11 @@ impl<L: ContactLaw> Block<L> {
     /// The particles (owned first, then ghosts).
     pub fn particles(&self) -> &Particles {
         &self.p
+    }
+
+    /// Consumes the block, returning its particles (owned first, then ghosts).
+    pub fn into_particles(self) -> Particles {
+        self.p
     }
 
     /// The owned particles' states.

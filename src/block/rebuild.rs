@@ -43,6 +43,14 @@ impl<L: ContactLaw> Block<L> {
         wall_hist.dedup_by_key(|h| (h.id, h.face));
 
         let n_owned = self.p.n_owned;
+        let expected = if self.pairs.is_empty() {
+            4 * n_owned
+        } else {
+            self.pairs.len()
+        };
+        // Free the old list and scratch before building the new one (lower memory peak).
+        self.pairs = PairList::default();
+        self.scratch = Default::default();
         self.pairs = PairList::build(
             &self.p.x,
             &self.p.radius,
@@ -50,12 +58,13 @@ impl<L: ContactLaw> Block<L> {
             n_owned,
             self.params.max_radius,
             self.params.skin,
+            expected,
         );
         self.pair_history.clear();
         if L::HAS_HISTORY {
             let id = &self.p.id;
             self.pair_history
-                .extend(self.pairs.a.iter().zip(&self.pairs.b).map(|(&a, &b)| {
+                .extend(self.pairs.ab.iter().map(|&(a, b)| {
                     let key = (id[a as usize], id[b as usize]);
                     match pair_hist.binary_search_by_key(&key, |h| (h.lo, h.hi)) {
                         Ok(k) => pair_hist[k].history,
@@ -111,13 +120,7 @@ impl<L: ContactLaw> Block<L> {
     pub(crate) fn check_lists_against_brute_force(&self, step: u64) -> Result<(), BlockError> {
         let p = &self.p;
         let want = brute::pairs_within(&p.x, &p.radius, &p.id, p.n_owned, 0.0);
-        let mut have: Vec<(u32, u32)> = self
-            .pairs
-            .a
-            .iter()
-            .zip(&self.pairs.b)
-            .map(|(&a, &b)| (a, b))
-            .collect();
+        let mut have: Vec<(u32, u32)> = self.pairs.ab.clone();
         have.sort_unstable();
         for (a, b) in want {
             if have.binary_search(&(a, b)).is_err() {

@@ -7,7 +7,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::*;
-use crate::particles::ParticleState;
+use crate::particles::{ParticleState, Particles};
 use crate::physics::{ContactForce, ContactKinematics};
 
 /// A linear spring with a tangential spring history (no Coulomb limit): enough to make the
@@ -135,7 +135,7 @@ fn run_serial(dims: [u32; 3], steps: u64) -> Vec<ParticleState> {
                 .copied()
                 .filter(|s| p.grid.owner_of(s.x) == b)
                 .collect();
-            Block::new(b, p.clone(), law.clone(), &owned)
+            Block::new(b, p.clone(), law.clone(), Particles::from_states(&owned))
         })
         .collect();
     let mut inbox: Mailboxes = BTreeMap::new();
@@ -208,7 +208,7 @@ fn block_round_trips_through_a_snapshot() {
         .into_iter()
         .filter(|s| p.grid.owner_of(s.x) == 0)
         .collect();
-    let b = Block::new(0, p, law, &owned);
+    let b = Block::new(0, p, law, Particles::from_states(&owned));
     let bytes = grainflow_runtime::pack(&b).unwrap();
     let back: Block<TestLaw> = grainflow_runtime::unpack(&bytes).unwrap();
     assert_eq!(back.owned_states(), b.owned_states());

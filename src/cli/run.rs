@@ -38,7 +38,7 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
         progress: !args.quiet,
         write_output: !args.no_output,
     };
-    let s = sim::run(&scene, &opts)
+    let s = sim::run_owned(scene, &opts)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.scene.display()))?;
     let wall = s.wall.as_secs_f64();
     println!(

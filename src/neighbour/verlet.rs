@@ -18,28 +18,27 @@ use serde::{Deserialize, Serialize};
 
 use super::CellGrid;
 
-/// Verlet list: candidate pairs `(a[k], b[k])` (local indices, `id[a] < id[b]`).
+/// Verlet list: candidate pairs `(a, b)` of local indices with `id[a] < id[b]`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairList {
-    /// Local index of the lower-id particle of each pair.
-    pub a: Vec<u32>,
-    /// Local index of the higher-id particle of each pair.
-    pub b: Vec<u32>,
+    /// The pairs: (local index of the lower-id particle, of the higher-id one).
+    pub ab: Vec<(u32, u32)>,
 }
 
 impl PairList {
     /// Number of pairs.
     pub fn len(&self) -> usize {
-        self.a.len()
+        self.ab.len()
     }
 
     /// Whether the list is empty.
     pub fn is_empty(&self) -> bool {
-        self.a.is_empty()
+        self.ab.is_empty()
     }
 
     /// Builds the list of pairs with `|x_i − x_j| < r_i + r_j + skin` and at least one owned
-    /// particle (`i < n_owned`). `max_radius` bounds every radius.
+    /// particle (`i < n_owned`). `max_radius` bounds every radius; `expected` is a guess of
+    /// the pair count (e.g. the previous list's) so the list is allocated about once.
     pub fn build(
         x: &[DVec3],
         radius: &[f64],
@@ -47,12 +46,10 @@ impl PairList {
         n_owned: usize,
         max_radius: f64,
         skin: f64,
+        expected: usize,
     ) -> PairList {
         let grid = CellGrid::build(x, 2.0 * max_radius + skin, 8 * x.len() + 64);
-        let mut list = PairList {
-            a: Vec::with_capacity(4 * n_owned),
-            b: Vec::with_capacity(4 * n_owned),
-        };
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(expected + expected / 16 + 16);
         // Visit owned particles in cell order for locality of the resulting list.
         for &i in grid.sorted() {
             let i = i as usize;
@@ -71,27 +68,17 @@ impl PairList {
                     let cut = ri + radius[j];
                     if d.dot(d) < cut * cut {
                         let (a, b) = if id[i] < id[j] { (i, j) } else { (j, i) };
-                        list.a.push(a as u32);
-                        list.b.push(b as u32);
+                        pairs.push((a as u32, b as u32));
                     }
                 }
             });
         }
-        list.sort_by_ids(id);
-        list
-    }
-
-    /// Sorts the pairs by `(id[a], id[b])` (see the module docs for why).
-    fn sort_by_ids(&mut self, id: &[u64]) {
-        let mut keyed: Vec<(u64, u64, u32, u32)> = self
-            .a
-            .iter()
-            .zip(&self.b)
-            .map(|(&a, &b)| (id[a as usize], id[b as usize], a, b))
-            .collect();
-        keyed.sort_unstable_by_key(|k| (k.0, k.1));
-        self.a = keyed.iter().map(|k| k.2).collect();
-        self.b = keyed.iter().map(|k| k.3).collect();
+        drop(grid);
+        // Sorted by ids (see the module docs); keys are looked up rather than stored to
+        // keep the rebuild's memory peak low.
+        pairs.sort_unstable_by_key(|&(a, b)| (id[a as usize], id[b as usize]));
+        pairs.shrink_to_fit();
+        PairList { ab: pairs }
     }
 }
 
@@ -116,8 +103,8 @@ mod tests {
             // ids deliberately not in index order
             let id: Vec<u64> = (0..x.len() as u64).map(|i| (i * 7919) % 100_003).collect();
             let n_owned = ((x.len() as f64) * owned_frac) as usize;
-            let list = PairList::build(&x, &r, &id, n_owned, 0.001, skin);
-            let mut got: Vec<(u32, u32)> = list.a.iter().zip(&list.b).map(|(&a, &b)| (a, b)).collect();
+            let list = PairList::build(&x, &r, &id, n_owned, 0.001, skin, 0);
+            let mut got: Vec<(u32, u32)> = list.ab.clone();
             for &(a, b) in &got {
                 prop_assert!(id[a as usize] < id[b as usize]);
             }
@@ -139,13 +126,12 @@ mod tests {
             .collect();
         let r = vec![0.5e-3; x.len()];
         let id: Vec<u64> = (0..x.len() as u64).map(|i| (i * 37) % 61).collect();
-        let list = PairList::build(&x, &r, &id, 40, 0.5e-3, 0.1e-3);
+        let list = PairList::build(&x, &r, &id, 40, 0.5e-3, 0.1e-3, 0);
         for i in 0..x.len() {
             let partners: Vec<u64> = list
-                .a
+                .ab
                 .iter()
-                .zip(&list.b)
-                .filter_map(|(&a, &b)| {
+                .filter_map(|&(a, b)| {
                     if a as usize == i {
                         Some(id[b as usize])
                     } else if b as usize == i {

@@ -31,6 +31,28 @@ impl FinalState {
         self.id.is_empty()
     }
 
+    /// Appends one particle (any order; call [`FinalState::sort_by_id`] after).
+    pub fn push(&mut self, id: u64, x: DVec3, v: DVec3, omega: DVec3) {
+        self.id.push(id);
+        self.x.push(x);
+        self.v.push(v);
+        self.omega.push(omega);
+    }
+
+    /// Sorts by ascending id, one field at a time (low memory peak).
+    pub fn sort_by_id(&mut self) {
+        let mut order: Vec<u32> = (0..self.id.len() as u32).collect();
+        order.sort_unstable_by_key(|&k| self.id[k as usize]);
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let sorted: Vec<T> = order.iter().map(|&k| v[k as usize]).collect();
+            *v = sorted;
+        }
+        apply(&mut self.id, &order);
+        apply(&mut self.x, &order);
+        apply(&mut self.v, &order);
+        apply(&mut self.omega, &order);
+    }
+
     /// Builds the state from unsorted `(id, x, v, ω)` tuples.
     pub fn from_unsorted(mut rows: Vec<(u64, DVec3, DVec3, DVec3)>) -> Self {
         rows.sort_unstable_by_key(|r| r.0);

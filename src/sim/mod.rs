@@ -15,9 +15,9 @@ use grainflow_runtime::exec::{ExecError, LocalExecutor};
 
 use crate::block::{Block, BlockError, BlockGrid, BlockParams};
 use crate::output::{FinalState, StatsRow, StatsWriter, VtkSeries};
-use crate::particles::ParticleState;
+use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
-use crate::scene::Scene;
+use crate::scene::{InitialParticles, Scene};
 use crate::walls::{self, WallError, WallFace};
 
 pub use plan::{plan, Plan};
@@ -117,16 +117,24 @@ pub struct RunSummary {
     pub output_dir: Option<PathBuf>,
 }
 
-/// Runs `scene`.
+/// Runs `scene` (a copy of it: see [`run_owned`] to save the memory of the copy).
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunSummary, SimError> {
-    let plan = plan(scene, opts.threads.unwrap_or(scene.run.threads))?;
+    run_owned(scene.clone(), opts)
+}
+
+/// Runs `scene`, moving its particles into the blocks (the scene's particle arrays are freed
+/// once the blocks are built, so they do not weigh on the run's memory).
+pub fn run_owned(mut scene: Scene, opts: &RunOptions) -> Result<RunSummary, SimError> {
+    let plan = plan(&scene, opts.threads.unwrap_or(scene.run.threads))?;
     let faces = walls::faces(&scene.walls)?;
     let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
+    let particles = std::mem::take(&mut scene.particles);
     dispatch(
         &scene.model,
         &props,
         RunWithLaw {
-            scene,
+            scene: &scene,
+            particles,
             opts,
             plan,
             faces,
@@ -136,6 +144,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunSummary, SimError> {
 
 struct RunWithLaw<'a> {
     scene: &'a Scene,
+    particles: InitialParticles,
     opts: &'a RunOptions,
     plan: Plan,
     faces: Vec<WallFace>,
@@ -145,30 +154,37 @@ impl LawVisitor for RunWithLaw<'_> {
     type Output = Result<RunSummary, SimError>;
 
     fn visit<L: ContactLaw>(self, law: L) -> Self::Output {
-        run_with_law(self.scene, self.opts, self.plan, self.faces, law)
+        run_with_law(
+            self.scene,
+            self.particles,
+            self.opts,
+            self.plan,
+            self.faces,
+            law,
+        )
     }
 }
 
-/// The initial particle states of a scene, in id order.
-pub fn initial_states(scene: &Scene) -> Vec<ParticleState> {
-    let p = &scene.particles;
-    (0..p.len())
-        .map(|k| {
-            let r = p.radius[k];
-            let m = plan::sphere_mass(r, scene.materials[p.material[k] as usize].props.density);
-            ParticleState {
-                id: p.id[k],
-                x: p.x[k],
-                v: p.v[k],
-                omega: p.omega[k],
-                radius: r,
-                inv_mass: 1.0 / m,
-                inv_inertia: 1.0 / (0.4 * m * r * r),
-                material: p.material[k],
-                x_exch: p.x[k],
-            }
-        })
-        .collect()
+/// The state of initial particle `k`: masses and inertias from the material density.
+pub fn initial_state(scene: &Scene, particles: &InitialParticles, k: usize) -> ParticleState {
+    let r = particles.radius[k];
+    let m = plan::sphere_mass(
+        r,
+        scene.materials[particles.material[k] as usize]
+            .props
+            .density,
+    );
+    ParticleState {
+        id: particles.id[k],
+        x: particles.x[k],
+        v: particles.v[k],
+        omega: particles.omega[k],
+        radius: r,
+        inv_mass: 1.0 / m,
+        inv_inertia: 1.0 / (0.4 * m * r * r),
+        material: particles.material[k],
+        x_exch: particles.x[k],
+    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
@@ -180,6 +196,7 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
 
 fn run_with_law<L: ContactLaw>(
     scene: &Scene,
+    particles: InitialParticles,
     opts: &RunOptions,
     plan: Plan,
     faces: Vec<WallFace>,
@@ -203,27 +220,40 @@ fn run_with_law<L: ContactLaw>(
         walls: faces.clone(),
         potential_origin: lowest_point(scene),
     };
-    let states = initial_states(scene);
-    let mut per_block: Vec<Vec<ParticleState>> = vec![Vec::new(); grid.len()];
-    for s in &states {
-        per_block[grid.owner_of(s.x) as usize].push(*s);
-    }
-    let blocks: Vec<Block<L>> = per_block
-        .iter()
-        .enumerate()
-        .map(|(b, owned)| Block::new(b as u32, params.clone(), law.clone(), owned))
-        .collect();
-
     // Energy budget: initial kinetic + potential energy (relative to the domain's lowest
     // point along gravity). Moving walls can add energy, so the check is off with them.
     let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
     let origin = lowest_point(scene);
+    let n = particles.len();
     let mut budget = 0.0;
-    for s in &states {
+    let mut owner = Vec::with_capacity(n);
+    let mut counts = vec![0usize; grid.len()];
+    for k in 0..n {
+        let s = initial_state(scene, &particles, k);
         let m = 1.0 / s.inv_mass;
         budget += 0.5 * m * s.v.dot(s.v) + 0.5 * s.omega.dot(s.omega) / s.inv_inertia
             - m * scene.gravity.dot(s.x - origin);
+        let b = grid.owner_of(s.x);
+        owner.push(b);
+        counts[b as usize] += 1;
     }
+    // Particles go to their blocks straight from the scene's arrays (no intermediate copy),
+    // in id order within each block.
+    let mut stores: Vec<Particles> = counts
+        .iter()
+        .map(|&c| Particles::with_capacity(c))
+        .collect();
+    for (k, &b) in owner.iter().enumerate() {
+        stores[b as usize].push_owned(&initial_state(scene, &particles, k));
+    }
+    drop(owner);
+    drop(particles);
+    let blocks: Vec<Block<L>> = stores
+        .into_iter()
+        .enumerate()
+        .map(|(b, p)| Block::new(b as u32, params.clone(), law.clone(), p))
+        .collect();
+
     let energy_limit = if moving_walls || budget <= 0.0 {
         f64::INFINITY
     } else {
@@ -277,15 +307,17 @@ fn run_with_law<L: ContactLaw>(
             source: std::io::Error::other(e),
         });
     }
-    let rows: Vec<_> = outcome
-        .actors
-        .iter()
-        .flat_map(|b| b.owned_states())
-        .map(|s| (s.id, s.x, s.v, s.omega))
-        .collect();
-    let final_state = FinalState::from_unsorted(rows);
     let rebuilds = outcome.actors.iter().map(|b| b.rebuilds()).sum();
     let handoffs = outcome.actors.iter().map(|b| b.handoffs()).sum();
+    // Gather the final state block by block, freeing each block as it is read.
+    let mut final_state = FinalState::default();
+    for block in outcome.actors {
+        let p = block.into_particles();
+        for i in 0..p.n_owned {
+            final_state.push(p.id[i], p.x[i], p.v[i], p.omega[i]);
+        }
+    }
+    final_state.sort_by_id();
     if opts.write_output && scene.output.final_state {
         let path = out_dir.join("final_state.csv");
         final_state.write_csv(&path).map_err(io_err(&path))?;

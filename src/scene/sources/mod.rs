@@ -23,7 +23,7 @@ use super::raw::Tab;
 use super::validate::material_ref;
 use super::SceneError;
 use crate::walls::WallSpec;
-use space::{box_clearance, fmt_vec, wall_clearance, CellGrid};
+use space::{box_clearance, fmt_vec, wall_clearance};
 
 /// At most this many particles in one scene: beyond, memory (not the format) is the limit
 /// and a typo (`count = [2000, 2000, 2000]`) is likelier than intent.
@@ -157,6 +157,16 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
 
 fn append(out: &mut InitialParticles, b: Batch) {
     let start = out.len() as u64;
+    if out.is_empty() {
+        // The first batch moves in whole: no copy, no second set of arrays at the peak.
+        out.id = (0..b.x.len() as u64).collect();
+        out.x = b.x;
+        out.v = b.v;
+        out.omega = b.w;
+        out.radius = b.r;
+        out.material = b.mat;
+        return;
+    }
     out.id.extend(start..start + b.x.len() as u64);
     out.x.extend(b.x);
     out.v.extend(b.v);
@@ -204,17 +214,23 @@ fn check(
         }
     }
     let r_max = p.max_radius();
-    let mut grid = CellGrid::new(2.0 * r_max);
+    // Linked cells (counting sort, 8 bytes per particle): every pair closer than two radii
+    // is in adjacent cells. Overlaps are reported against the lowest earlier id.
+    let grid = crate::neighbour::CellGrid::build(&p.x, 2.0 * r_max, 8 * p.len() + 64);
     for i in 0..p.len() {
         let (x, r) = (p.x[i], p.radius[i]);
         let mut hit: Option<(u32, f64)> = None;
-        grid.any_near(x, |j| {
-            let ju = j as usize;
-            let gap = (x - p.x[ju]).length() - (r + p.radius[ju]);
-            if gap < -TOUCH_TOL * (r + p.radius[ju]) && hit.is_none_or(|(h, _)| j < h) {
-                hit = Some((j, -gap));
+        grid.for_each_adjacent(grid.cell_of(i), |c| {
+            for &j in grid.particles_in(c) {
+                let ju = j as usize;
+                if ju >= i {
+                    continue;
+                }
+                let gap = (x - p.x[ju]).length() - (r + p.radius[ju]);
+                if gap < -TOUCH_TOL * (r + p.radius[ju]) && hit.is_none_or(|(h, _)| j < h) {
+                    hit = Some((j, -gap));
+                }
             }
-            false
         });
         if let Some((j, depth)) = hit {
             return Err(source_of(sources, i).rule(format!(
@@ -224,8 +240,6 @@ fn check(
                 fmt_len(depth)
             )));
         }
-        // Ids fit u32: MAX_PARTICLES is far below u32::MAX.
-        grid.insert(i as u32, x);
     }
     Ok(())
 }
