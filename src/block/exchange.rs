@@ -15,7 +15,6 @@
 use super::{
     Block, BlockError, GhostPayload, GhostSet, HaloMsg, PairHistory, SendList, WallHistory,
 };
-use crate::neighbour::CellGrid;
 use crate::physics::ContactLaw;
 use grainflow_runtime::Outbox;
 
@@ -27,14 +26,11 @@ impl<L: ContactLaw> Block<L> {
         &mut self,
         step: u64,
     ) -> Result<Option<Vec<HaloMsg<L::History>>>, BlockError> {
-        let half = 0.5 * self.params.skin;
-        let limit = half * half;
         let n_owned = self.p.n_owned;
-        let needed =
-            (0..n_owned).any(|i| (self.p.x[i] - self.p.x_exch[i]).length_squared() > limit);
-        if !needed {
+        if !self.owned_moved_since_exchange {
             return Ok(None);
         }
+        self.owned_moved_since_exchange = false;
         self.extract_histories();
         // Destination (neighbour index) of every owned particle.
         let mut dest = vec![STAYS; n_owned];
@@ -81,18 +77,13 @@ impl<L: ContactLaw> Block<L> {
             self.departed = departed;
             self.handoffs += leavers.len() as u64;
         }
-        // Keep the stayers, sorted by cell for locality.
-        let grid = CellGrid::build(
-            &self.p.x[..n_owned],
-            2.0 * self.params.max_radius + self.params.skin,
-            8 * n_owned + 64,
-        );
-        let order: Vec<u32> = grid
-            .sorted()
-            .iter()
-            .copied()
+        // Keep the stayers, in id order: the pair list is sorted by ids (the summation rule),
+        // so id-ordered storage makes its accesses sequential; ids are spatially coherent
+        // from the scene's sources, which keeps neighbours near in memory.
+        let mut order: Vec<u32> = (0..n_owned as u32)
             .filter(|&i| dest[i as usize] == STAYS)
             .collect();
+        order.sort_unstable_by_key(|&i| self.p.id[i as usize]);
         self.p.reorder_owned_keep_ghosts(&order);
         self.p.shrink();
         // The sets just sent include leavers: recompute them for the next step.

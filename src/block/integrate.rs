@@ -46,6 +46,10 @@ impl<L: ContactLaw> Block<L> {
         let s = &self.scratch;
         let p = &mut self.p;
         let mut bad: Option<usize> = None;
+        let half_skin = 0.5 * params.skin;
+        let limit = half_skin * half_skin;
+        let mut moved_list = false;
+        let mut moved_exch = false;
         for i in 0..n_owned {
             let f = s.force[i];
             let t = if L::ROTATES { s.torque[i] } else { DVec3::ZERO };
@@ -94,6 +98,8 @@ impl<L: ContactLaw> Block<L> {
                 if !(x.x + x.y + x.z + v.x + v.y + v.z).is_finite() && bad.is_none() {
                     bad = Some(i);
                 }
+                moved_list |= (x - p.x_list[i]).length_squared() > limit;
+                moved_exch |= (x - p.x_exch[i]).length_squared() > limit;
                 p.x[i] = x;
             }
             p.v[i] = v;
@@ -110,6 +116,8 @@ impl<L: ContactLaw> Block<L> {
             });
         }
         self.first = false;
+        self.owned_moved_since_list |= moved_list;
+        self.owned_moved_since_exchange |= moved_exch;
         stats.fastest.1 = stats.fastest.1.sqrt();
         if !want_stats && frame.is_none() {
             return Ok(None);

@@ -215,6 +215,13 @@ impl<L: ContactLaw> Block<L> {
             }
             let s = base + section.start as usize;
             self.p.x[s..s + n].copy_from_slice(x);
+            if !self.ghost_moved_since_list {
+                let half = 0.5 * self.params.skin;
+                self.ghost_moved_since_list = self.p.x[s..s + n]
+                    .iter()
+                    .zip(&self.p.x_list[s..s + n])
+                    .any(|(x, x0)| (*x - *x0).length_squared() > half * half);
+            }
             self.p.v[s..s + n].copy_from_slice(v);
             if !omega.is_empty() {
                 self.p.omega[s..s + n].copy_from_slice(omega);

@@ -196,6 +196,14 @@ pub struct Block<L: ContactLaw> {
     handoffs: u64,
     /// Particle count (owned + ghosts) the current lists index into.
     lists_built_for: usize,
+    /// Some owned particle moved more than skin/2 since the last list build (set by the
+    /// drift, so no separate pass over the particles is needed).
+    owned_moved_since_list: bool,
+    /// Some owned particle moved more than skin/2 since its last exchange (set by the
+    /// drift).
+    owned_moved_since_exchange: bool,
+    /// Some ghost moved more than skin/2 since the last list build (set by the updates).
+    ghost_moved_since_list: bool,
 }
 
 impl<L: ContactLaw> Block<L> {
@@ -231,6 +239,9 @@ impl<L: ContactLaw> Block<L> {
             rebuilds: 0,
             handoffs: 0,
             lists_built_for: usize::MAX,
+            owned_moved_since_list: false,
+            owned_moved_since_exchange: false,
+            ghost_moved_since_list: false,
         }
     }
 

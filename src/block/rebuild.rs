@@ -11,24 +11,18 @@ use crate::physics::ContactLaw;
 
 impl<L: ContactLaw> Block<L> {
     /// Whether any particle (owned or ghost) or moving wall has moved more than skin/2 since
-    /// the last list build.
+    /// the last list build. The particles' part was recorded by the drift and the ghost
+    /// updates as they wrote the positions.
     pub(crate) fn moved_beyond_half_skin(&self) -> bool {
-        let half = 0.5 * self.params.skin;
-        let limit = half * half;
-        let moved = self
-            .p
-            .x
-            .iter()
-            .zip(&self.p.x_list)
-            .any(|(x, x0)| (*x - *x0).length_squared() > limit);
-        if moved {
+        if self.owned_moved_since_list || self.ghost_moved_since_list {
             return true;
         }
+        let half = 0.5 * self.params.skin;
         let elapsed = self.params.dt * (self.steps_done - self.list_step) as f64;
         self.params
             .walls
             .iter()
-            .any(|w| (w.velocity * elapsed).length_squared() > limit)
+            .any(|w| (w.velocity * elapsed).length_squared() > half * half)
     }
 
     /// Rebuilds the pair and wall lists for step `step` and carries histories over.
@@ -109,6 +103,8 @@ impl<L: ContactLaw> Block<L> {
         }
         self.wall_list = wl;
         self.p.x_list.copy_from_slice(&self.p.x);
+        self.owned_moved_since_list = false;
+        self.ghost_moved_since_list = false;
         self.carried_valid = false;
         self.needs_rebuild = false;
         self.list_step = self.steps_done;

@@ -164,11 +164,39 @@ pub(crate) fn build(
         pos[k] = x;
         grid.insert((m + k) as u32, x);
     }
+    let mut radii = radii;
+    spatial_order(&mut pos, &mut radii, h);
     Ok(Batch {
         x: pos,
         r: radii,
         ..Batch::default()
     })
+}
+
+/// Reorders the placed spheres along a Morton (Z-order) curve of cells of size `cell`, so
+/// that ids, which follow this order, are spatially coherent: particles near in space are
+/// near in memory, which keeps the force loop's accesses local.
+fn spatial_order(pos: &mut Vec<DVec3>, radii: &mut Vec<f64>, cell: f64) {
+    fn spread(v: u64) -> u64 {
+        // Interleave the low 21 bits with two zero bits each.
+        let mut x = v & 0x1f_ffff;
+        x = (x | (x << 32)) & 0x1f_0000_0000_ffff;
+        x = (x | (x << 16)) & 0x1f_0000_ff00_00ff;
+        x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
+        x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
+        (x | (x << 2)) & 0x1249_2492_4924_9249
+    }
+    let Some(lo) = pos.iter().copied().reduce(|a, b| a.min(b)) else {
+        return;
+    };
+    let key = |p: DVec3| {
+        let c = ((p - lo) / cell).max(DVec3::ZERO);
+        spread(c.x as u64) | (spread(c.y as u64) << 1) | (spread(c.z as u64) << 2)
+    };
+    let mut order: Vec<usize> = (0..pos.len()).collect();
+    order.sort_by_key(|&k| (key(pos[k]), k));
+    *pos = order.iter().map(|&k| pos[k]).collect();
+    *radii = order.iter().map(|&k| radii[k]).collect();
 }
 
 /// Uniform candidate centres for one radius.
