@@ -9,11 +9,14 @@
 //!   and why it makes the engine dataflow-driven;
 //! - [`snapshot`]: packing whole actor states for migration and checkpoints;
 //! - [`exec`]: executors; [`exec::LocalExecutor`] runs actors on a fixed pool of compute
-//!   threads inside one process.
+//!   threads inside one process;
+//! - [`net`]: the network transport between nodes (QUIC, mutual TLS with a cluster CA,
+//!   framing, handshake), on which distributed executors are built.
 #![warn(missing_docs, unreachable_pub)]
 
 pub mod actor;
 pub mod exec;
+pub mod net;
 pub mod snapshot;
 
 pub use actor::{Actor, ActorId, Inbox, Outbox, StepOutput};
