@@ -144,8 +144,8 @@ pub(super) fn bench(args: BenchArgs) -> anyhow::Result<()> {
             v
         };
         let big1 = timed(&args, "128k, 1 block, 1 thread", &with([1, 1, 1]), 1)?;
-        let big16 = timed(&args, "128k, 16 blocks, 1 thread", &with([4, 4, 1]), 1)?;
-        let big16t2 = timed(&args, "128k, 16 blocks, 2 threads", &with([4, 4, 1]), 2)?;
+        let big16 = timed(&args, "128k, 16 blocks, 1 thread", &with([2, 2, 4]), 1)?;
+        let big16t2 = timed(&args, "128k, 16 blocks, 2 threads", &with([2, 2, 4]), 2)?;
         report.push(format!(
             "128k: 16 blocks / 1 block cost:    {:.3} (time ratio; target <= 1.10)",
             big1.rate / big16.rate

@@ -15,7 +15,7 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use super::error::ExecError;
-use super::scheduler::{Event, Shared, StopOnDrop};
+use super::scheduler::{Completion, Event, Shared, StopOnDrop};
 use super::stats::{ExecStats, ThreadStats};
 use super::topology::Topology;
 use crate::actor::{Actor, ActorId};
@@ -238,27 +238,29 @@ fn drive_reducer<A, F>(
     let mut pending: VecDeque<(usize, Reports<A::Report>)> = VecDeque::new();
     let mut base = steps.start;
     while base < steps.end {
-        let Ok(Event::Completed {
-            step,
-            actor,
-            report,
-        }) = received.recv()
-        else {
+        let Ok(Event::Completed(batch)) = received.recv() else {
             // A failure was recorded, or every compute thread is gone.
             return;
         };
-        // Each actor completes each step once, so an unreduced step is never behind `base`,
-        // and the horizon keeps it within `lag` steps of it.
-        let Some(offset) = step.checked_sub(base).and_then(|k| usize::try_from(k).ok()) else {
-            unreachable!("grainflow-runtime bug: completion of step {step} already reduced")
-        };
-        while pending.len() <= offset {
-            pending.push_back((actors, Vec::new()));
-        }
-        let entry = &mut pending[offset];
-        entry.0 -= 1;
-        if let Some(report) = report {
-            entry.1.push((actor, report));
+        for Completion {
+            step,
+            actor,
+            report,
+        } in batch
+        {
+            // Each actor completes each step once, so an unreduced step is never behind
+            // `base`, and the horizon keeps it within `lag` steps of it.
+            let Some(offset) = step.checked_sub(base).and_then(|k| usize::try_from(k).ok()) else {
+                unreachable!("grainflow-runtime bug: completion of step {step} already reduced")
+            };
+            while pending.len() <= offset {
+                pending.push_back((actors, Vec::new()));
+            }
+            let entry = &mut pending[offset];
+            entry.0 -= 1;
+            if let Some(report) = report {
+                entry.1.push((actor, report));
+            }
         }
         let mut advanced = false;
         while pending.front().is_some_and(|(left, _)| *left == 0) {

@@ -32,21 +32,30 @@ const START: u8 = 0;
 /// Queue kind of a `step` task.
 const STEP: u8 = 1;
 
+/// One actor's completion of one step.
+#[derive(Debug)]
+pub(crate) struct Completion<R> {
+    /// The step completed.
+    pub(crate) step: u64,
+    /// The actor's id.
+    pub(crate) actor: ActorId,
+    /// The actor's report for that step, if any.
+    pub(crate) report: Option<R>,
+}
+
 /// What compute threads tell the calling thread.
 #[derive(Debug)]
 pub(crate) enum Event<R> {
-    /// An actor completed a step.
-    Completed {
-        /// The step completed.
-        step: u64,
-        /// The actor's id.
-        actor: ActorId,
-        /// The actor's report for that step, if any.
-        report: Option<R>,
-    },
+    /// Actors completed steps. Completions are batched per thread (flushed before the thread
+    /// waits, and every [`COMPLETION_BATCH`] completions), so the calling thread is woken a
+    /// few times per step rather than once per actor-step.
+    Completed(Vec<Completion<R>>),
     /// A failure was recorded and the run is stopping.
     Stopped,
 }
+
+/// Completions a compute thread buffers before it hands them to the calling thread.
+const COMPLETION_BATCH: usize = 64;
 
 /// Compute time of each actor, by ascending id.
 pub(crate) type ActorTimes = Vec<(ActorId, Duration)>;
@@ -227,12 +236,20 @@ impl<A: Actor> Shared<A> {
         let _stop = StopOnDrop(self);
         let (start, end) = (self.steps.start, self.steps.end);
         let mut stats = ThreadStats::default();
+        let mut done: Vec<Completion<A::Report>> = Vec::new();
+        let flush = |done: &mut Vec<Completion<A::Report>>| {
+            if !done.is_empty() {
+                let _ = events.send(Event::Completed(std::mem::take(done)));
+            }
+        };
         let mut state = self.lock();
         loop {
             if state.stop || state.finished == self.topo.len() {
+                flush(&mut done);
                 return stats;
             }
             let Some(Reverse((step, kind, i))) = state.ready.pop() else {
+                flush(&mut done);
                 let waiting = Instant::now();
                 state = self
                     .work
@@ -357,11 +374,14 @@ impl<A: Actor> Shared<A> {
                 self.work.notify_one();
             }
             if kind == STEP {
-                let _ = events.send(Event::Completed {
+                done.push(Completion {
                     step,
                     actor: id,
                     report,
                 });
+                if done.len() >= COMPLETION_BATCH {
+                    flush(&mut done);
+                }
             }
         }
     }
