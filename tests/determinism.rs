@@ -118,3 +118,33 @@ fn hooke_with_friction_and_rolling_is_bitwise_independent_of_blocks_and_threads(
 fn hertz_with_friction_and_constant_rolling_torque_is_bitwise_independent() {
     assert_all_equal(&scene_text("hertz", "constant"));
 }
+
+/// The baseline and AVX2 builds of the kernel (chosen at run time) give the same bits: the
+/// binary is run twice, once forced to the baseline path, and the final states compared byte
+/// for byte. (On a CPU without AVX2 both runs take the baseline path.)
+#[test]
+fn kernel_variants_give_identical_bits() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("det.toml");
+    std::fs::write(&scene, scene_text("hooke", "epsd")).expect("write scene");
+    let run = |generic: bool, out: &str| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_grainflow"));
+        cmd.arg("run")
+            .arg(&scene)
+            .args(["--quiet", "--threads", "2", "--out"])
+            .arg(dir.path().join(out))
+            .args(["--set", "time.steps=1500", "--set", "output.vtk_every=0"]);
+        if generic {
+            cmd.env("GRAINFLOW_KERNEL", "generic");
+        } else {
+            cmd.env_remove("GRAINFLOW_KERNEL");
+        }
+        let status = cmd.status().expect("run grainflow");
+        assert!(status.success());
+        std::fs::read(dir.path().join(out).join("final_state.csv")).expect("final state")
+    };
+    let generic = run(true, "generic");
+    let dispatched = run(false, "dispatched");
+    assert!(generic.len() > 1000);
+    assert!(generic == dispatched, "kernel variants differ");
+}

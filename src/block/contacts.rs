@@ -38,6 +38,7 @@ pub(crate) fn at<T: Copy>(s: &[T], i: usize) -> T {
 
 impl<L: ContactLaw> Block<L> {
     /// Computes all contact forces of step `step` into the scratch arrays.
+    #[inline(always)]
     pub(crate) fn compute_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
         let n_pairs = self.pairs.len();
         if self.lists_built_for != self.p.len() || self.pair_history.len() != n_pairs {
@@ -153,6 +154,7 @@ impl<L: ContactLaw> Block<L> {
         Ok(summary)
     }
 
+    #[inline(always)]
     fn compute_wall_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
         let n = self.wall_list.particle.len();
         let s = &mut self.scratch;

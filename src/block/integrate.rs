@@ -13,6 +13,7 @@ use crate::physics::ContactLaw;
 
 impl<L: ContactLaw> Block<L> {
     /// Gathers forces, integrates step `step` and returns the report due at this step.
+    #[inline(always)]
     pub(crate) fn integrate(
         &mut self,
         step: u64,

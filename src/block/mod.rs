@@ -21,6 +21,7 @@ pub mod exchange;
 pub mod grid;
 pub mod halo;
 pub mod integrate;
+pub mod kernel;
 pub mod layout;
 pub mod rebuild;
 pub mod report;
@@ -314,8 +315,7 @@ impl<L: ContactLaw> Actor for Block<L> {
         if self.params.check_lists {
             self.check_lists_against_brute_force(step)?;
         }
-        let contact = self.compute_forces(step)?;
-        let report = self.integrate(step, contact)?;
+        let report = kernel::forces_and_integrate(self, step)?;
         self.steps_done += 1;
         let outbox = if step == self.params.last_step {
             self.produce_empty_messages()
