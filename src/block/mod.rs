@@ -25,6 +25,7 @@ pub mod kernel;
 pub mod layout;
 pub mod rebuild;
 pub mod report;
+pub mod wire;
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
