@@ -15,34 +15,20 @@
 //! Single impacts (Chung & Ooi 2011 tests 1–3) are in `physics_impact.rs`. Every figure is
 //! printed (`cargo test --release --test physics_analytic -- --nocapture`).
 
+mod common;
+use common::{assert_rel, opts, rel, run, v3};
 use std::path::Path;
 
 use glam::DVec3;
 use grainflow::scene::{self, Scene};
-use grainflow::sim::{self, RunOptions, RunSummary};
+use grainflow::sim::{self, RunSummary};
 
 const PI: f64 = std::f64::consts::PI;
 const G: f64 = 9.81;
 
-fn v3(v: DVec3) -> String {
-    format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z)
-}
-
 fn load(text: &str) -> Scene {
     scene::parse_str(text, Path::new("physics_analytic.toml"), &[])
         .unwrap_or_else(|e| panic!("test scene rejected: {e}\n{text}"))
-}
-
-fn opts(write_output: bool) -> RunOptions {
-    RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output,
-    }
-}
-
-fn run(scene: &Scene) -> RunSummary {
-    sim::run(scene, &opts(false)).unwrap_or_else(|e| panic!("run failed: {e}"))
 }
 
 /// `scene` stopped after `steps` steps (same trajectory as any longer run of it).
@@ -52,19 +38,6 @@ fn run_steps(scene: &Scene, steps: u64) -> RunSummary {
     s.time.end = None;
     s.output.stats_every = Some(steps);
     run(&s)
-}
-
-fn rel(got: f64, want: f64) -> f64 {
-    (got - want).abs() / want.abs()
-}
-
-fn assert_rel(what: &str, got: f64, want: f64, tol: f64) {
-    let e = rel(got, want);
-    eprintln!("{what}: got {got:.9e}, want {want:.9e}, relative error {e:.3e} (tolerance {tol:e})");
-    assert!(
-        e <= tol,
-        "{what}: got {got:e}, want {want:e}, relative error {e:.3e} > {tol:e}"
-    );
 }
 
 fn sphere_mass(r: f64, rho: f64) -> f64 {

@@ -14,30 +14,15 @@
 //! m Δv/dt between runs stopped at the peak step and one step later (the final state holds
 //! the synchronised v(N), and v(N+1) − v(N) = dt (a(N) + a(N+1))/2).
 
+mod common;
+use common::{assert_rel, opts, rel, run, v3};
 use std::path::Path;
 
 use glam::DVec3;
 use grainflow::scene::{self, Scene};
-use grainflow::sim::{self, RunOptions, RunSummary};
+use grainflow::sim::{self, RunSummary};
 
 const PI: f64 = std::f64::consts::PI;
-
-fn v3(v: DVec3) -> String {
-    format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z)
-}
-
-fn rel(got: f64, want: f64) -> f64 {
-    (got - want).abs() / want.abs()
-}
-
-fn assert_rel(what: &str, got: f64, want: f64, tol: f64) {
-    let e = rel(got, want);
-    eprintln!("{what}: got {got:.9e}, want {want:.9e}, relative error {e:.3e} (tolerance {tol:e})");
-    assert!(
-        e <= tol,
-        "{what}: got {got:e}, want {want:e}, relative error {e:.3e} > {tol:e}"
-    );
-}
 
 /// E* = 1/((1 − ν_a²)/E_a + (1 − ν_b²)/E_b) (Pa).
 fn e_star(ea: f64, na: f64, eb: f64, nb: f64) -> f64 {
@@ -187,18 +172,6 @@ impl Impact {
         };
         after.abs() / self.speed
     }
-}
-
-fn opts(write_output: bool) -> RunOptions {
-    RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output,
-    }
-}
-
-fn run(scene: &Scene) -> RunSummary {
-    sim::run(scene, &opts(false)).unwrap_or_else(|e| panic!("run failed: {e}"))
 }
 
 /// What one impact run measured.

@@ -1,0 +1,41 @@
+//! Helpers shared by the physics validation tests: scene text snippets, runs with output
+//! off, and relative-error assertions that print what they measured.
+#![allow(dead_code)]
+
+use glam::DVec3;
+use grainflow::scene::Scene;
+use grainflow::sim::{self, RunOptions, RunSummary};
+
+/// A vector as a TOML array with every digit kept.
+pub fn v3(v: DVec3) -> String {
+    format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z)
+}
+
+/// |got − want| / |want|.
+pub fn rel(got: f64, want: f64) -> f64 {
+    (got - want).abs() / want.abs()
+}
+
+/// Asserts a relative error within `tol`, printing the figure (`--nocapture` shows them).
+pub fn assert_rel(what: &str, got: f64, want: f64, tol: f64) {
+    let e = rel(got, want);
+    eprintln!("{what}: got {got:.9e}, want {want:.9e}, relative error {e:.3e} (tolerance {tol:e})");
+    assert!(
+        e <= tol,
+        "{what}: got {got:e}, want {want:e}, relative error {e:.3e} > {tol:e}"
+    );
+}
+
+/// One thread, no progress bar, output as asked.
+pub fn opts(write_output: bool) -> RunOptions {
+    RunOptions {
+        threads: Some(1),
+        progress: false,
+        write_output,
+    }
+}
+
+/// Runs a scene with output off, panicking with the error on failure.
+pub fn run(scene: &Scene) -> RunSummary {
+    sim::run(scene, &opts(false)).unwrap_or_else(|e| panic!("run failed: {e}"))
+}
