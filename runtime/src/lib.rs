@@ -11,10 +11,13 @@
 //! - [`exec`]: executors; [`exec::LocalExecutor`] runs actors on a fixed pool of compute
 //!   threads inside one process;
 //! - [`net`]: the network transport between nodes (QUIC, mutual TLS with a cluster CA,
-//!   framing, handshake), on which distributed executors are built.
+//!   framing, handshake), on which distributed executors are built;
+//! - [`dist`]: the distributed executor: a coordinator and workers that run actors across
+//!   processes, bit for bit like [`exec::LocalExecutor`].
 #![warn(missing_docs, unreachable_pub)]
 
 pub mod actor;
+pub mod dist;
 pub mod exec;
 pub mod net;
 pub mod snapshot;

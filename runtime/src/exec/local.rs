@@ -10,13 +10,14 @@
 
 use std::collections::VecDeque;
 use std::ops::Range;
-use std::sync::mpsc::{self, Receiver};
+use std::sync::mpsc::Receiver;
 use std::thread;
 use std::time::{Duration, Instant};
 
 use super::error::ExecError;
-use super::scheduler::{Event, Shared, StopOnDrop};
-use super::stats::{ExecStats, ThreadStats};
+use super::pool::run_pool;
+use super::scheduler::{Event, NoRemote, Shared};
+use super::stats::ExecStats;
 use super::topology::Topology;
 use crate::actor::{Actor, ActorId};
 
@@ -146,8 +147,6 @@ impl LocalExecutor {
         let actor_count = actors.len();
         let horizon = steps.start.saturating_add(self.reducer_lag);
         let shared = Shared::new(actors, topo, steps.clone(), horizon);
-        let mut totals = ThreadStats::default();
-        let mut used = 0;
         tracing::debug!(
             actors = actor_count,
             threads,
@@ -155,52 +154,15 @@ impl LocalExecutor {
             end = steps.end,
             "local run"
         );
-        thread::scope(|scope| {
-            // Created first: if anything below unwinds, the threads are told to stop before
-            // the scope joins them.
-            let stop = StopOnDrop(&shared);
-            let (events, received) = mpsc::channel();
-            let mut handles = Vec::with_capacity(threads);
-            for k in 0..threads {
-                let events = events.clone();
-                let shared = &shared;
-                let spawned = thread::Builder::new()
-                    .name(format!("grainflow-compute-{k}"))
-                    .spawn_scoped(scope, move || shared.work(events));
-                match spawned {
-                    Ok(handle) => handles.push(handle),
-                    // Run on the threads we got; with none, nothing can run.
-                    Err(e) if handles.is_empty() => panic!("cannot spawn a compute thread: {e}"),
-                    Err(e) => {
-                        tracing::warn!(
-                            wanted = threads,
-                            got = k,
-                            "cannot spawn more compute threads: {e}"
-                        );
-                        break;
-                    }
-                }
-            }
-            used = handles.len();
-            drop(events);
+        let ((), totals, used) = run_pool(&shared, threads, &NoRemote, |received| {
             drive_reducer(
                 &shared,
-                &received,
+                received,
                 steps.clone(),
                 actor_count,
                 self.reducer_lag,
                 &mut reduce,
             );
-            drop(stop);
-            for handle in handles {
-                match handle.join() {
-                    Ok(t) => {
-                        totals.compute += t.compute;
-                        totals.idle += t.idle;
-                    }
-                    Err(payload) => std::panic::resume_unwind(payload),
-                }
-            }
         });
         let (actors, actor_compute) = shared.finish()?;
         let stats = ExecStats {

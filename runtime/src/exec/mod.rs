@@ -9,6 +9,7 @@
 //! - `local`: [`LocalExecutor`] and the calling thread's part of a run (reducing steps);
 //! - `mailbox`: per-actor message buffers keyed by step (two steps live at most);
 //! - `scheduler`: the shared state, readiness, priority and the compute threads' loop;
+//! - `pool`: the scoped compute threads of a run, beside the calling thread that drives it;
 //! - `topology`: up-front validation of ids and neighbour lists, and of each outbox;
 //! - `stats`: [`ExecStats`], the wall, compute and idle times of a run;
 //! - `error`: [`ExecError`], why a run stopped.
@@ -18,6 +19,7 @@
 mod error;
 mod local;
 mod mailbox;
+mod pool;
 mod scheduler;
 mod stats;
 mod topology;
@@ -25,3 +27,8 @@ mod topology;
 pub use error::ExecError;
 pub use local::{LocalExecutor, RunOutcome, DEFAULT_REDUCER_LAG};
 pub use stats::ExecStats;
+
+// The pieces a distributed worker reuses to run its share of the actors.
+pub(crate) use pool::run_pool;
+pub(crate) use scheduler::{Event, Outlet, Shared};
+pub(crate) use topology::{Link, Topology};

@@ -9,6 +9,10 @@
 //! Priority: the ready queue is a min-heap on `(step, kind, index)`, so the lowest step runs
 //! first (laggards catch up), then the lowest id; `start` tasks precede every step.
 //!
+//! Remote neighbours (a distributed worker runs part of the actors): messages for them are
+//! handed, outside the lock, to an [`Outlet`]; messages from them come in through
+//! [`Shared::deliver_remote`], which checks them against the receiver's step window.
+//!
 //! Stop: any failure (or the calling thread leaving, even by unwinding) sets `stop` and wakes
 //! every thread; a thread finishes the actor call it is in, then exits at its next look at
 //! the queue. Threads never block on anything but the condition variable, so no stop hangs.
@@ -24,8 +28,23 @@ use std::time::{Duration, Instant};
 use super::error::ExecError;
 use super::mailbox::Mailbox;
 use super::stats::ThreadStats;
-use super::topology::Topology;
+use super::topology::{Link, Topology};
 use crate::actor::{Actor, ActorId};
+
+/// Where compute threads hand the messages of a step that are for actors on other nodes.
+pub(crate) trait Outlet<M>: Sync {
+    /// Takes the messages actor `from` produced for `step` that go to other nodes, as
+    /// `(node, receiver, message)`. Called outside the scheduler's lock, at most once per
+    /// actor and step, and only with a non-empty list.
+    fn send(&self, from: ActorId, step: u64, messages: Vec<(u32, ActorId, M)>);
+}
+
+/// The outlet of a run without remote neighbours: never called.
+pub(crate) struct NoRemote;
+
+impl<M> Outlet<M> for NoRemote {
+    fn send(&self, _: ActorId, _: u64, _: Vec<(u32, ActorId, M)>) {}
+}
 
 /// Queue kind of a `start` task (sorts before steps of the same number).
 const START: u8 = 0;
@@ -210,6 +229,9 @@ impl<A: Actor> Shared<A> {
     pub(crate) fn advance_horizon(&self, horizon: u64) {
         let end = self.steps.end;
         let mut state = self.lock();
+        if state.stop {
+            return;
+        }
         state.horizon = horizon;
         let mut woken = 0;
         for i in std::mem::take(&mut state.parked) {
@@ -222,8 +244,64 @@ impl<A: Actor> Shared<A> {
         }
     }
 
+    /// Stops the run without recording a failure (the caller knows why): compute threads
+    /// finish the actor call they are in and exit.
+    pub(crate) fn halt(&self) {
+        self.lock().stop = true;
+        self.work.notify_all();
+    }
+
+    /// Delivers a message from `from`, an actor on node `node`, to local actor `to` for
+    /// `step`. Fails (and changes nothing) unless `from` is a neighbour of `to` placed on
+    /// `node`, and `step` is one `to` can still receive for: its next step or the one after,
+    /// before the end of the run.
+    pub(crate) fn deliver_remote(
+        &self,
+        node: u32,
+        from: ActorId,
+        to: ActorId,
+        step: u64,
+        message: A::Message,
+    ) -> Result<(), String> {
+        let end = self.steps.end;
+        let Some(i) = self.topo.index_of(to) else {
+            return Err(format!("message for actor {to}, which does not run here"));
+        };
+        let position = self.topo.neighbours(i).binary_search(&from).ok();
+        let Some(k) = position.filter(|&k| self.topo.links(i)[k] == Link::Remote { node }) else {
+            return Err(format!(
+                "message from actor {from} to {to}, which is not its neighbour on node {node}"
+            ));
+        };
+        let mut state = self.lock();
+        if state.stop {
+            // The run is over here; what still comes in no longer matters.
+            return Ok(());
+        }
+        let slot = &mut state.slots[i];
+        let live = slot.next..slot.next.saturating_add(2).min(end);
+        if slot.phase == Phase::Done || !live.contains(&step) {
+            return Err(format!(
+                "message from {from} to {to} for step {step}, outside the steps {to} can receive ({live:?})"
+            ));
+        }
+        slot.mailbox
+            .deliver(step, k, message)
+            .map_err(|detail| format!("message from {from} to {to}: {detail}"))?;
+        if state.make_ready(i, end) {
+            drop(state);
+            self.work.notify_one();
+        }
+        Ok(())
+    }
+
     /// The compute threads' loop: runs ready tasks until every actor is done or the run stops.
-    pub(crate) fn work(&self, events: Sender<Event<A::Report>>) -> ThreadStats {
+    /// Messages for remote neighbours go to `outlet`.
+    pub(crate) fn work(
+        &self,
+        events: Sender<Event<A::Report>>,
+        outlet: &dyn Outlet<A::Message>,
+    ) -> ThreadStats {
         let _stop = StopOnDrop(self);
         let (start, end) = (self.steps.start, self.steps.end);
         let mut stats = ThreadStats::default();
@@ -315,9 +393,21 @@ impl<A: Actor> Shared<A> {
                 Vec::new()
             };
 
+            let mut local = Vec::with_capacity(messages.len());
+            let mut remote = Vec::new();
+            let neighbours = self.topo.neighbours(i);
+            for ((message, link), &to) in
+                messages.into_iter().zip(self.topo.links(i)).zip(neighbours)
+            {
+                match *link {
+                    Link::Local { index, back } => local.push((message, index, back)),
+                    Link::Remote { node } => remote.push((node, to, message)),
+                }
+            }
+
             state = self.lock();
             let mut woken = 0;
-            for (message, &(j, back)) in messages.into_iter().zip(self.topo.links(i)) {
+            for (message, j, back) in local {
                 if let Err(detail) = state.slots[j].mailbox.deliver(next, back, message) {
                     let to = self.topo.id(j);
                     let detail = format!("delivering to {to}: {detail}");
@@ -356,6 +446,13 @@ impl<A: Actor> Shared<A> {
             for _ in 1..woken {
                 self.work.notify_one();
             }
+            if !remote.is_empty() {
+                // Only now, once this actor's state has moved to its next step: a remote
+                // neighbour's answer then always finds it within its step window.
+                drop(state);
+                outlet.send(id, next, remote);
+                state = self.lock();
+            }
             if kind == STEP {
                 let _ = events.send(Event::Completed {
                     step,
@@ -366,19 +463,27 @@ impl<A: Actor> Shared<A> {
         }
     }
 
+    /// Takes the lowest-ranked failure recorded, if any (a halted run may have none).
+    pub(crate) fn take_failure(&self) -> Option<ExecError<A::Error>> {
+        self.lock().failure.take().map(|f| f.error)
+    }
+
     /// After the threads are gone: the actors (by ascending id) and their compute times, or
-    /// the lowest-ranked failure.
-    pub(crate) fn finish(self) -> Result<(Vec<A>, ActorTimes), ExecError<A::Error>> {
-        let state = self
-            .state
-            .into_inner()
-            .unwrap_or_else(PoisonError::into_inner);
-        if let Some(failure) = state.failure {
+    /// the lowest-ranked failure. Takes them out: a second call finds no actors.
+    pub(crate) fn finish(&self) -> Result<(Vec<A>, ActorTimes), ExecError<A::Error>> {
+        let mut state = self.lock();
+        if let Some(failure) = state.failure.take() {
             return Err(failure.error);
         }
-        let mut actors = Vec::with_capacity(state.slots.len());
-        let mut times = Vec::with_capacity(state.slots.len());
-        for (i, slot) in state.slots.into_iter().enumerate() {
+        // Nothing runs or arrives any more (remote deliveries and horizons are ignored).
+        state.stop = true;
+        state.parked.clear();
+        state.ready.clear();
+        let slots = std::mem::take(&mut state.slots);
+        drop(state);
+        let mut actors = Vec::with_capacity(slots.len());
+        let mut times = Vec::with_capacity(slots.len());
+        for (i, slot) in slots.into_iter().enumerate() {
             let id = self.topo.id(i);
             let Some(actor) = slot.actor else {
                 unreachable!("grainflow-runtime bug: actor {id} lost after a complete run")

@@ -4,8 +4,28 @@
 //! The executor works on dense indices (an actor's position in the id-sorted list), so the
 //! topology also precomputes, for every actor and every neighbour, where that neighbour keeps
 //! the actor in its own (ascending) list: delivering a message is then two array look-ups.
+//!
+//! A distributed worker runs only part of the actors: [`Topology::partial`] builds the graph
+//! of its own actors, in which a neighbour placed on another node is a [`Link::Remote`].
 
 use crate::actor::{Actor, ActorId, Outbox};
+
+/// Where a neighbour of an actor runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Link {
+    /// In this executor: its dense index, and the position of the actor in its list.
+    Local {
+        /// The neighbour's dense index.
+        index: usize,
+        /// The actor's position in the neighbour's (ascending) list.
+        back: usize,
+    },
+    /// On another node (a distributed worker), by node id.
+    Remote {
+        /// The node that runs the neighbour.
+        node: u32,
+    },
+}
 
 /// The validated neighbour graph of a run, indexed by dense actor index.
 #[derive(Debug)]
@@ -14,9 +34,8 @@ pub(crate) struct Topology {
     ids: Vec<ActorId>,
     /// Neighbour ids of each actor, ascending.
     neighbours: Vec<Vec<ActorId>>,
-    /// For each actor and neighbour position `k`: the neighbour's dense index and the
-    /// position of this actor in the neighbour's list.
-    links: Vec<Vec<(usize, usize)>>,
+    /// For each actor and neighbour position `k`: where that neighbour runs.
+    links: Vec<Vec<Link>>,
 }
 
 impl Topology {
@@ -26,13 +45,44 @@ impl Topology {
     /// only actors of the run; and symmetric (`a` lists `b` iff `b` lists `a`).
     pub(crate) fn new<A: Actor>(actors: &[A]) -> Result<Self, String> {
         let ids: Vec<ActorId> = actors.iter().map(Actor::id).collect();
+        let neighbours: Vec<Vec<ActorId>> =
+            actors.iter().map(|a| a.neighbours().to_vec()).collect();
+        Self::check(&ids, &neighbours, |n| ids.binary_search(&n).is_ok())?;
+        Self::linked(ids, neighbours, |_| None)
+    }
+
+    /// Validates the actors that run on node `here` (sorted by id) against a placement:
+    /// `locate(id)` is the node of any actor of the run. A neighbour that is not among
+    /// `actors` must be placed on another node; it becomes a [`Link::Remote`]. Symmetry is
+    /// checked between local actors only (the coordinator checked the whole graph).
+    pub(crate) fn partial<A: Actor>(
+        actors: &[A],
+        here: u32,
+        locate: impl Fn(ActorId) -> Option<u32>,
+    ) -> Result<Self, String> {
+        let ids: Vec<ActorId> = actors.iter().map(Actor::id).collect();
+        let neighbours: Vec<Vec<ActorId>> =
+            actors.iter().map(|a| a.neighbours().to_vec()).collect();
+        Self::check(&ids, &neighbours, |id| locate(id).is_some())?;
+        if let Some(&stray) = ids.iter().find(|&&id| locate(id) != Some(here)) {
+            return Err(format!("actor {stray} is not placed on node {here}"));
+        }
+        Self::linked(ids, neighbours, |nb| {
+            locate(nb).filter(|&node| node != here)
+        })
+    }
+
+    /// Checks ids (sorted) and lists; `known(id)` says whether an id is an actor of the run.
+    fn check(
+        ids: &[ActorId],
+        neighbours: &[Vec<ActorId>],
+        known: impl Fn(ActorId) -> bool,
+    ) -> Result<(), String> {
         if let Some(w) = ids.windows(2).find(|w| w[0] >= w[1]) {
             // Sorted input, so a non-increasing pair is a duplicate.
             return Err(format!("duplicate actor id {}", w[1]));
         }
-        let neighbours: Vec<Vec<ActorId>> =
-            actors.iter().map(|a| a.neighbours().to_vec()).collect();
-        for (&id, list) in ids.iter().zip(&neighbours) {
+        for (&id, list) in ids.iter().zip(neighbours) {
             if list.windows(2).any(|w| w[0] >= w[1]) {
                 return Err(format!(
                     "actor {id}: neighbour list {list:?} is not strictly ascending"
@@ -41,18 +91,31 @@ impl Topology {
             if list.binary_search(&id).is_ok() {
                 return Err(format!("actor {id} lists itself as a neighbour"));
             }
-            if let Some(&missing) = list.iter().find(|n| ids.binary_search(n).is_err()) {
+            if let Some(&missing) = list.iter().find(|&&n| !known(n)) {
                 return Err(format!(
                     "actor {id} lists neighbour {missing}, which is not an actor of this run"
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Builds the links of checked lists; `remote(id)` is the node of a neighbour that is
+    /// not local (`None`: it must be local).
+    fn linked(
+        ids: Vec<ActorId>,
+        neighbours: Vec<Vec<ActorId>>,
+        remote: impl Fn(ActorId) -> Option<u32>,
+    ) -> Result<Self, String> {
         let mut links = Vec::with_capacity(ids.len());
         for (&id, list) in ids.iter().zip(&neighbours) {
             let mut row = Vec::with_capacity(list.len());
-            for nb in list {
-                // Checked above: every neighbour is an actor of the run.
-                let Ok(j) = ids.binary_search(nb) else {
+            for &nb in list {
+                if let Some(node) = remote(nb) {
+                    row.push(Link::Remote { node });
+                    continue;
+                }
+                let Ok(j) = ids.binary_search(&nb) else {
                     return Err(format!("actor {id} lists unknown neighbour {nb}"));
                 };
                 let Ok(back) = neighbours[j].binary_search(&id) else {
@@ -60,7 +123,7 @@ impl Topology {
                         "asymmetric neighbours: actor {id} lists {nb} but actor {nb} does not list {id}"
                     ));
                 };
-                row.push((j, back));
+                row.push(Link::Local { index: j, back });
             }
             links.push(row);
         }
@@ -86,10 +149,14 @@ impl Topology {
         &self.neighbours[i]
     }
 
-    /// For each neighbour position of actor `i`: the neighbour's dense index and the position
-    /// of `i` in that neighbour's list.
-    pub(crate) fn links(&self, i: usize) -> &[(usize, usize)] {
+    /// For each neighbour position of actor `i`: where that neighbour runs.
+    pub(crate) fn links(&self, i: usize) -> &[Link] {
         &self.links[i]
+    }
+
+    /// The dense index of actor `id`, if it is one of this topology's actors.
+    pub(crate) fn index_of(&self, id: ActorId) -> Option<usize> {
+        self.ids.binary_search(&id).ok()
     }
 
     /// Checks that `outbox` (from actor `i`) holds exactly one message for each neighbour and
@@ -169,8 +236,32 @@ mod tests {
     fn links_point_back() {
         let t = topo(&[(1, &[4, 7]), (4, &[1]), (7, &[1])]).expect("valid topology");
         assert_eq!(t.len(), 3);
-        assert_eq!(t.links(0), &[(1, 0), (2, 0)]);
-        assert_eq!(t.links(2), &[(0, 1)]);
+        let local = |index, back| Link::Local { index, back };
+        assert_eq!(t.links(0), &[local(1, 0), local(2, 0)]);
+        assert_eq!(t.links(2), &[local(0, 1)]);
+    }
+
+    #[test]
+    fn partial_links_remote_neighbours() {
+        // 1 and 7 on node 0, 4 on node 2.
+        let actors = vec![Node(1, vec![4, 7]), Node(7, vec![1])];
+        let locate = |id| match id {
+            1 | 7 => Some(0),
+            4 => Some(2),
+            _ => None,
+        };
+        let t = Topology::partial(&actors, 0, locate).expect("valid partial topology");
+        assert_eq!(
+            t.links(0),
+            &[Link::Remote { node: 2 }, Link::Local { index: 1, back: 0 }]
+        );
+        assert_eq!(t.index_of(7), Some(1));
+        assert_eq!(t.index_of(4), None);
+        let err = Topology::partial(&actors, 2, locate).expect_err("actors not placed here");
+        assert!(err.contains("not placed on node 2"), "{err}");
+        let lonely = vec![Node(1, vec![4, 7])];
+        let err = Topology::partial(&lonely, 0, locate).expect_err("7 is placed here");
+        assert!(err.contains("unknown neighbour 7"), "{err}");
     }
 
     #[test]

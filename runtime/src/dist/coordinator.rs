@@ -1,0 +1,487 @@
+//! The coordinator: admits workers, hands out the actors, reduces steps, gathers results.
+//!
+//! [`run_coordinator`] (or [`Coordinator::bind`] then [`Coordinator::run`], to learn the
+//! address when listening on port 0) runs on the calling thread, which — as with
+//! [`crate::exec::LocalExecutor`] — never computes actor steps: it validates the topology,
+//! packs the actors for their workers, then waits on the network thread's events, calling
+//! the reducer for each step in order once every actor completed it, and unpacks the final
+//! states at the end. It carries no halo traffic.
+//!
+//! Failures: the first failure event (a worker's report, a lost or silent worker, malformed
+//! data, the reducer's error) opens a short grace period in which other reports of the same
+//! incident are gathered; the most telling one wins (an actor's error, lowest `(step, id)`
+//! first; then a protocol violation; then a loss the coordinator saw itself; then a loss a
+//! peer reported), every worker is told to stop, and the run returns that error.
+
+use std::net::SocketAddr;
+use std::ops::Range;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use serde::{de::DeserializeOwned, Serialize};
+use tokio::sync::mpsc::UnboundedSender;
+
+use crate::actor::{Actor, ActorId};
+use crate::exec::{Topology, DEFAULT_REDUCER_LAG};
+use crate::net::{CaCertificate, NodeCredential};
+
+use super::coord_shell::{spawn_hub, CoordCmd, CoordEvent, HubConfig, Plan};
+use super::error::DistError;
+use super::progress::Progress;
+use super::protocol::Failure;
+use super::shell::{runtime, LINGER};
+use super::stats::{DistOutcome, DistStats, WorkerStats};
+use super::wire::WireMessage;
+
+/// How long, after a first failure, the coordinator gathers other reports of it.
+pub const FAILURE_GRACE: Duration = Duration::from_millis(300);
+
+/// How a coordinator runs a distributed run.
+#[derive(Debug, Clone)]
+pub struct CoordinatorConfig {
+    /// Where workers join (port 0 picks a free port; see [`Coordinator::local_addr`]).
+    pub listen: SocketAddr,
+    /// Number of workers of the run.
+    pub workers: usize,
+    /// The worker (0-based, in join order) of each actor, in ascending actor-id order.
+    pub placement: Vec<u32>,
+    /// Steps of the run.
+    pub steps: Range<u64>,
+    /// Opaque job description sent to every worker (for grainflow, the scene text).
+    pub job: Vec<u8>,
+    /// Hash of the run's scene; workers with another are refused.
+    pub scene_hash: [u8; 32],
+    /// The coordinator's credential, signed by the cluster CA.
+    pub credential: NodeCredential,
+    /// The cluster CA, the only trust anchor.
+    pub ca: CaCertificate,
+    /// How long to wait for all workers to join.
+    pub join_timeout: Duration,
+    /// Silence after which a worker (or, on a worker, the coordinator) is presumed lost;
+    /// heartbeats go every quarter of it.
+    pub failure_timeout: Duration,
+}
+
+/// A bound coordinator, ready to [`run`](Coordinator::run).
+pub struct Coordinator {
+    runtime: Option<tokio::runtime::Runtime>,
+    addr: SocketAddr,
+    cmds: UnboundedSender<CoordCmd>,
+    events: Receiver<CoordEvent>,
+    cfg: CoordinatorConfig,
+    began: Instant,
+}
+
+impl std::fmt::Debug for Coordinator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Coordinator")
+            .field("addr", &self.addr)
+            .field("workers", &self.cfg.workers)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Runs a distributed run: [`Coordinator::bind`] then [`Coordinator::run`].
+///
+/// `reduce(step, reports)` is called on the calling thread for every step in increasing
+/// order, exactly once, when all actors have completed it, with that step's reports sorted
+/// by actor id — the contract of [`crate::exec::LocalExecutor::run`], whose results a
+/// distributed run reproduces bit for bit whatever the placement.
+pub fn run_coordinator<A, F>(
+    cfg: CoordinatorConfig,
+    actors: Vec<A>,
+    reduce: F,
+) -> Result<DistOutcome<A>, DistError>
+where
+    A: Actor,
+    A::Message: WireMessage,
+    A::Report: Serialize + DeserializeOwned,
+    F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+{
+    Coordinator::bind(cfg)?.run(actors, reduce)
+}
+
+/// A failure candidate and its rank (lower wins).
+struct Candidate {
+    rank: (u8, u64, u64, usize),
+    error: DistError,
+}
+
+impl Coordinator {
+    /// Binds the coordinator's endpoint and starts its network thread. Workers may connect
+    /// from now on; they are admitted once [`Coordinator::run`] is called.
+    pub fn bind(cfg: CoordinatorConfig) -> Result<Self, DistError> {
+        if cfg.workers == 0 {
+            return Err(DistError::Config("a run needs at least one worker".into()));
+        }
+        let rt = runtime().map_err(|e| DistError::Shell(format!("cannot start: {e}")))?;
+        let (events_tx, events) = mpsc::channel();
+        let (cmds, cmds_rx) = tokio::sync::mpsc::unbounded_channel();
+        let hub = HubConfig {
+            listen: cfg.listen,
+            credential: &cfg.credential,
+            ca: &cfg.ca,
+            scene_hash: cfg.scene_hash,
+            workers: cfg.workers,
+            join_timeout: cfg.join_timeout,
+            failure_timeout: cfg.failure_timeout,
+        };
+        let addr = spawn_hub(&rt, hub, events_tx, cmds_rx)?;
+        Ok(Self {
+            runtime: Some(rt),
+            addr,
+            cmds,
+            events,
+            cfg,
+            began: Instant::now(),
+        })
+    }
+
+    /// The address workers join at.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Runs `actors` on the workers as [`run_coordinator`] describes.
+    ///
+    /// # Errors
+    ///
+    /// [`DistError::Config`] or [`DistError::Topology`] before anything runs;
+    /// [`DistError::JoinTimeout`] if workers are missing; then the first failure of the
+    /// run: [`DistError::Actor`], [`DistError::Reducer`], [`DistError::Protocol`],
+    /// [`DistError::Worker`] or [`DistError::WorkerLost`]. Every worker is told to stop.
+    pub fn run<A, F>(mut self, actors: Vec<A>, mut reduce: F) -> Result<DistOutcome<A>, DistError>
+    where
+        A: Actor,
+        A::Message: WireMessage,
+        A::Report: Serialize + DeserializeOwned,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        let workers = self.cfg.workers;
+        let mut actors = actors;
+        actors.sort_by_key(Actor::id);
+        let placement = std::mem::take(&mut self.cfg.placement);
+        if placement.len() != actors.len() {
+            return Err(DistError::Config(format!(
+                "placement names {} workers for {} actors",
+                placement.len(),
+                actors.len()
+            )));
+        }
+        if let Some(bad) = placement.iter().find(|&&w| w as usize >= workers) {
+            return Err(DistError::Config(format!(
+                "placement names worker {bad}, but the run has {workers} workers"
+            )));
+        }
+        Topology::new(&actors).map_err(DistError::Topology)?;
+        let table: Vec<(ActorId, u32)> = actors
+            .iter()
+            .map(Actor::id)
+            .zip(placement.iter().copied())
+            .collect();
+        let mut packed = vec![Vec::new(); workers];
+        let mut counts = vec![0usize; workers];
+        for (actor, &w) in actors.iter().zip(&placement) {
+            packed[w as usize].push(crate::pack(actor)?);
+            counts[w as usize] += 1;
+        }
+        let total = actors.len();
+        drop(actors);
+        let steps = self.cfg.steps.clone();
+        let lag = DEFAULT_REDUCER_LAG;
+        let plan = Plan {
+            job: std::mem::take(&mut self.cfg.job),
+            actors: packed,
+            table: table.clone(),
+            steps: steps.clone(),
+            horizon: steps.start.saturating_add(lag),
+        };
+        self.command(CoordCmd::Begin(plan))?;
+
+        let mut progress: Progress<A::Report> = Progress::new(steps.clone(), total, lag + 2);
+        let mut next = vec![steps.start; workers];
+        let mut ready = vec![false; workers];
+        let mut finals: Vec<Option<(WorkerStats, Vec<A>)>> = (0..workers).map(|_| None).collect();
+        let mut horizon = steps.start.saturating_add(lag);
+        if total == 0 {
+            // Every step is trivially complete, as in a local run.
+            while let Some((step, reports)) = progress.poll_complete() {
+                if let Err(source) = reduce(step, reports) {
+                    let source = Box::new(source);
+                    let failed = Candidate {
+                        rank: (0, step, u64::MAX, 0),
+                        error: DistError::Reducer { step, source },
+                    };
+                    return Err(self.fail(failed));
+                }
+            }
+        }
+        let owner = |id: ActorId| {
+            let k = table.binary_search_by_key(&id, |(a, _)| *a).ok()?;
+            Some(table[k].1)
+        };
+        let protocol = |w: u32, detail: String| DistError::Protocol {
+            peer: format!("worker {w}"),
+            detail,
+        };
+        let failure = loop {
+            let Ok(event) = self.events.recv() else {
+                break self.candidate(DistError::Shell("the network thread stopped".into()), 0);
+            };
+            match event {
+                CoordEvent::Joined { worker, listen } => {
+                    tracing::info!(worker, %listen, "worker joined");
+                }
+                CoordEvent::Ready(w) => {
+                    if std::mem::replace(&mut ready[w as usize], true) {
+                        break self.candidate(protocol(w, "ready twice".into()), 0);
+                    }
+                    if ready.iter().all(|&r| r) {
+                        tracing::info!(workers, "every worker is ready: starting");
+                        self.command(CoordCmd::Start)?;
+                    }
+                }
+                CoordEvent::Steps(w, report) => {
+                    let k = w as usize;
+                    if report.step != next[k] || counts[k] == 0 {
+                        let detail = format!("reported step {} out of turn", report.step);
+                        break self.candidate(protocol(w, detail), 0);
+                    }
+                    let mut reports = Vec::with_capacity(report.reports.len());
+                    let mut bad = None;
+                    for (id, bytes) in &report.reports {
+                        if owner(*id) != Some(w) {
+                            bad = Some(format!("report of actor {id}, which it does not run"));
+                            break;
+                        }
+                        match crate::unpack::<A::Report>(bytes) {
+                            Ok(r) => reports.push((*id, r)),
+                            Err(e) => {
+                                bad = Some(format!("report of actor {id}: {e}"));
+                                break;
+                            }
+                        }
+                    }
+                    let handled = match bad {
+                        Some(detail) => Err(detail),
+                        None => progress.handle_completed(report.step, counts[k], reports),
+                    };
+                    if let Err(detail) = handled {
+                        break self.candidate(protocol(w, detail), 0);
+                    }
+                    next[k] += 1;
+                    let mut failed = None;
+                    while let Some((step, reports)) = progress.poll_complete() {
+                        if let Err(source) = reduce(step, reports) {
+                            let source = Box::new(source);
+                            failed = Some(Candidate {
+                                rank: (0, step, u64::MAX, 0),
+                                error: DistError::Reducer { step, source },
+                            });
+                            break;
+                        }
+                    }
+                    if let Some(failed) = failed {
+                        break failed;
+                    }
+                    let wanted = progress.base().saturating_add(lag);
+                    if wanted >= horizon + (lag / 4).max(1) {
+                        horizon = wanted;
+                        self.command(CoordCmd::Horizon(horizon))?;
+                    }
+                }
+                CoordEvent::Final(w, report, bytes) => {
+                    let k = w as usize;
+                    let complete = next[k] >= steps.end || counts[k] == 0;
+                    if !complete || bytes.len() != counts[k] || finals[k].is_some() {
+                        let detail = format!("final report with {} actors", bytes.len());
+                        break self.candidate(protocol(w, detail), 0);
+                    }
+                    let mut unpacked = Vec::with_capacity(bytes.len());
+                    for b in &bytes {
+                        match crate::unpack::<A>(b) {
+                            Ok(a) if owner(a.id()) == Some(w) => unpacked.push(a),
+                            Ok(a) => {
+                                let detail =
+                                    format!("final state of actor {}, not its own", a.id());
+                                return Err(self.fail(self.candidate(protocol(w, detail), 0)));
+                            }
+                            Err(e) => {
+                                let detail = format!("final state: {e}");
+                                return Err(self.fail(self.candidate(protocol(w, detail), 0)));
+                            }
+                        }
+                    }
+                    finals[k] = Some((report.stats, unpacked));
+                    if finals.iter().all(Option::is_some) {
+                        return self.finish(finals, steps);
+                    }
+                }
+                other => match self.classify(other, progress.base(), 0) {
+                    Some(c) => break c,
+                    None => continue,
+                },
+            }
+        };
+        let base = progress.base();
+        Err(self.fail_at(failure, base))
+    }
+
+    fn command(&self, cmd: CoordCmd) -> Result<(), DistError> {
+        self.cmds
+            .send(cmd)
+            .map_err(|_| DistError::Shell("the network thread stopped".into()))
+    }
+
+    fn candidate(&self, error: DistError, order: usize) -> Candidate {
+        let class = match &error {
+            DistError::Actor { .. } => 0,
+            DistError::Protocol { .. } | DistError::Worker { .. } | DistError::Shell(_) => 1,
+            _ => 2,
+        };
+        Candidate {
+            rank: (class, 0, 0, order),
+            error,
+        }
+    }
+
+    /// The failure an event stands for, if it is one (`step`: the first incomplete step).
+    fn classify(&self, event: CoordEvent, step: u64, order: usize) -> Option<Candidate> {
+        let candidate = match event {
+            CoordEvent::JoinTimeout { joined } => Candidate {
+                rank: (0, 0, 0, order),
+                error: DistError::JoinTimeout {
+                    joined,
+                    expected: self.cfg.workers,
+                    waited: self.cfg.join_timeout,
+                },
+            },
+            CoordEvent::Lost(worker, reason) => Candidate {
+                rank: (2, 0, 0, order),
+                error: DistError::WorkerLost {
+                    worker,
+                    step,
+                    reason,
+                },
+            },
+            CoordEvent::Malformed(w, detail) => self.candidate(
+                DistError::Protocol {
+                    peer: format!("worker {w}"),
+                    detail,
+                },
+                order,
+            ),
+            CoordEvent::Failed(w, failure) => match failure {
+                Failure::Actor {
+                    actor,
+                    step,
+                    message,
+                } => Candidate {
+                    rank: (0, step, u64::from(actor), order),
+                    error: DistError::Actor {
+                        actor,
+                        step,
+                        message,
+                    },
+                },
+                Failure::Protocol { peer, detail } => self.candidate(
+                    DistError::Protocol {
+                        peer: format!("worker {peer}"),
+                        detail,
+                    },
+                    order,
+                ),
+                Failure::Internal { detail } => {
+                    self.candidate(DistError::Worker { worker: w, detail }, order)
+                }
+                Failure::PeerLost { peer, reason } => Candidate {
+                    rank: (3, 0, 0, order),
+                    error: DistError::WorkerLost {
+                        worker: peer,
+                        step,
+                        reason: format!("worker {w} lost its link to it: {reason}"),
+                    },
+                },
+            },
+            _ => return None,
+        };
+        Some(candidate)
+    }
+
+    fn fail(&mut self, first: Candidate) -> DistError {
+        self.fail_at(first, 0)
+    }
+
+    /// Gathers other reports for [`FAILURE_GRACE`], keeps the best-ranked, stops every
+    /// worker and returns it.
+    fn fail_at(&mut self, first: Candidate, step: u64) -> DistError {
+        let mut best = first;
+        let deadline = Instant::now() + FAILURE_GRACE;
+        let mut order = 1;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let event = match self.events.recv_timeout(left) {
+                Ok(event) => event,
+                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => break,
+            };
+            if let Some(c) = self.classify(event, step, order) {
+                order += 1;
+                if c.rank < best.rank {
+                    best = c;
+                }
+            }
+        }
+        tracing::error!("distributed run failed: {}", best.error);
+        let (done, stopped) = mpsc::channel();
+        let reason = best.error.to_string();
+        if self.command(CoordCmd::Stop { reason, done }).is_ok() {
+            let _ = stopped.recv_timeout(3 * LINGER);
+        }
+        self.shutdown();
+        best.error
+    }
+
+    /// Ends a complete run: tells the workers, returns the actors and stats.
+    fn finish<A: Actor>(
+        mut self,
+        finals: Vec<Option<(WorkerStats, Vec<A>)>>,
+        steps: Range<u64>,
+    ) -> Result<DistOutcome<A>, DistError> {
+        let (done, finished) = mpsc::channel();
+        if self.command(CoordCmd::Finish { done }).is_ok() {
+            let _ = finished.recv_timeout(3 * LINGER);
+        }
+        self.shutdown();
+        let span = steps.end.saturating_sub(steps.start);
+        let mut halo_bytes = vec![0u64; usize::try_from(span).unwrap_or(0)];
+        let mut workers = Vec::with_capacity(finals.len());
+        let mut actors = Vec::new();
+        for (stats, mut mine) in finals.into_iter().flatten() {
+            for (total, bytes) in halo_bytes.iter_mut().zip(&stats.halo_bytes) {
+                *total += bytes;
+            }
+            workers.push(stats);
+            actors.append(&mut mine);
+        }
+        actors.sort_by_key(Actor::id);
+        let stats = DistStats {
+            wall: self.began.elapsed(),
+            steps: span,
+            workers,
+            halo_bytes,
+        };
+        Ok(DistOutcome { actors, stats })
+    }
+
+    fn shutdown(&mut self) {
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_timeout(Duration::from_secs(1));
+        }
+    }
+}
+
+impl Drop for Coordinator {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}

@@ -1,0 +1,53 @@
+//! The distributed executor: actors placed on worker processes that talk QUIC.
+//!
+//! A run has one coordinator and `N` workers. The coordinator ([`run_coordinator`]) admits
+//! workers, sends each its share of the actors and a location table, reduces steps as they
+//! complete and gathers the final states; it handles membership and failure, never halo
+//! traffic. Workers ([`connect_worker`], then [`Worker::run`]) run their actors with the
+//! same dataflow scheduler as [`crate::exec::LocalExecutor`] on a fixed pool of compute
+//! threads, and exchange halos directly with each other: one QUIC connection per worker
+//! pair (the lower id dials the higher), all of a step's messages for one peer in one halo
+//! frame. Results are bit for bit those of a local run, whatever the placement: each step is
+//! a pure function of the actor's state and its id-sorted inbox, messages cross the network
+//! through [`WireMessage`] without loss, and reports are reduced in id order.
+//!
+//! Why two phases on the worker: the job (for grainflow, the scene) decides the concrete
+//! actor type (the contact law is a type parameter of the block), so [`connect_worker`]
+//! returns the job and the caller then picks `run::<A>()`.
+//!
+//! A tour:
+//! - [`wire`]: [`WireMessage`] and the halo frame layout (sans-IO, bounds-checked);
+//! - [`protocol`]: the coordinator–worker messages and how they become frames;
+//! - `progress`: sans-IO step bookkeeping shared by both ends;
+//! - `coordinator`, `coord_shell`: the coordinator's driver and network shell;
+//! - `worker`, `worker_shell`, `halo`: the worker's driver, network shell and halo
+//!   batching/delivery;
+//! - `shell`: what both shells share (runtime, heartbeats, closing);
+//! - `error`, `stats`: [`DistError`], [`DistOutcome`] and [`DistStats`].
+//!
+//! Threads: compute runs only on the compute pool (spawned by [`crate::exec`]); each node's
+//! networking runs on its own single-threaded tokio runtime (`grainflow-net`), and only
+//! [`crate::net`] touches quinn.
+//!
+//! Failures are detected three ways: a closed or failed connection; silence beyond
+//! `failure_timeout` on a control stream (both ends send heartbeats every quarter of it); and
+//! explicit reports (an actor's error, a malformed frame). Each ends the run within about
+//! `failure_timeout` + [`FAILURE_GRACE`], with every worker told to stop.
+
+mod coord_shell;
+mod coordinator;
+mod error;
+mod halo;
+mod progress;
+pub mod protocol;
+mod shell;
+mod stats;
+pub mod wire;
+mod worker;
+mod worker_shell;
+
+pub use coordinator::{run_coordinator, Coordinator, CoordinatorConfig, FAILURE_GRACE};
+pub use error::DistError;
+pub use stats::{DistOutcome, DistStats, WorkerStats};
+pub use wire::{WireError, WireMessage};
+pub use worker::{connect_worker, Fault, Worker, WorkerConfig};

@@ -1,0 +1,494 @@
+//! A worker: joins a coordinator, runs its share of the actors, trades halos with its peers.
+//!
+//! Two phases, because the worker only learns the concrete actor type from the job:
+//! [`connect_worker`] joins (TLS, handshake, node id) and waits until the coordinator hands
+//! out the job; [`Worker::run`] then unpacks the worker's actors, runs them with dataflow on
+//! a fixed pool of compute threads, and reports each step and the final states.
+//!
+//! On the calling thread of [`Worker::run`] (the *driver*): unpacking, setting up the
+//! scheduler (the same one [`crate::exec::LocalExecutor`] uses, with remote neighbours),
+//! gathering step completions into one report per step, and packing the final states.
+//! Co-located neighbours exchange messages in memory (moved, never serialised); messages to
+//! actors on other workers are batched per peer and step (see `halo`). The network thread
+//! (see `worker_shell`) never runs actor code.
+
+use std::net::SocketAddr;
+use std::sync::mpsc::{self, Receiver};
+use std::sync::Arc;
+use std::time::Duration;
+
+use serde::Serialize;
+use tokio::sync::mpsc::UnboundedSender;
+
+use crate::actor::{Actor, ActorId};
+use crate::exec::{run_pool, Event, ExecError, Link, Shared, Topology, DEFAULT_REDUCER_LAG};
+use crate::net::{CaCertificate, NodeCredential};
+
+use super::error::DistError;
+use super::halo::{Batcher, Inbound, PeerOut, HALO_QUEUE};
+use super::progress::Progress;
+use super::protocol::{Assignment, Failure, FinalReport, StepReport, ToCoordinator};
+use super::shell::{runtime, LINGER};
+use super::stats::WorkerStats;
+use super::wire::WireMessage;
+use super::worker_shell::{spawn_shell, NetEvent, ShellCmd, ShellConfig, WorkerNet};
+
+/// How a worker joins a run.
+#[derive(Debug, Clone)]
+pub struct WorkerConfig {
+    /// The coordinator's address. Its certificate must name that IP address (node
+    /// certificates always name the loopback addresses).
+    pub join: SocketAddr,
+    /// Where to accept connections from peer workers (port 0 picks a free port; an
+    /// unspecified IP is replaced by the one the coordinator sees).
+    pub listen: SocketAddr,
+    /// Compute threads; 0 means [`std::thread::available_parallelism`].
+    pub threads: usize,
+    /// This node's credential, signed by the cluster CA.
+    pub credential: NodeCredential,
+    /// The cluster CA, the only trust anchor.
+    pub ca: CaCertificate,
+    /// Hash of the run's scene; the coordinator refuses a worker with another.
+    pub scene_hash: [u8; 32],
+}
+
+/// A fault to inject into a worker, for tests of failure handling. Each triggers once the
+/// worker's actors have all completed step `after`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Fault {
+    /// Close the endpoint at once, as if the process died.
+    Crash {
+        /// The step after which to crash.
+        after: u64,
+    },
+    /// Stop sending anything (heartbeats included), as if the process hung.
+    Freeze {
+        /// The step after which to freeze.
+        after: u64,
+    },
+    /// Send `payload` as a halo frame to the lowest-id peer.
+    Halo {
+        /// The step after which to send it.
+        after: u64,
+        /// The frame's payload.
+        payload: Vec<u8>,
+    },
+}
+
+impl Fault {
+    fn after(&self) -> u64 {
+        match self {
+            Fault::Crash { after } | Fault::Freeze { after } | Fault::Halo { after, .. } => *after,
+        }
+    }
+}
+
+/// A worker that joined a run and holds its assignment; [`Worker::run`] runs it.
+///
+/// Dropping it without running closes its connections, which fails the run.
+pub struct Worker {
+    runtime: Option<tokio::runtime::Runtime>,
+    threads: usize,
+    assignment: Assignment,
+    events: Receiver<NetEvent>,
+    ctl: UnboundedSender<ToCoordinator>,
+    cmds: UnboundedSender<ShellCmd>,
+    net: Arc<WorkerNet>,
+    faults: Vec<Fault>,
+}
+
+impl std::fmt::Debug for Worker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Worker")
+            .field("node", &self.assignment.node)
+            .field("threads", &self.threads)
+            .field("steps", &self.assignment.steps)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Joins the coordinator at `cfg.join` and waits for the job: returns the worker and the
+/// job's bytes (the scene, for grainflow), from which the caller picks the actor type.
+///
+/// The coordinator numbers workers 0, 1, … in the order they join (a joining worker
+/// introduces itself as [`super::protocol::UNASSIGNED_NODE`]); [`Worker::node`] tells.
+/// Blocks until every worker of the run has joined.
+///
+/// # Errors
+///
+/// [`DistError::Net`] if the endpoint cannot be bound or the coordinator reached,
+/// [`DistError::Handshake`] if TLS or the handshake fails (another CA, another scene),
+/// [`DistError::Stopped`] if the coordinator gives up (join timeout),
+/// [`DistError::CoordinatorLost`] if it goes away.
+pub fn connect_worker(cfg: WorkerConfig) -> Result<(Worker, Vec<u8>), DistError> {
+    let rt = runtime().map_err(|e| DistError::Shell(format!("cannot start: {e}")))?;
+    let (events_tx, events) = mpsc::channel();
+    let (ctl, ctl_rx) = tokio::sync::mpsc::unbounded_channel();
+    let (cmds, cmds_rx) = tokio::sync::mpsc::unbounded_channel();
+    let net = Arc::new(WorkerNet::new(cfg.scene_hash, events_tx, ctl.clone()));
+    let shell = ShellConfig {
+        join: cfg.join,
+        listen: cfg.listen,
+        credential: &cfg.credential,
+        ca: &cfg.ca,
+    };
+    spawn_shell(&rt, shell, net.clone(), ctl_rx, cmds_rx)?;
+    let threads = if cfg.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        cfg.threads
+    };
+    let mut worker = Worker {
+        runtime: Some(rt),
+        threads,
+        assignment: Assignment {
+            node: 0,
+            steps: 0..0,
+            horizon: 0,
+            epoch: 0,
+            table: Vec::new(),
+            listen: Vec::new(),
+            actors: 0,
+        },
+        events,
+        ctl,
+        cmds,
+        net,
+        faults: Vec::new(),
+    };
+    match worker.next_event() {
+        Ok(NetEvent::Assigned(a)) => worker.assignment = a,
+        Ok(other) => return Err(worker.unexpected(&other, "its assignment")),
+        Err(err) => return Err(worker.fail_setup(err)),
+    }
+    match worker.next_event() {
+        Ok(NetEvent::Job(job)) => Ok((worker, job)),
+        Ok(other) => Err(worker.unexpected(&other, "the job")),
+        Err(err) => Err(worker.fail_setup(err)),
+    }
+}
+
+impl Worker {
+    /// This worker's id in the run.
+    pub fn node(&self) -> u32 {
+        self.assignment.node
+    }
+
+    /// The steps of the run.
+    pub fn steps(&self) -> std::ops::Range<u64> {
+        self.assignment.steps.clone()
+    }
+
+    /// Arms a fault to inject during [`Worker::run`] (tests of failure handling).
+    pub fn inject_fault(&mut self, fault: Fault) {
+        self.faults.push(fault);
+    }
+
+    /// Runs this worker's actors (of type `A`, which the job determines) to the end of the
+    /// run, then returns once the coordinator confirms that every worker finished.
+    ///
+    /// # Errors
+    ///
+    /// [`DistError::Actor`] if one of its actors fails (the coordinator learns it too),
+    /// [`DistError::Protocol`] if a peer or the coordinator sends malformed data,
+    /// [`DistError::WorkerLost`] if a link to a peer fails, [`DistError::Stopped`] if the
+    /// run failed elsewhere, [`DistError::CoordinatorLost`] if the coordinator goes away.
+    pub fn run<A>(mut self) -> Result<(), DistError>
+    where
+        A: Actor,
+        A::Message: WireMessage,
+        A::Report: Serialize,
+    {
+        let result = self.drive::<A>();
+        let linger = match &result {
+            Ok(()) => false,
+            Err(err) => self.report(err),
+        };
+        self.shutdown(linger);
+        result
+    }
+
+    /// Reports a failure this worker found itself; returns whether one was reported.
+    fn report(&self, err: &DistError) -> bool {
+        let failure = match err {
+            DistError::Actor {
+                actor,
+                step,
+                message,
+            } => Failure::Actor {
+                actor: *actor,
+                step: *step,
+                message: message.clone(),
+            },
+            DistError::Topology(detail) | DistError::Config(detail) => Failure::Internal {
+                detail: detail.clone(),
+            },
+            DistError::Snapshot(e) => Failure::Internal {
+                detail: e.to_string(),
+            },
+            // Already reported by the shell, or news from the coordinator itself.
+            _ => {
+                return matches!(
+                    err,
+                    DistError::Protocol { .. } | DistError::WorkerLost { .. }
+                )
+            }
+        };
+        self.net.report(failure);
+        true
+    }
+
+    fn next_event(&self) -> Result<NetEvent, DistError> {
+        match self.events.recv() {
+            Ok(NetEvent::Failed(err)) => Err(err),
+            Ok(event) => Ok(event),
+            Err(_) => Err(DistError::Shell("the network thread stopped".into())),
+        }
+    }
+
+    fn unexpected(&mut self, got: &NetEvent, wanted: &str) -> DistError {
+        let err = DistError::Protocol {
+            peer: "the coordinator".into(),
+            detail: format!("sent {got:?} where {wanted} was due"),
+        };
+        self.shutdown(false);
+        err
+    }
+
+    fn fail_setup(&mut self, err: DistError) -> DistError {
+        self.shutdown(false);
+        err
+    }
+
+    /// Closes every connection and stops the network thread.
+    fn shutdown(&mut self, linger: bool) {
+        let Some(rt) = self.runtime.take() else {
+            return;
+        };
+        let (done, closed) = mpsc::channel();
+        if self.cmds.send(ShellCmd::Shutdown { linger, done }).is_ok() {
+            let _ = closed.recv_timeout(3 * LINGER);
+        }
+        rt.shutdown_timeout(Duration::from_secs(1));
+    }
+
+    fn drive<A>(&mut self) -> Result<(), DistError>
+    where
+        A: Actor,
+        A::Message: WireMessage,
+        A::Report: Serialize,
+    {
+        let a = self.assignment.clone();
+        let mut actors = Vec::with_capacity(a.actors as usize);
+        for _ in 0..a.actors {
+            match self.next_event()? {
+                NetEvent::Actor(bytes) => actors.push(crate::unpack::<A>(&bytes)?),
+                other => return Err(self.unexpected(&other, "an actor")),
+            }
+        }
+        actors.sort_by_key(Actor::id);
+        let table = &a.table;
+        let locate = |id: ActorId| {
+            let k = table.binary_search_by_key(&id, |(a, _)| *a).ok()?;
+            Some(table[k].1)
+        };
+        let topo = Topology::partial(&actors, a.node, locate).map_err(DistError::Topology)?;
+        let count = topo.len();
+        // Per peer: neighbour pairs (messages per frame) and local actors that contribute.
+        let mut pairs: std::collections::BTreeMap<u32, (usize, usize)> = Default::default();
+        // An empty run exchanges nothing: no peer links then.
+        let linked = if a.steps.is_empty() { 0 } else { count };
+        for i in 0..linked {
+            let mut seen = Vec::new();
+            for link in topo.links(i) {
+                if let Link::Remote { node } = *link {
+                    let entry = pairs.entry(node).or_default();
+                    entry.0 += 1;
+                    if !seen.contains(&node) {
+                        seen.push(node);
+                        entry.1 += 1;
+                    }
+                }
+            }
+        }
+        let mut outs = Vec::new();
+        let mut queues = Vec::new();
+        for (&node, &(_, contributors)) in &pairs {
+            let (frames, queue) = tokio::sync::mpsc::channel(HALO_QUEUE);
+            outs.push(PeerOut {
+                node,
+                contributors,
+                frames,
+            });
+            queues.push((node, queue));
+        }
+        let steps = a.steps.clone();
+        let span = steps.end.saturating_sub(steps.start);
+        let batcher = Batcher::<A::Message>::new(steps.start, span, outs);
+        let shared = Arc::new(Shared::new(actors, topo, steps.clone(), a.horizon));
+        let expected = pairs.iter().map(|(&n, &(p, _))| (n, p)).collect();
+        let sink = Arc::new(Inbound {
+            shared: shared.clone(),
+            expected,
+        });
+        let install = ShellCmd::Install {
+            sink,
+            peers: queues,
+        };
+        self.cmds
+            .send(install)
+            .map_err(|_| DistError::Shell("the network thread stopped".into()))?;
+        match self.next_event()? {
+            NetEvent::Start => {}
+            other => return Err(self.unexpected(&other, "the start")),
+        }
+
+        let threads = self.threads.min(count).max(1);
+        let mut progress = Progress::new(steps.clone(), count, DEFAULT_REDUCER_LAG + 2);
+        let (mut used, mut totals) = (0, Default::default());
+        if count > 0 && !steps.is_empty() {
+            let driven = run_pool(&shared, threads, &batcher, |events| {
+                self.drive_steps::<A>(events, &mut progress, &batcher)
+            });
+            let (reported, t, n) = driven;
+            (totals, used) = (t, n);
+            if let Err(err) = reported {
+                shared.halt();
+                return Err(err);
+            }
+        } else {
+            while progress.poll_complete().is_some() {}
+        }
+        if let Some(failure) = shared.take_failure() {
+            return Err(exec_error(failure));
+        }
+        if !progress.is_done() {
+            // The network thread halted the run: its failure is on the way.
+            return Err(self
+                .next_event()
+                .err()
+                .unwrap_or_else(|| DistError::Shell("compute stopped without a failure".into())));
+        }
+        let (actors, actor_compute) = shared.finish().map_err(exec_error)?;
+        let (halo_bytes, batching) = batcher.totals();
+        drop(batcher);
+        let network = batching
+            + Duration::from_nanos(self.net.nanos.load(std::sync::atomic::Ordering::Relaxed));
+        let stats = WorkerStats {
+            worker: a.node,
+            actors: actors.len(),
+            threads: used,
+            compute: totals.compute,
+            idle: totals.idle,
+            network,
+            halo_bytes,
+            actor_compute,
+        };
+        let report = FinalReport {
+            actors: actors.len() as u32,
+            stats,
+        };
+        self.send(ToCoordinator::Final(report))?;
+        for actor in &actors {
+            self.send(ToCoordinator::Actor(crate::pack(actor)?))?;
+        }
+        match self.next_event()? {
+            NetEvent::Finish => Ok(()),
+            other => Err(self.unexpected(&other, "the finish")),
+        }
+    }
+
+    fn send(&self, message: ToCoordinator) -> Result<(), DistError> {
+        self.ctl
+            .send(message)
+            .map_err(|_| DistError::Shell("the network thread stopped".into()))
+    }
+
+    /// The driver's part of the compute phase: turns completions into one report per step
+    /// and triggers armed faults. Returns when every step is done or compute stopped.
+    fn drive_steps<A>(
+        &self,
+        events: &Receiver<Event<A::Report>>,
+        progress: &mut Progress<Vec<u8>>,
+        batcher: &Batcher<A::Message>,
+    ) -> Result<(), DistError>
+    where
+        A: Actor,
+        A::Report: Serialize,
+    {
+        while !progress.is_done() {
+            let Ok(Event::Completed {
+                step,
+                actor,
+                report,
+            }) = events.recv()
+            else {
+                // A failure was recorded, or every compute thread is gone.
+                return Ok(());
+            };
+            let report = match report {
+                Some(r) => vec![(actor, crate::pack(&r)?)],
+                None => Vec::new(),
+            };
+            progress
+                .handle_completed(step, 1, report)
+                .map_err(|detail| DistError::Shell(format!("bookkeeping: {detail}")))?;
+            while let Some((step, reports)) = progress.poll_complete() {
+                self.send(ToCoordinator::Steps(StepReport { step, reports }))?;
+                for fault in self.faults.iter().filter(|f| f.after() == step) {
+                    self.inject(fault, batcher);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn inject<M>(&self, fault: &Fault, batcher: &Batcher<M>) {
+        tracing::warn!(worker = self.assignment.node, ?fault, "injecting a fault");
+        match fault {
+            Fault::Crash { .. } => drop(self.cmds.send(ShellCmd::Crash)),
+            Fault::Freeze { .. } => drop(self.cmds.send(ShellCmd::Freeze)),
+            Fault::Halo { payload, .. } => {
+                if let Some((_, frames)) = batcher.first_peer() {
+                    let _ = frames.blocking_send(payload.clone());
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.shutdown(false);
+    }
+}
+
+/// An executor error of the worker's actors, as a distributed error.
+fn exec_error<E: std::error::Error>(err: ExecError<E>) -> DistError {
+    let (actor, step, message) = match err {
+        ExecError::Actor {
+            actor,
+            step,
+            source,
+        } => (actor, step, source.to_string()),
+        ExecError::Panic {
+            actor,
+            step,
+            message,
+        } => (actor, step, format!("panicked: {message}")),
+        ExecError::Protocol {
+            actor,
+            step,
+            detail,
+        } => (actor, step, format!("broke the message protocol: {detail}")),
+        ExecError::Topology(detail) => return DistError::Topology(detail),
+        ExecError::Reducer { step, .. } => {
+            return DistError::Shell(format!("no reducer runs on a worker (step {step})"))
+        }
+    };
+    DistError::Actor {
+        actor,
+        step,
+        message,
+    }
+}

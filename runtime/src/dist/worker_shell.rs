@@ -1,0 +1,579 @@
+//! A worker's network shell: its connection to the coordinator and to its peer workers.
+//!
+//! Runs on the worker's network thread. Tasks:
+//! - the coordinator's control stream: a writer (messages from the driver, heartbeats) and a
+//!   reader that hands the job and actors to the driver, applies horizons, dials the
+//!   higher-id peers on `Start`, and declares the coordinator lost after `failure_timeout`
+//!   of silence;
+//! - an accept loop for the lower-id peers, which connect to this worker (one QUIC
+//!   connection per worker pair, mutual TLS, handshake with the scene hash and their id);
+//! - per peer, a writer that sends the batcher's frames (awaiting flow control) and a
+//!   reader that hands halo frames to the scheduler; malformed input closes that connection
+//!   and fails the run, it never panics.
+//!
+//! Any failure goes through [`WorkerNet::fail`]: the first one halts compute, is reported to
+//! the coordinator when this worker is the one that noticed it, and wakes the driver.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc, Mutex, OnceLock, PoisonError};
+use std::time::{Duration, Instant};
+
+use tokio::sync::mpsc::{Receiver, UnboundedSender};
+use tokio::sync::Notify;
+
+use crate::net::handshake::HANDSHAKE_TIMEOUT;
+use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream};
+
+use super::error::DistError;
+use super::halo::HaloSink;
+use super::protocol::{decode_to_worker, Assignment, Failure, ToCoordinator, ToWorker};
+use super::shell::{closed_orderly, describe, Closer};
+use super::wire::parse_halo;
+
+/// What the network thread tells the worker's driver.
+#[derive(Debug)]
+pub(crate) enum NetEvent {
+    /// The worker's share of the run.
+    Assigned(Assignment),
+    /// The job description.
+    Job(Vec<u8>),
+    /// One packed actor.
+    Actor(Vec<u8>),
+    /// Every worker is ready: run.
+    Start,
+    /// The run is over everywhere.
+    Finish,
+    /// The run failed (first failure only).
+    Failed(DistError),
+}
+
+/// Opens the connection to a peer (id, address) and links it, from the accept side's
+/// point of view the one with the lower id.
+pub(crate) type Dialer = Arc<dyn Fn(u32, SocketAddr, Receiver<Vec<u8>>) + Send + Sync>;
+
+/// The state the shell's tasks share.
+pub(crate) struct WorkerNet {
+    /// The run's scene hash.
+    pub(crate) scene_hash: [u8; 32],
+    events: mpsc::Sender<NetEvent>,
+    /// Messages to the coordinator, in order.
+    pub(crate) ctl: UnboundedSender<ToCoordinator>,
+    node: AtomicU32,
+    heartbeat_ms: AtomicU64,
+    timeout_ms: AtomicU64,
+    /// Where halo frames go, once the driver has set up its scheduler.
+    pub(crate) sink: OnceLock<Arc<dyn HaloSink>>,
+    /// Frame queues of peers not yet linked.
+    peers: Mutex<HashMap<u32, Receiver<Vec<u8>>>>,
+    listen: Mutex<Vec<SocketAddr>>,
+    failed: AtomicBool,
+    /// Set once `Finish` arrived: connections ending from now on are expected.
+    pub(crate) finishing: AtomicBool,
+    /// Fault injection: send nothing any more.
+    pub(crate) frozen: AtomicBool,
+    /// Woken when the coordinator says `Stop`.
+    pub(crate) stopped: Notify,
+    /// Every connection, to close them at the end.
+    pub(crate) closers: Mutex<Vec<Closer>>,
+    /// Nanoseconds spent writing and decoding halo frames.
+    pub(crate) nanos: AtomicU64,
+}
+
+fn millis(d: Duration) -> u64 {
+    u64::try_from(d.as_millis()).unwrap_or(u64::MAX)
+}
+
+impl WorkerNet {
+    /// Shell state for a run on `scene_hash`.
+    pub(crate) fn new(
+        scene_hash: [u8; 32],
+        events: mpsc::Sender<NetEvent>,
+        ctl: UnboundedSender<ToCoordinator>,
+    ) -> Self {
+        Self {
+            scene_hash,
+            events,
+            ctl,
+            node: AtomicU32::new(super::protocol::UNASSIGNED_NODE),
+            heartbeat_ms: AtomicU64::new(1_000),
+            timeout_ms: AtomicU64::new(millis(HANDSHAKE_TIMEOUT)),
+            sink: OnceLock::new(),
+            peers: Mutex::new(HashMap::new()),
+            listen: Mutex::new(Vec::new()),
+            failed: AtomicBool::new(false),
+            finishing: AtomicBool::new(false),
+            frozen: AtomicBool::new(false),
+            stopped: Notify::new(),
+            closers: Mutex::new(Vec::new()),
+            nanos: AtomicU64::new(0),
+        }
+    }
+
+    /// This worker's id (the coordinator's placeholder before `Welcome`).
+    pub(crate) fn node(&self) -> u32 {
+        self.node.load(Ordering::Relaxed)
+    }
+
+    /// Interval between heartbeats to the coordinator.
+    pub(crate) fn heartbeat(&self) -> Duration {
+        Duration::from_millis(self.heartbeat_ms.load(Ordering::Relaxed))
+    }
+
+    fn failure_timeout(&self) -> Duration {
+        Duration::from_millis(self.timeout_ms.load(Ordering::Relaxed))
+    }
+
+    /// Whether sending is suspended (fault injection).
+    pub(crate) fn is_frozen(&self) -> bool {
+        self.frozen.load(Ordering::Relaxed)
+    }
+
+    fn finishing(&self) -> bool {
+        self.finishing.load(Ordering::Relaxed)
+    }
+
+    /// Registers the frame queues of the peers, before any of them may connect.
+    pub(crate) fn set_peers(&self, peers: Vec<(u32, Receiver<Vec<u8>>)>) {
+        let mut map = self.peers.lock().unwrap_or_else(PoisonError::into_inner);
+        map.extend(peers);
+    }
+
+    /// Takes the frame queue of `peer` (once: a second connection is refused).
+    pub(crate) fn take_peer(&self, peer: u32) -> Option<Receiver<Vec<u8>>> {
+        let mut map = self.peers.lock().unwrap_or_else(PoisonError::into_inner);
+        map.remove(&peer)
+    }
+
+    /// Records the first failure: halts compute, reports `report` to the coordinator if
+    /// given, and hands `err` to the driver. Later failures (and any after `Finish`) are
+    /// only logged.
+    pub(crate) fn fail(&self, err: DistError, report: Option<Failure>) {
+        if !self.first_failure() {
+            tracing::debug!("later failure ignored: {err}");
+            return;
+        }
+        tracing::error!(worker = self.node(), "run failed: {err}");
+        if let Some(failure) = report {
+            let _ = self.ctl.send(ToCoordinator::Failed(failure));
+        }
+        let _ = self.events.send(NetEvent::Failed(err));
+    }
+
+    /// Reports a failure the driver found (an actor's) to the coordinator, unless a
+    /// failure was already recorded.
+    pub(crate) fn report(&self, failure: Failure) {
+        if self.first_failure() {
+            let _ = self.ctl.send(ToCoordinator::Failed(failure));
+        }
+    }
+
+    /// Whether this is the run's first failure (then compute is halted); false after
+    /// `Finish` too.
+    fn first_failure(&self) -> bool {
+        if self.finishing() || self.failed.swap(true, Ordering::SeqCst) {
+            return false;
+        }
+        self.halt();
+        true
+    }
+
+    /// Stops compute, if it was set up.
+    fn halt(&self) {
+        if let Some(sink) = self.sink.get() {
+            sink.halt();
+        }
+    }
+
+    /// A peer link failed for a reason other than an orderly close.
+    fn fail_peer(&self, peer: u32, reason: String) {
+        let err = DistError::WorkerLost {
+            worker: peer,
+            step: 0,
+            reason: format!("worker {} lost its link: {reason}", self.node()),
+        };
+        self.fail(err, Some(Failure::PeerLost { peer, reason }));
+    }
+
+    /// Sends an event to the driver.
+    fn tell(&self, event: NetEvent) {
+        let _ = self.events.send(event);
+    }
+}
+
+/// Reads the coordinator's control stream until it ends or fails.
+pub(crate) async fn coordinator_reader(
+    mut reader: FrameReader,
+    net: Arc<WorkerNet>,
+    coordinator: Closer,
+    dial: Dialer,
+) {
+    loop {
+        let timeout = net.failure_timeout();
+        let lost = |reason: String| DistError::CoordinatorLost { reason };
+        let frame = match tokio::time::timeout(timeout, reader.recv()).await {
+            Err(_) => {
+                let reason = format!("silent for {:.1} s", timeout.as_secs_f64());
+                return net.fail(lost(reason), None);
+            }
+            Ok(Err(err)) => return net.fail(lost(describe(&err)), None),
+            Ok(Ok(None)) => return net.fail(lost("it ended the control stream".into()), None),
+            Ok(Ok(Some(frame))) => frame,
+        };
+        let message = match decode_to_worker(&frame) {
+            Ok(message) => message,
+            Err(err) => {
+                let detail = format!("worker {}: {err}", net.node());
+                coordinator(CloseCode::Malformed, &detail);
+                let peer = "the coordinator".to_string();
+                return net.fail(DistError::Protocol { peer, detail }, None);
+            }
+        };
+        match message {
+            ToWorker::Welcome {
+                node,
+                heartbeat,
+                failure_timeout,
+            } => {
+                net.node.store(node, Ordering::Relaxed);
+                net.heartbeat_ms.store(millis(heartbeat), Ordering::Relaxed);
+                net.timeout_ms
+                    .store(millis(failure_timeout).max(1), Ordering::Relaxed);
+            }
+            ToWorker::Assign(assignment) => {
+                *net.listen.lock().unwrap_or_else(PoisonError::into_inner) =
+                    assignment.listen.clone();
+                net.tell(NetEvent::Assigned(assignment));
+            }
+            ToWorker::Job(job) => net.tell(NetEvent::Job(job)),
+            ToWorker::Actor(actor) => net.tell(NetEvent::Actor(actor)),
+            ToWorker::Start => {
+                net.tell(NetEvent::Start);
+                let me = net.node();
+                let listen = net
+                    .listen
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .clone();
+                for (peer, addr) in listen.iter().enumerate().skip(me as usize + 1) {
+                    let peer = peer as u32;
+                    if let Some(frames) = net.take_peer(peer) {
+                        dial(peer, *addr, frames);
+                    }
+                }
+            }
+            ToWorker::Horizon(horizon) => {
+                if let Some(sink) = net.sink.get() {
+                    sink.advance_horizon(horizon);
+                }
+            }
+            ToWorker::Stop { reason } => {
+                net.stopped.notify_one();
+                net.fail(DistError::Stopped { reason }, None);
+            }
+            ToWorker::Finish => {
+                net.finishing.store(true, Ordering::SeqCst);
+                net.tell(NetEvent::Finish);
+                return;
+            }
+            ToWorker::Heartbeat => {}
+        }
+    }
+}
+
+/// Starts the writer and reader of an established link with `peer`.
+pub(crate) fn link_peer(
+    net: &Arc<WorkerNet>,
+    peer: u32,
+    frames: Receiver<Vec<u8>>,
+    stream: FramedStream,
+    close: Closer,
+) {
+    net.closers
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .push(close.clone());
+    let (writer, reader) = stream.into_split();
+    tokio::spawn(peer_writer(writer, frames, net.clone(), peer));
+    tokio::spawn(peer_reader(reader, net.clone(), peer, close));
+}
+
+async fn peer_writer(
+    mut writer: FrameWriter,
+    mut frames: Receiver<Vec<u8>>,
+    net: Arc<WorkerNet>,
+    peer: u32,
+) {
+    while let Some(payload) = frames.recv().await {
+        if net.is_frozen() {
+            std::future::pending::<()>().await;
+        }
+        let began = Instant::now();
+        if let Err(err) = writer.send(FrameKind::Halo, &payload).await {
+            if !closed_orderly(&err) {
+                net.fail_peer(peer, describe(&err));
+            }
+            return;
+        }
+        add_nanos(&net.nanos, began);
+    }
+    // The batcher is gone: this worker's run is over, nothing more goes to this peer.
+    let _ = writer.finish();
+}
+
+async fn peer_reader(mut reader: FrameReader, net: Arc<WorkerNet>, peer: u32, close: Closer) {
+    loop {
+        let frame = match reader.recv().await {
+            Ok(Some(frame)) => frame,
+            // The peer's run is over.
+            Ok(None) => return,
+            Err(err) => {
+                if !closed_orderly(&err) {
+                    net.fail_peer(peer, describe(&err));
+                }
+                return;
+            }
+        };
+        let began = Instant::now();
+        let delivered = if frame.kind != FrameKind::Halo {
+            Err(format!("a {:?} frame on a halo stream", frame.kind))
+        } else {
+            match (parse_halo(&frame.payload), net.sink.get()) {
+                (Err(err), _) => Err(format!("malformed halo frame: {err}")),
+                (Ok(_), None) => Err("halo frame before the run started".to_string()),
+                (Ok((step, entries)), Some(sink)) => sink.deliver(peer, step, &entries),
+            }
+        };
+        add_nanos(&net.nanos, began);
+        if let Err(detail) = delivered {
+            let detail = format!(
+                "worker {} refused data from worker {peer}: {detail}",
+                net.node()
+            );
+            close(CloseCode::Malformed, &detail);
+            let err = DistError::Protocol {
+                peer: format!("worker {peer}"),
+                detail: detail.clone(),
+            };
+            return net.fail(err, Some(Failure::Protocol { peer, detail }));
+        }
+    }
+}
+
+fn add_nanos(total: &AtomicU64, since: Instant) {
+    let spent = u64::try_from(since.elapsed().as_nanos()).unwrap_or(u64::MAX);
+    total.fetch_add(spent, Ordering::Relaxed);
+}
+
+/// What the driver asks of the network thread.
+pub(crate) enum ShellCmd {
+    /// The scheduler is set up: deliver halos to `sink`, accept and dial `peers`, and tell
+    /// the coordinator this worker is ready.
+    Install {
+        /// Where halo frames go.
+        sink: Arc<dyn HaloSink>,
+        /// The frame queue of every peer worker.
+        peers: Vec<(u32, Receiver<Vec<u8>>)>,
+    },
+    /// Fault injection: close the endpoint at once, as a crash would.
+    Crash,
+    /// Fault injection: send nothing more (heartbeats included), as a hung node would.
+    Freeze,
+    /// Close every connection and the endpoint, then signal `done`. With `linger`, first
+    /// wait (a little) for the coordinator to acknowledge with `Stop`, so that a failure
+    /// report just queued reaches it.
+    Shutdown {
+        /// Wait for the coordinator's `Stop` first.
+        linger: bool,
+        /// Signalled when done.
+        done: mpsc::Sender<()>,
+    },
+}
+
+/// Where and as whom a worker's shell connects.
+pub(crate) struct ShellConfig<'a> {
+    /// The coordinator's address.
+    pub(crate) join: SocketAddr,
+    /// Where to accept peers.
+    pub(crate) listen: SocketAddr,
+    /// This node's credential.
+    pub(crate) credential: &'a crate::net::NodeCredential,
+    /// The cluster CA.
+    pub(crate) ca: &'a crate::net::CaCertificate,
+}
+
+/// Binds the worker's endpoint and starts its shell on `rt`: connects to the coordinator,
+/// joins, then serves the control stream, the peers and the driver's commands.
+pub(crate) fn spawn_shell(
+    rt: &tokio::runtime::Runtime,
+    cfg: ShellConfig<'_>,
+    net: Arc<WorkerNet>,
+    ctl: tokio::sync::mpsc::UnboundedReceiver<ToCoordinator>,
+    mut cmds: tokio::sync::mpsc::UnboundedReceiver<ShellCmd>,
+) -> Result<(), DistError> {
+    use super::protocol::{encode_to_coordinator, UNASSIGNED_NODE};
+    use super::shell::{closer, control_writer, LINGER};
+    use crate::net::{self as transport, endpoint, Hello, Role};
+
+    let ep = {
+        let _runtime = rt.enter();
+        transport::bind_server(cfg.listen, cfg.credential, cfg.ca)?
+    };
+    let listen = ep.local_addr().map_err(|source| {
+        DistError::Net(transport::NetError::Bind {
+            addr: cfg.listen,
+            source,
+        })
+    })?;
+    let join = cfg.join;
+    rt.spawn(async move {
+        let local = Hello::new(net.scene_hash, UNASSIGNED_NODE, Role::Worker);
+        let conn = match transport::connect(&ep, join, &join.ip().to_string()).await {
+            Ok(conn) => conn,
+            Err(err) => return net.fail(err.into(), None),
+        };
+        let (stream, hello) = match transport::client_handshake(&conn, &local).await {
+            Ok(done) => done,
+            Err(err) => return net.fail(err.into(), None),
+        };
+        let coordinator = closer!(conn.clone());
+        if hello.role != Role::Coordinator {
+            let detail = format!("node {} at {join} is a {:?}", hello.node_id, hello.role);
+            coordinator(CloseCode::Refused, &detail);
+            let peer = "the coordinator".into();
+            return net.fail(DistError::Protocol { peer, detail }, None);
+        }
+        net.closers
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .push(coordinator.clone());
+        let _ = net.ctl.send(ToCoordinator::Join { listen });
+        let (writer, reader) = stream.into_split();
+        let writing = net.clone();
+        tokio::spawn(async move {
+            let state = writing.clone();
+            let heartbeat = move || state.heartbeat();
+            let state = writing.clone();
+            let frozen = move || state.is_frozen();
+            let beat = ToCoordinator::Heartbeat;
+            let wrote = control_writer(writer, ctl, encode_to_coordinator, beat, heartbeat, frozen);
+            if let Err(reason) = wrote.await {
+                writing.fail(DistError::CoordinatorLost { reason }, None);
+            }
+        });
+
+        let dial: Dialer = {
+            let (ep, net) = (ep.clone(), net.clone());
+            Arc::new(move |peer, addr: SocketAddr, frames| {
+                let (ep, net) = (ep.clone(), net.clone());
+                tokio::spawn(async move {
+                    let local = Hello::new(net.scene_hash, net.node(), Role::Worker);
+                    let linked = async {
+                        let name = addr.ip().to_string();
+                        let conn = transport::connect(&ep, addr, &name)
+                            .await
+                            .map_err(|e| e.to_string())?;
+                        let (stream, hello) = transport::client_handshake(&conn, &local)
+                            .await
+                            .map_err(|e| e.to_string())?;
+                        let close = closer!(conn);
+                        if hello.node_id != peer || hello.role != Role::Worker {
+                            let why = format!(
+                                "node {} ({:?}) answered at {addr}",
+                                hello.node_id, hello.role
+                            );
+                            close(CloseCode::Protocol, &why);
+                            return Err(why);
+                        }
+                        Ok((stream, close))
+                    };
+                    match linked.await {
+                        Ok((stream, close)) => link_peer(&net, peer, frames, stream, close),
+                        Err(reason) => net.fail_peer(peer, reason),
+                    }
+                });
+            })
+        };
+        tokio::spawn(coordinator_reader(reader, net.clone(), coordinator, dial));
+
+        let accepting = {
+            let (ep, net) = (ep.clone(), net.clone());
+            async move {
+                while let Some(incoming) = ep.accept().await {
+                    let net = net.clone();
+                    tokio::spawn(async move {
+                        // A refused TLS handshake or hello is logged by the transport.
+                        let Ok(conn) = endpoint::accept(incoming).await else {
+                            return;
+                        };
+                        let me = net.node();
+                        let local = Hello::new(net.scene_hash, me, Role::Worker);
+                        let Ok((stream, hello)) = transport::server_handshake(&conn, &local).await
+                        else {
+                            return;
+                        };
+                        let close = closer!(conn);
+                        let peer = hello.node_id;
+                        let frames = (hello.role == Role::Worker && peer < me)
+                            .then(|| net.take_peer(peer))
+                            .flatten();
+                        match frames {
+                            Some(frames) => link_peer(&net, peer, frames, stream, close),
+                            None => close(
+                                CloseCode::Protocol,
+                                &format!("worker {me} expects no connection from node {peer}"),
+                            ),
+                        }
+                    });
+                }
+            }
+        };
+        tokio::spawn(accepting);
+
+        while let Some(cmd) = cmds.recv().await {
+            match cmd {
+                ShellCmd::Install { sink, peers } => {
+                    let _ = net.sink.set(sink);
+                    net.set_peers(peers);
+                    let _ = net.ctl.send(ToCoordinator::Ready);
+                }
+                ShellCmd::Crash => {
+                    ep.close(
+                        CloseCode::Internal.to_varint(),
+                        b"crashed (fault injection)",
+                    );
+                    let err = DistError::Shell("crashed by fault injection".into());
+                    net.fail(err, None);
+                }
+                ShellCmd::Freeze => {
+                    // Silent from now on; the driver waits for the coordinator's verdict.
+                    net.frozen.store(true, Ordering::SeqCst);
+                    net.halt();
+                }
+                ShellCmd::Shutdown { linger, done } => {
+                    if linger {
+                        let _ = tokio::time::timeout(LINGER, net.stopped.notified()).await;
+                    }
+                    let orderly = net.finishing.load(Ordering::SeqCst);
+                    let (code, reason) = if orderly {
+                        (CloseCode::Done, "run complete")
+                    } else {
+                        (CloseCode::Internal, "run failed")
+                    };
+                    let closers = std::mem::take(
+                        &mut *net.closers.lock().unwrap_or_else(PoisonError::into_inner),
+                    );
+                    for close in closers {
+                        close(code, reason);
+                    }
+                    ep.close(code.to_varint(), reason.as_bytes());
+                    let _ = tokio::time::timeout(LINGER, ep.wait_idle()).await;
+                    let _ = done.send(());
+                    return;
+                }
+            }
+        }
+    });
+    Ok(())
+}

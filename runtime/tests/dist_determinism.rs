@@ -1,0 +1,158 @@
+//! Distributed runs give the local executor's bits for any number of workers, threads and
+//! placement; the reducer contract holds; statistics add up.
+
+mod dist_common;
+
+use dist_common::{grid, local_reference, reports_at, run_cluster, Cell, Ran, Rng, Setup};
+use grainflow_runtime::ActorId;
+
+const W: usize = 7;
+const H: usize = 5;
+const STEPS: u64 = 40;
+
+fn bits(cells: &[Cell]) -> Vec<(ActorId, u64, u64, u64)> {
+    cells
+        .iter()
+        .map(|c| (c.id, c.value.to_bits(), c.received.to_bits(), c.steps_done))
+        .collect()
+}
+
+/// Runs the grid on `setup` and checks it against the local executor, bit for bit.
+fn assert_same_as_local(setup: Setup, what: &str) -> Ran {
+    let (want_cells, want_sums) = local_reference(grid(W, H), 0..STEPS);
+    let ran = run_cluster(grid(W, H), setup);
+    let outcome = match &ran.outcome {
+        Ok(outcome) => outcome,
+        Err(err) => panic!("{what}: the run failed: {err}; workers: {:?}", ran.workers),
+    };
+    assert_eq!(
+        bits(&outcome.actors),
+        bits(&want_cells),
+        "{what}: final states differ"
+    );
+    assert_eq!(outcome.actors, want_cells, "{what}: final states differ");
+    assert!(
+        outcome.actors.iter().all(|c| c.anomalies == 0),
+        "{what}: inbox anomalies"
+    );
+    let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
+    let want: Vec<u64> = want_sums.iter().map(|s| s.to_bits()).collect();
+    assert_eq!(sums, want, "{what}: reduced sums differ");
+    for result in &ran.workers {
+        assert!(result.is_ok(), "{what}: a worker failed: {result:?}");
+    }
+    ran
+}
+
+/// Placement of the `W × H` cells (ascending ids) by worker of each cell's row-major index.
+fn placement(f: impl FnMut(usize) -> u32) -> Vec<u32> {
+    (0..W * H).map(f).collect()
+}
+
+#[test]
+fn one_worker_matches_local() {
+    let ran = assert_same_as_local(Setup::new(1, 2, vec![0; W * H], STEPS), "1 worker");
+    let stats = &ran.outcome.as_ref().expect("ok").stats;
+    assert_eq!(stats.workers.len(), 1);
+    assert!(
+        stats.halo_bytes.iter().all(|&b| b == 0),
+        "no halo traffic with one worker"
+    );
+}
+
+#[test]
+fn two_workers_uneven_placement_match_local() {
+    // 7 actors (the first row) on worker 0, 28 on worker 1.
+    let setup = Setup::new(2, 1, placement(|k| u32::from(k >= W)), STEPS);
+    let ran = assert_same_as_local(setup, "2 workers, 7 + 28");
+    let stats = &ran.outcome.as_ref().expect("ok").stats;
+    assert_eq!(stats.steps, STEPS);
+    assert_eq!(stats.halo_bytes.len(), STEPS as usize);
+    // 7 cells on each side of the row boundary exchange one message each way per step.
+    assert!(
+        stats.halo_bytes.iter().all(|&b| b > 0),
+        "{:?}",
+        stats.halo_bytes
+    );
+    assert_eq!(
+        stats.workers.iter().map(|w| w.actors).collect::<Vec<_>>(),
+        vec![7, 28]
+    );
+    for w in &stats.workers {
+        assert!(w.compute > std::time::Duration::ZERO, "{w:?}");
+        assert_eq!(w.actor_compute.len(), w.actors);
+    }
+    assert!(stats.wall >= ran.elapsed / 2);
+}
+
+#[test]
+fn three_workers_random_placement_two_threads_match_local() {
+    let mut rng = Rng(0x5eed);
+    let setup = Setup::new(3, 2, placement(|_| (rng.next_u64() % 3) as u32), STEPS);
+    assert_same_as_local(setup, "3 workers, random placement, 2 threads");
+}
+
+#[test]
+fn interleaved_placement_with_an_idle_worker_matches_local() {
+    // Checkerboard on workers 0 and 2 (every message crosses), worker 1 gets nothing.
+    let setup = Setup::new(
+        3,
+        2,
+        placement(|k| if (k % W + k / W) % 2 == 0 { 0 } else { 2 }),
+        25,
+    );
+    let (want_cells, want_sums) = local_reference(grid(W, H), 0..25);
+    let ran = run_cluster(grid(W, H), setup);
+    let outcome = ran.outcome.as_ref().expect("healthy run");
+    assert_eq!(bits(&outcome.actors), bits(&want_cells));
+    let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
+    assert_eq!(
+        sums,
+        want_sums.iter().map(|s| s.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(outcome.stats.workers[1].actors, 0);
+}
+
+#[test]
+fn reducer_sees_every_step_once_in_order_with_reports_by_id() {
+    let first = 5;
+    let mut cells = grid(W, H);
+    for c in &mut cells {
+        c.steps_done = first;
+    }
+    let mut ids: Vec<ActorId> = cells.iter().map(|c| c.id).collect();
+    ids.sort_unstable();
+    let mut setup = Setup::new(2, 2, placement(|k| (k % 2) as u32), 0);
+    setup.steps = first..35;
+    let ran = run_cluster(cells, setup);
+    assert!(ran.outcome.is_ok(), "{:?}", ran.outcome.err());
+    let steps: Vec<u64> = ran.reduced.iter().map(|(s, _, _)| *s).collect();
+    assert_eq!(
+        steps,
+        (first..35).collect::<Vec<_>>(),
+        "every step once, in order"
+    );
+    for (step, got, _) in &ran.reduced {
+        let want: Vec<ActorId> = ids
+            .iter()
+            .copied()
+            .filter(|&id| reports_at(id, *step))
+            .collect();
+        assert_eq!(
+            got, &want,
+            "step {step}: reports not exactly the reporting cells, by id"
+        );
+    }
+}
+
+#[test]
+fn an_empty_range_returns_the_actors_untouched() {
+    let mut setup = Setup::new(2, 1, placement(|k| (k % 2) as u32), 0);
+    setup.steps = 3..3;
+    let ran = run_cluster(grid(W, H), setup);
+    let outcome = ran.outcome.expect("healthy run");
+    let mut want = grid(W, H);
+    want.sort_by_key(|c| c.id);
+    assert_eq!(outcome.actors, want);
+    assert!(ran.reduced.is_empty());
+}
