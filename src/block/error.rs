@@ -39,6 +39,18 @@ pub enum BlockError {
         /// What was wrong.
         detail: String,
     },
+    /// The block could not write its output piece.
+    #[error("block {block}, step {step}: cannot write {path}: {message}")]
+    Output {
+        /// Block.
+        block: u32,
+        /// Step.
+        step: u64,
+        /// File.
+        path: String,
+        /// The I/O error.
+        message: String,
+    },
     /// The debug neighbour check found a contact missing from the Verlet list (a bug).
     #[error("step {step}: neighbour list of block {block} misses the contact between particles {a} and {b}")]
     MissedContact {

@@ -8,7 +8,8 @@
 use glam::DVec3;
 
 use super::contacts::ContactSummary;
-use super::{Block, BlockError, BlockFrame, BlockReport, BlockStats};
+use super::report::Observation;
+use super::{Block, BlockError, BlockFrame, BlockStats};
 use crate::physics::ContactLaw;
 
 impl<L: ContactLaw> Block<L> {
@@ -18,7 +19,7 @@ impl<L: ContactLaw> Block<L> {
         &mut self,
         step: u64,
         contact: ContactSummary,
-    ) -> Result<Option<BlockReport>, BlockError> {
+    ) -> Result<Option<Observation>, BlockError> {
         let params = &self.params;
         let want_stats = params.wants_stats(step);
         let want_frame = params.wants_frame(step);
@@ -123,7 +124,7 @@ impl<L: ContactLaw> Block<L> {
         if !want_stats && frame.is_none() {
             return Ok(None);
         }
-        Ok(Some(BlockReport {
+        Ok(Some(Observation {
             stats: want_stats.then_some(stats),
             frame,
         }))

@@ -10,7 +10,8 @@
 use std::sync::OnceLock;
 
 use super::contacts::ContactSummary;
-use super::{Block, BlockError, BlockReport};
+use super::report::Observation;
+use super::{Block, BlockError};
 use crate::physics::ContactLaw;
 
 /// The instruction-set variant the kernel runs with.
@@ -41,7 +42,7 @@ pub fn kernel_path() -> KernelPath {
 fn body<L: ContactLaw>(
     block: &mut Block<L>,
     step: u64,
-) -> Result<(ContactSummary, Option<BlockReport>), BlockError> {
+) -> Result<(ContactSummary, Option<Observation>), BlockError> {
     let contact = block.compute_forces(step)?;
     let report = block.integrate(step, contact)?;
     Ok((contact, report))
@@ -52,7 +53,7 @@ fn body<L: ContactLaw>(
 unsafe fn body_avx2<L: ContactLaw>(
     block: &mut Block<L>,
     step: u64,
-) -> Result<(ContactSummary, Option<BlockReport>), BlockError> {
+) -> Result<(ContactSummary, Option<Observation>), BlockError> {
     body(block, step)
 }
 
@@ -60,7 +61,7 @@ unsafe fn body_avx2<L: ContactLaw>(
 pub(crate) fn forces_and_integrate<L: ContactLaw>(
     block: &mut Block<L>,
     step: u64,
-) -> Result<Option<BlockReport>, BlockError> {
+) -> Result<Option<Observation>, BlockError> {
     #[cfg(target_arch = "x86_64")]
     if kernel_path() == KernelPath::Avx2 {
         // SAFETY: AVX2 support was detected at run time.

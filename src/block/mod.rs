@@ -27,6 +27,8 @@ pub mod rebuild;
 pub mod report;
 pub mod wire;
 
+use std::path::PathBuf;
+
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +42,7 @@ use crate::walls::WallFace;
 pub use error::BlockError;
 pub use grid::{BlockGrid, Region};
 pub use halo::{GhostPayload, GhostSet, HaloMsg, PairHistory, WallHistory};
+use report::Observation;
 pub use report::{BlockFrame, BlockReport, BlockStats};
 
 /// Settings shared by every block of a run (identical in all of them).
@@ -63,8 +66,10 @@ pub struct BlockParams {
     pub last_step: u64,
     /// Report statistics every this many steps (0 = never; the last step always reports).
     pub stats_every: u64,
-    /// Report frames every this many steps (0 = never).
+    /// Write a VTK piece every this many steps, and at the last step (0 = never).
     pub frame_every: u64,
+    /// Output directory the pieces go to (`frames/` inside it); `None` writes none.
+    pub frame_dir: Option<PathBuf>,
     /// Stop when an overlap exceeds this fraction of the smaller radius.
     pub max_overlap_ratio: f64,
     /// Check neighbour lists against brute force every step.
@@ -87,7 +92,9 @@ impl BlockParams {
     }
 
     fn wants_frame(&self, n: u64) -> bool {
-        self.frame_every > 0 && (n % self.frame_every == 0 || n == self.last_step)
+        self.frame_every > 0
+            && self.frame_dir.is_some()
+            && (n % self.frame_every == 0 || n == self.last_step)
     }
 }
 
@@ -281,6 +288,32 @@ impl<L: ContactLaw> Block<L> {
     pub fn params(&self) -> &BlockParams {
         &self.params
     }
+
+    /// Writes the frame of an observation, if any, and turns it into the step's report.
+    fn file_observation(&self, step: u64, seen: Observation) -> Result<BlockReport, BlockError> {
+        let wrote_piece = match (&seen.frame, &self.params.frame_dir) {
+            (Some(frame), Some(dir)) => {
+                let path = dir.join(crate::output::vtk::piece_file(step, self.id));
+                // On another host than the coordinator, the directory may not exist yet.
+                let written = path
+                    .parent()
+                    .map_or(Ok(()), std::fs::create_dir_all)
+                    .and_then(|()| crate::output::vtk::write_piece(&path, self.id, frame));
+                written.map_err(|e| BlockError::Output {
+                    block: self.id,
+                    step,
+                    path: path.display().to_string(),
+                    message: e.to_string(),
+                })?;
+                true
+            }
+            _ => false,
+        };
+        Ok(BlockReport {
+            stats: seen.stats,
+            wrote_piece,
+        })
+    }
 }
 
 impl<L: ContactLaw> Actor for Block<L> {
@@ -316,7 +349,9 @@ impl<L: ContactLaw> Actor for Block<L> {
         if self.params.check_lists {
             self.check_lists_against_brute_force(step)?;
         }
-        let report = kernel::forces_and_integrate(self, step)?;
+        let report = kernel::forces_and_integrate(self, step)?
+            .map(|seen| self.file_observation(step, seen))
+            .transpose()?;
         self.steps_done += 1;
         let outbox = if step == self.params.last_step {
             self.produce_empty_messages()

@@ -1,9 +1,12 @@
-//! What a block reports to the run's reducer: statistics partial sums and output frames.
+//! What a block reports to the run's reducer: statistics partial sums, and whether it wrote
+//! its output piece. Reports cross the network in distributed runs, so they stay small: the
+//! particles of an output frame are written by the block itself, never shipped.
 
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
 /// Partial sums of one block's owned particles at one step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BlockStats {
     /// Owned particles.
     pub particles: u64,
@@ -41,10 +44,17 @@ pub struct BlockFrame {
 }
 
 /// A block's report for one step.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct BlockReport {
     /// Statistics, on statistics steps.
     pub stats: Option<BlockStats>,
-    /// Particles, on output steps.
-    pub frame: Option<BlockFrame>,
+    /// The block wrote its VTK piece of this step (see `crate::output::vtk::piece_file`).
+    pub wrote_piece: bool,
+}
+
+/// What the integration observed at one step: statistics and the output frame, when due.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct Observation {
+    pub(crate) stats: Option<BlockStats>,
+    pub(crate) frame: Option<BlockFrame>,
 }

@@ -207,6 +207,21 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
     }
 }
 
+/// Blocks on different workers exchange halos through the runtime's halo frames.
+impl<H> grainflow_runtime::dist::WireMessage for HaloMsg<H>
+where
+    H: Serialize + DeserializeOwned + Send + 'static,
+{
+    fn encode(&self, out: &mut Vec<u8>) {
+        HaloMsg::encode(self, out);
+    }
+
+    fn decode(bytes: &[u8]) -> Result<Self, grainflow_runtime::dist::WireError> {
+        HaloMsg::decode(bytes)
+            .map_err(|e| grainflow_runtime::dist::WireError::Invalid(format!("halo message: {e}")))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,6 +5,7 @@
 
 mod bench;
 mod check;
+mod cluster;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -13,9 +14,13 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "grainflow", version, about, long_about = None)]
 pub struct Cli {
-    /// Log level (error, warn, info, debug, trace).
+    /// Log level (error, warn, info, debug, trace), or a filter such as
+    /// `warn,grainflow_runtime=debug`.
     #[arg(long, global = true, default_value = "warn")]
     pub log_level: String,
+    /// Log as JSON lines (for clusters' log collectors) instead of text.
+    #[arg(long, global = true)]
+    pub log_json: bool,
     /// The command.
     #[command(subcommand)]
     pub command: Command,
@@ -34,8 +39,14 @@ pub struct SceneArgs {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run a scene in this process.
+    /// Run a scene: in this process, or on local worker processes with --workers N.
     Run(run::RunArgs),
+    /// Coordinate a run on workers that join over the network.
+    Coordinator(cluster::CoordinatorArgs),
+    /// Join a coordinator and run its share of the blocks.
+    Worker(cluster::WorkerArgs),
+    /// Create the cluster's certificate authority and node credentials.
+    Certs(cluster::CertsArgs),
     /// Validate a scene and print what would be run, without running it.
     Check(check::CheckArgs),
     /// Measure the engine's speed and memory (ratios within one run).
@@ -46,12 +57,20 @@ pub enum Command {
 pub fn main(cli: Cli) -> anyhow::Result<()> {
     let filter = tracing_subscriber::EnvFilter::try_new(&cli.log_level)
         .map_err(|e| anyhow::anyhow!("--log-level {}: {e}", cli.log_level))?;
-    let _ = tracing_subscriber::fmt()
+    let logs = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
-        .try_init();
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+    let _ = if cli.log_json {
+        logs.json().try_init()
+    } else {
+        logs.try_init()
+    };
     match cli.command {
-        Command::Run(args) => run::run(args),
+        Command::Run(args) => run::run(args, &cli.log_level),
+        Command::Coordinator(args) => cluster::coordinator(args),
+        Command::Worker(args) => cluster::worker(args),
+        Command::Certs(args) => cluster::certs(args),
         Command::Check(args) => check::check(args),
         Command::Bench(args) => bench::bench(args),
     }

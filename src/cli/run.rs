@@ -1,19 +1,18 @@
-//! `grainflow run`: run a scene and print the end-of-run summary.
+//! `grainflow run`: run a scene — in this process, or on local worker processes with
+//! `--workers N` — and print the end-of-run summary.
 
+use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
+use std::time::Duration;
 
+use super::cluster::{self, CoordinatorOptions, LocalCluster};
 use super::SceneArgs;
-use grainflow::scene;
-use grainflow::sim::{self, RunOptions};
+use grainflow::scene::{self, Scene};
+use grainflow::sim::{self, Executor, RunOptions, RunSummary};
 
-/// Arguments of `grainflow run`.
-#[derive(Debug, clap::Args)]
-pub struct RunArgs {
-    #[command(flatten)]
-    scene: SceneArgs,
-    /// Compute threads (0 = all cores; default: the scene's `run.threads`).
-    #[arg(long)]
-    threads: Option<usize>,
+/// Output options shared by the commands that run a scene.
+#[derive(Debug, Clone, clap::Args)]
+pub struct OutputArgs {
     /// Output directory (default: the scene's `output.dir`).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -23,33 +22,141 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// Arguments of `grainflow run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Compute threads (0 = all cores; default: the scene's `run.threads`). With
+    /// `--workers`, threads of each worker (default: the cores shared out among them).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run on this many local worker processes talking QUIC over loopback, coordinated by
+    /// this one (0: in this process).
+    #[arg(long, default_value_t = 0)]
+    workers: usize,
+    #[command(flatten)]
+    coordinator: CoordinatorOptions,
+    #[command(flatten)]
+    output: OutputArgs,
     /// Print the process's peak resident set size at the end (for `grainflow bench`).
     #[arg(long, hide = true)]
     report_peak_rss: bool,
 }
 
-pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
-    let mut scene = scene::load(&args.scene.scene, &args.scene.overrides)?;
-    if let Some(out) = args.out {
-        scene.output.dir = out;
+/// Loads the scene of `args`, with the output directory of `output`.
+pub(super) fn load_scene(args: &SceneArgs, output: &OutputArgs) -> anyhow::Result<Scene> {
+    let mut scene = scene::load(&args.scene, &args.overrides)?;
+    if let Some(out) = &output.out {
+        scene.output.dir = out.clone();
     }
+    Ok(scene)
+}
+
+pub(super) fn run(args: RunArgs, log_level: &str) -> anyhow::Result<()> {
+    let scene = load_scene(&args.scene, &args.output)?;
+    if args.workers == 0 {
+        run_and_report(
+            &args.scene,
+            scene,
+            &args.output,
+            Executor::Local,
+            args.threads,
+        )?;
+    } else {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let per_worker = match args.threads {
+            Some(0) | None => cores.checked_div(args.workers).unwrap_or(1).max(1),
+            Some(t) => t,
+        };
+        let (mut local, credential, ca) = LocalCluster::new()?;
+        let text = std::fs::read_to_string(&args.scene.scene)?;
+        let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
+        let total_threads = args.workers * per_worker;
+        let plan = sim::plan(&scene, total_threads)?;
+        let blocks = plan.blocks.iter().map(|&b| b as usize).product();
+        // The workers start once the coordinator listens; their handles come back here.
+        let (started_tx, started_rx) = std::sync::mpsc::channel();
+        let workers = args.workers;
+        let level = log_level.to_string();
+        let mut spawner = Some(local.spawner());
+        let on_listening: sim::distributed::OnListening = Box::new(move |addr| {
+            if let Some(spawner) = spawner.take() {
+                let _ = started_tx.send(spawner.spawn(addr, workers, per_worker, &level));
+            }
+        });
+        let listen = SocketAddr::from((Ipv4Addr::LOCALHOST, 0));
+        let setup = cluster::dist_setup(
+            &args.coordinator,
+            listen,
+            args.workers,
+            blocks,
+            credential,
+            ca,
+            hash,
+            Some(on_listening),
+        )?;
+        let result = run_and_report(
+            &args.scene,
+            scene,
+            &args.output,
+            Executor::Distributed(Box::new(setup)),
+            Some(total_threads),
+        );
+        if let Ok(spawned) = started_rx.try_recv() {
+            local.adopt(spawned?);
+        }
+        match result {
+            // Workers finish right after the coordinator; a failed one is worth knowing.
+            Ok(()) => local.wait(Duration::from_secs(10))?,
+            // The run's error names the worker; the processes are killed on drop.
+            Err(e) => return Err(e),
+        }
+    }
+    if args.report_peak_rss {
+        if let Some(rss) = super::bench::own_peak_rss() {
+            println!("peak_rss_bytes {rss}");
+        }
+    }
+    Ok(())
+}
+
+/// Runs `scene` on `executor` (planning for `threads` compute threads in all) and prints
+/// the summary.
+pub(super) fn run_and_report(
+    args: &SceneArgs,
+    scene: Scene,
+    output: &OutputArgs,
+    executor: Executor,
+    threads: Option<usize>,
+) -> anyhow::Result<()> {
     let opts = RunOptions {
-        threads: args.threads,
-        progress: !args.quiet,
-        write_output: !args.no_output,
+        threads,
+        progress: !output.quiet,
+        write_output: !output.no_output,
     };
-    let s = sim::run_owned(scene, &opts)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.scene.display()))?;
+    let s = sim::run_on(scene, &opts, executor)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.display()))?;
+    print_summary(args, &s);
+    Ok(())
+}
+
+fn print_summary(args: &SceneArgs, s: &RunSummary) {
     let wall = s.wall.as_secs_f64();
+    let place = match &s.distributed {
+        Some(d) => format!("{} worker(s)", d.workers.len()),
+        None => format!("{} thread(s)", s.plan.threads),
+    };
     println!(
-        "{}: {} particles, {} steps of {:.4e} s ({}), blocks {:?} on {} thread(s)",
-        args.scene.scene.display(),
+        "{}: {} particles, {} steps of {:.4e} s ({}), blocks {:?} on {place}",
+        args.scene.display(),
         s.particles,
         s.plan.steps,
         s.plan.dt,
         s.model,
         s.plan.blocks,
-        s.plan.threads
     );
     let busy = s.compute.as_secs_f64();
     let idle = s.idle.as_secs_f64();
@@ -60,6 +167,25 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
         100.0 * idle / (busy + idle).max(1e-12),
         s.rebuilds
     );
+    if let Some(d) = &s.distributed {
+        println!(
+            "workers: halo {:.0} bytes/step between workers, network {:.1} µs/step (all workers), placement imbalance {:.3}, wall with setup {:.3} s",
+            d.halo_bytes_per_step,
+            d.network_per_step.as_secs_f64() * 1e6,
+            d.imbalance,
+            d.wall_with_setup.as_secs_f64()
+        );
+        for w in &d.workers {
+            let (c, i) = (w.compute.as_secs_f64(), w.idle.as_secs_f64());
+            println!(
+                "  worker {}: {} blocks on {} thread(s), compute {c:.3} s, waiting {i:.3} s, network {:.3} s",
+                w.worker,
+                w.actors,
+                w.threads,
+                w.network.as_secs_f64()
+            );
+        }
+    }
     if let Some(r) = s.last_stats {
         println!(
             "final: kinetic energy {:.6e} J, potential {:.6e} J, {} contacts, {} wall contacts, max overlap {:.3} % of radius",
@@ -70,13 +196,7 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<()> {
             100.0 * r.totals.max_overlap_ratio
         );
     }
-    if let Some(dir) = s.output_dir {
+    if let Some(dir) = &s.output_dir {
         println!("output in {}", dir.display());
     }
-    if args.report_peak_rss {
-        if let Some(rss) = super::bench::own_peak_rss() {
-            println!("peak_rss_bytes {rss}");
-        }
-    }
-    Ok(())
 }

@@ -45,12 +45,21 @@ impl VtkSeries {
         pieces: &[(u32, &BlockFrame)],
     ) -> io::Result<()> {
         for (block, frame) in pieces {
-            let file = format!("frames/step{step:09}_block{block:05}.vtp");
-            write_piece(&self.dir.join(&file), *block, frame)?;
+            write_piece(&self.dir.join(piece_file(step, *block)), *block, frame)?;
+        }
+        let blocks: Vec<u32> = pieces.iter().map(|(b, _)| *b).collect();
+        self.record_frame(step, time, &blocks)
+    }
+
+    /// Adds to the collection the pieces `blocks` (in block-id order) wrote at step `step`,
+    /// time `time` (s), and rewrites the `.pvd`. Blocks write their own pieces (on whichever
+    /// worker holds them) at [`piece_file`] inside this series' directory.
+    pub fn record_frame(&mut self, step: u64, time: f64, blocks: &[u32]) -> io::Result<()> {
+        for &block in blocks {
             self.entries.push(Entry {
                 time,
-                part: *block,
-                file,
+                part: block,
+                file: piece_file(step, block),
             });
         }
         self.write_collection()
@@ -84,6 +93,11 @@ impl VtkSeries {
         }
         std::fs::rename(tmp, self.collection_path())
     }
+}
+
+/// Where block `block` writes its piece of step `step`, relative to the output directory.
+pub fn piece_file(step: u64, block: u32) -> String {
+    format!("frames/step{step:09}_block{block:05}.vtp")
 }
 
 /// An appended-data array description.

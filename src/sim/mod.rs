@@ -1,25 +1,29 @@
 //! Running a scene: plan the run ([`plan`]), build one block actor per block with the law
-//! the scene selected (monomorphised once, here), run them on the in-process executor, and
-//! gather the results.
+//! the scene selected (monomorphised once, here), run them on an executor — in-process, or
+//! on worker processes ([`distributed`]) — and gather the results.
 //!
 //! This is the one code path for the physics; executors only decide where and when blocks
 //! step.
 
+pub mod distributed;
+pub mod placement;
 pub mod plan;
 mod reducer;
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use grainflow_runtime::dist::DistError;
 use grainflow_runtime::exec::{ExecError, LocalExecutor};
 
-use crate::block::{Block, BlockError, BlockGrid, BlockParams};
+use crate::block::{Block, BlockError, BlockGrid, BlockParams, BlockReport};
 use crate::output::{FinalState, StatsRow, StatsWriter, VtkSeries};
 use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
 use crate::scene::{InitialParticles, Scene};
 use crate::walls::{self, WallError, WallFace};
 
+pub use distributed::{serve_worker, DistSetup, DistSummary, Executor, WorkerOptions};
 pub use plan::{plan, Plan};
 use reducer::Reducer;
 
@@ -73,6 +77,10 @@ pub enum SimError {
     /// The executor failed (a bug: topology, protocol, panic).
     #[error("executor: {0}")]
     Exec(String),
+    /// A distributed run failed: a worker lost, refused or failing, or a block's error
+    /// reported by its worker.
+    #[error(transparent)]
+    Distributed(#[from] DistError),
 }
 
 /// How to run (nothing here changes the results).
@@ -103,6 +111,8 @@ pub struct RunSummary {
     pub compute: Duration,
     /// Idle (waiting) time summed over threads.
     pub idle: Duration,
+    /// Workers, placement and traffic, for a distributed run.
+    pub distributed: Option<DistSummary>,
     /// Particle-steps per second of wall time.
     pub particle_steps_per_second: f64,
     /// Neighbour-list rebuilds summed over blocks.
@@ -124,7 +134,17 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunSummary, SimError> {
 
 /// Runs `scene`, moving its particles into the blocks (the scene's particle arrays are freed
 /// once the blocks are built, so they do not weigh on the run's memory).
-pub fn run_owned(mut scene: Scene, opts: &RunOptions) -> Result<RunSummary, SimError> {
+pub fn run_owned(scene: Scene, opts: &RunOptions) -> Result<RunSummary, SimError> {
+    run_on(scene, opts, Executor::Local)
+}
+
+/// Runs `scene` on `executor` (in-process or on workers), moving its particles into the
+/// blocks. For the same scene, every executor gives bitwise the same final state.
+pub fn run_on(
+    mut scene: Scene,
+    opts: &RunOptions,
+    executor: Executor,
+) -> Result<RunSummary, SimError> {
     let plan = plan(&scene, opts.threads.unwrap_or(scene.run.threads))?;
     let faces = walls::faces(&scene.walls)?;
     let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
@@ -138,6 +158,7 @@ pub fn run_owned(mut scene: Scene, opts: &RunOptions) -> Result<RunSummary, SimE
             opts,
             plan,
             faces,
+            executor,
         },
     )
 }
@@ -148,6 +169,7 @@ struct RunWithLaw<'a> {
     opts: &'a RunOptions,
     plan: Plan,
     faces: Vec<WallFace>,
+    executor: Executor,
 }
 
 impl LawVisitor for RunWithLaw<'_> {
@@ -161,6 +183,7 @@ impl LawVisitor for RunWithLaw<'_> {
             self.plan,
             self.faces,
             law,
+            self.executor,
         )
     }
 }
@@ -194,16 +217,29 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
     }
 }
 
-fn run_with_law<L: ContactLaw>(
+/// The blocks of a run, built and ready to step, and what the reducer needs to judge them.
+struct Prepared<L: ContactLaw> {
+    blocks: Vec<Block<L>>,
+    /// Initial kinetic + potential energy (J).
+    budget: f64,
+    moving_walls: bool,
+}
+
+/// Builds one block per block of the grid, each owning the scene's particles inside it (in
+/// id order), moving them straight from the scene's arrays without an intermediate copy.
+fn prepare<L: ContactLaw>(
     scene: &Scene,
     particles: InitialParticles,
     opts: &RunOptions,
-    plan: Plan,
+    plan: &Plan,
     faces: Vec<WallFace>,
-    law: L,
-) -> Result<RunSummary, SimError> {
-    let model = law.describe();
+    law: &L,
+) -> Prepared<L> {
     let grid = BlockGrid::new(scene.domain_min, scene.domain_max, plan.blocks);
+    // Energy budget: initial kinetic + potential energy (relative to the domain's lowest
+    // point along gravity). Moving walls can add energy, so the check is off with them.
+    let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
+    let origin = lowest_point(scene);
     let params = BlockParams {
         grid,
         dt: plan.dt,
@@ -215,15 +251,12 @@ fn run_with_law<L: ContactLaw>(
         last_step: plan.steps,
         stats_every: plan.stats_every,
         frame_every: if opts.write_output { plan.vtk_every } else { 0 },
+        frame_dir: opts.write_output.then(|| scene.output.dir.clone()),
         max_overlap_ratio: scene.divergence.max_overlap_ratio,
         check_lists: scene.neighbour.check,
-        walls: faces.clone(),
-        potential_origin: lowest_point(scene),
+        walls: faces,
+        potential_origin: origin,
     };
-    // Energy budget: initial kinetic + potential energy (relative to the domain's lowest
-    // point along gravity). Moving walls can add energy, so the check is off with them.
-    let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
-    let origin = lowest_point(scene);
     let n = particles.len();
     let mut budget = 0.0;
     let mut owner = Vec::with_capacity(n);
@@ -237,8 +270,6 @@ fn run_with_law<L: ContactLaw>(
         owner.push(b);
         counts[b as usize] += 1;
     }
-    // Particles go to their blocks straight from the scene's arrays (no intermediate copy),
-    // in id order within each block.
     let mut stores: Vec<Particles> = counts
         .iter()
         .map(|&c| Particles::with_capacity(c))
@@ -248,33 +279,46 @@ fn run_with_law<L: ContactLaw>(
     }
     drop(owner);
     drop(particles);
-    let blocks: Vec<Block<L>> = stores
+    let blocks = stores
         .into_iter()
         .enumerate()
         .map(|(b, p)| Block::new(b as u32, params.clone(), law.clone(), p))
         .collect();
+    Prepared {
+        blocks,
+        budget,
+        moving_walls,
+    }
+}
 
+/// Sets up the reducer: statistics file, VTK series, progress bar, energy watch.
+fn make_reducer(
+    scene: &Scene,
+    opts: &RunOptions,
+    plan: &Plan,
+    budget: f64,
+    moving_walls: bool,
+) -> Result<Reducer, SimError> {
     let energy_limit = if moving_walls || budget <= 0.0 {
         f64::INFINITY
     } else {
         scene.divergence.energy_growth * budget
     };
-
-    let out_dir = scene.output.dir.clone();
+    let out_dir = &scene.output.dir;
     let stats_path = out_dir.join("stats.csv");
     let (stats, vtk) = if opts.write_output {
-        std::fs::create_dir_all(&out_dir).map_err(io_err(&out_dir))?;
+        std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
         let stats = StatsWriter::create(&stats_path).map_err(io_err(&stats_path))?;
         let name = scene.source.file_stem().map_or_else(
             || "grainflow".to_string(),
             |s| s.to_string_lossy().into_owned(),
         );
-        let vtk = VtkSeries::new(&out_dir, &name).map_err(io_err(&out_dir))?;
+        let vtk = VtkSeries::new(out_dir, &name).map_err(io_err(out_dir))?;
         (Some(stats), Some(vtk))
     } else {
         (None, None)
     };
-    let mut reducer = Reducer {
+    Ok(Reducer {
         dt: plan.dt,
         stats,
         stats_path,
@@ -286,32 +330,57 @@ fn run_with_law<L: ContactLaw>(
         last_row: None,
         first_row: None,
         io_error: None,
-        started: Instant::now(),
+    })
+}
+
+/// Where the time of a run went, whichever executor ran it.
+struct Timing {
+    wall: Duration,
+    compute: Duration,
+    idle: Duration,
+    distributed: Option<DistSummary>,
+}
+
+fn run_with_law<L: ContactLaw>(
+    scene: &Scene,
+    particles: InitialParticles,
+    opts: &RunOptions,
+    plan: Plan,
+    faces: Vec<WallFace>,
+    law: L,
+    executor: Executor,
+) -> Result<RunSummary, SimError> {
+    let model = law.describe();
+    let Prepared {
+        blocks,
+        budget,
+        moving_walls,
+    } = prepare(scene, particles, opts, &plan, faces, &law);
+    let mut reducer = make_reducer(scene, opts, &plan, budget, moving_walls)?;
+    let steps = 0..plan.steps + 1;
+    let reduce = |step, reports| reducer.reduce(step, reports);
+    let result = match executor {
+        Executor::Local => run_local(blocks, steps, plan.threads, reduce),
+        Executor::Distributed(setup) => {
+            distributed::run(scene, &plan, blocks, steps, setup, reduce)
+        }
     };
-    let exec = LocalExecutor::new(plan.threads);
-    let result = exec.run(blocks, 0..plan.steps + 1, |step, reports| {
-        reducer.reduce(step, reports)
-    });
     if let Some(bar) = &reducer.progress {
         bar.finish_and_clear();
     }
-    let outcome = result.map_err(|e| match e {
-        ExecError::Actor { source, .. } | ExecError::Reducer { source, .. } => {
-            SimError::Block(source)
-        }
-        other => SimError::Exec(other.to_string()),
-    })?;
+    let (actors, timing) = result?;
+    let out_dir = scene.output.dir.clone();
     if let Some(e) = reducer.io_error.take() {
         return Err(SimError::Io {
-            path: out_dir.clone(),
+            path: out_dir,
             source: std::io::Error::other(e),
         });
     }
-    let rebuilds = outcome.actors.iter().map(|b| b.rebuilds()).sum();
-    let handoffs = outcome.actors.iter().map(|b| b.handoffs()).sum();
+    let rebuilds = actors.iter().map(|b| b.rebuilds()).sum();
+    let handoffs = actors.iter().map(|b| b.handoffs()).sum();
     // Gather the final state block by block, freeing each block as it is read.
     let mut final_state = FinalState::default();
-    for block in outcome.actors {
+    for block in actors {
         let p = block.into_particles();
         for i in 0..p.n_owned {
             final_state.push(p.id[i], p.x[i], p.v[i], p.omega[i]);
@@ -322,25 +391,48 @@ fn run_with_law<L: ContactLaw>(
         let path = out_dir.join("final_state.csv");
         final_state.write_csv(&path).map_err(io_err(&path))?;
     }
-    let wall = outcome.stats.wall;
     let particles = final_state.len();
-    let _ = reducer.started;
     Ok(RunSummary {
         particle_steps_per_second: particles as f64 * plan.steps as f64
-            / wall.as_secs_f64().max(1e-9),
+            / timing.wall.as_secs_f64().max(1e-9),
         plan,
         model,
         final_state,
         particles,
-        wall,
-        compute: outcome.stats.compute,
-        idle: outcome.stats.idle,
+        wall: timing.wall,
+        compute: timing.compute,
+        idle: timing.idle,
+        distributed: timing.distributed,
         rebuilds,
         handoffs,
         first_stats: reducer.first_row,
         last_stats: reducer.last_row,
         output_dir: opts.write_output.then_some(out_dir),
     })
+}
+
+/// Runs the blocks on the in-process executor.
+fn run_local<L: ContactLaw>(
+    blocks: Vec<Block<L>>,
+    steps: std::ops::Range<u64>,
+    threads: usize,
+    reduce: impl FnMut(u64, Vec<(u32, BlockReport)>) -> Result<(), BlockError>,
+) -> Result<(Vec<Block<L>>, Timing), SimError> {
+    let outcome = LocalExecutor::new(threads)
+        .run(blocks, steps, reduce)
+        .map_err(|e| match e {
+            ExecError::Actor { source, .. } | ExecError::Reducer { source, .. } => {
+                SimError::Block(source)
+            }
+            other => SimError::Exec(other.to_string()),
+        })?;
+    let timing = Timing {
+        wall: outcome.stats.wall,
+        compute: outcome.stats.compute,
+        idle: outcome.stats.idle,
+        distributed: None,
+    };
+    Ok((outcome.actors, timing))
 }
 
 /// The domain corner that is lowest along gravity (reference of the potential energy, so

@@ -3,7 +3,6 @@
 //! watches the kinetic energy for divergence and drives the progress bar.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -26,7 +25,6 @@ pub(crate) struct Reducer {
     pub(crate) last_row: Option<StatsRow>,
     pub(crate) first_row: Option<StatsRow>,
     pub(crate) io_error: Option<String>,
-    pub(crate) started: Instant,
 }
 
 impl Reducer {
@@ -93,13 +91,13 @@ impl Reducer {
                 });
             }
         }
-        let frames: Vec<(u32, &crate::block::BlockFrame)> = reports
+        let pieces: Vec<u32> = reports
             .iter()
-            .filter_map(|(b, r)| r.frame.as_ref().map(|f| (*b, f)))
+            .filter_map(|(b, r)| r.wrote_piece.then_some(*b))
             .collect();
-        if !frames.is_empty() {
+        if !pieces.is_empty() {
             if let Some(v) = self.vtk.as_mut() {
-                if let Err(e) = v.write_frame(step, time, &frames) {
+                if let Err(e) = v.record_frame(step, time, &pieces) {
                     self.io_error = Some(format!("VTK output: {e}"));
                     self.vtk = None;
                 }

@@ -203,6 +203,8 @@ impl Coordinator {
         let mut ready = vec![false; workers];
         let mut finals: Vec<Option<(WorkerStats, Vec<A>)>> = (0..workers).map(|_| None).collect();
         let mut horizon = steps.start.saturating_add(lag);
+        let mut started: Option<Instant> = None;
+        let mut stepping = Duration::ZERO;
         if total == 0 {
             // Every step is trivially complete, as in a local run.
             while let Some((step, reports)) = progress.poll_complete() {
@@ -239,6 +241,7 @@ impl Coordinator {
                     if ready.iter().all(|&r| r) {
                         tracing::info!(workers, "every worker is ready: starting");
                         self.command(CoordCmd::Start)?;
+                        started = Some(Instant::now());
                     }
                 }
                 CoordEvent::Steps(w, report) => {
@@ -272,7 +275,11 @@ impl Coordinator {
                     next[k] += 1;
                     let mut failed = None;
                     while let Some((step, reports)) = progress.poll_complete() {
-                        if let Err(source) = reduce(step, reports) {
+                        let reduced = reduce(step, reports);
+                        if step + 1 == steps.end {
+                            stepping = started.map_or(Duration::ZERO, |t| t.elapsed());
+                        }
+                        if let Err(source) = reduced {
                             let source = Box::new(source);
                             failed = Some(Candidate {
                                 rank: (0, step, u64::MAX, 0),
@@ -314,7 +321,7 @@ impl Coordinator {
                     }
                     finals[k] = Some((report.stats, unpacked));
                     if finals.iter().all(Option::is_some) {
-                        return self.finish(finals, steps);
+                        return self.finish(finals, steps, stepping);
                     }
                 }
                 other => match self.classify(other, progress.base(), 0) {
@@ -446,6 +453,7 @@ impl Coordinator {
         mut self,
         finals: Vec<Option<(WorkerStats, Vec<A>)>>,
         steps: Range<u64>,
+        stepping: Duration,
     ) -> Result<DistOutcome<A>, DistError> {
         let (done, finished) = mpsc::channel();
         if self.command(CoordCmd::Finish { done }).is_ok() {
@@ -466,6 +474,7 @@ impl Coordinator {
         actors.sort_by_key(Actor::id);
         let stats = DistStats {
             wall: self.began.elapsed(),
+            stepping,
             steps: span,
             workers,
             halo_bytes,

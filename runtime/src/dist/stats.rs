@@ -34,6 +34,9 @@ pub struct WorkerStats {
 pub struct DistStats {
     /// Wall-clock time of the coordinator's call, joining included.
     pub wall: Duration,
+    /// Wall-clock time of the stepping alone: from the start signal to the last step's
+    /// reduction (what a rate of particle-steps per second should divide by).
+    pub stepping: Duration,
     /// Number of steps run (and reduced).
     pub steps: u64,
     /// Each worker's figures, by worker id.

@@ -55,8 +55,9 @@ pub(crate) type Dialer = Arc<dyn Fn(u32, SocketAddr, Receiver<Vec<u8>>) + Send +
 
 /// The state the shell's tasks share.
 pub(crate) struct WorkerNet {
-    /// The run's scene hash.
-    pub(crate) scene_hash: [u8; 32],
+    /// The run's scene hash ([`crate::net::ANY_SCENE`] until the coordinator's is known,
+    /// if this worker was started without the scene).
+    scene_hash: Mutex<[u8; 32]>,
     events: mpsc::Sender<NetEvent>,
     /// Messages to the coordinator, in order.
     pub(crate) ctl: UnboundedSender<ToCoordinator>,
@@ -93,7 +94,7 @@ impl WorkerNet {
         ctl: UnboundedSender<ToCoordinator>,
     ) -> Self {
         Self {
-            scene_hash,
+            scene_hash: Mutex::new(scene_hash),
             events,
             ctl,
             node: AtomicU32::new(super::protocol::UNASSIGNED_NODE),
@@ -109,6 +110,14 @@ impl WorkerNet {
             closers: Mutex::new(Vec::new()),
             nanos: AtomicU64::new(0),
         }
+    }
+
+    /// The run's scene hash, as this worker knows it.
+    pub(crate) fn scene_hash(&self) -> [u8; 32] {
+        *self
+            .scene_hash
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
     }
 
     /// This worker's id (the coordinator's placeholder before `Welcome`).
@@ -428,7 +437,7 @@ pub(crate) fn spawn_shell(
     })?;
     let join = cfg.join;
     rt.spawn(async move {
-        let local = Hello::new(net.scene_hash, UNASSIGNED_NODE, Role::Worker);
+        let local = Hello::new(net.scene_hash(), UNASSIGNED_NODE, Role::Worker);
         let conn = match transport::connect(&ep, join, &join.ip().to_string()).await {
             Ok(conn) => conn,
             Err(err) => return net.fail(err.into(), None),
@@ -438,6 +447,17 @@ pub(crate) fn spawn_shell(
             Err(err) => return net.fail(err.into(), None),
         };
         let coordinator = closer!(conn.clone());
+        {
+            // A worker started without the scene takes the coordinator's; peers then check
+            // each other against it.
+            let mut known = net
+                .scene_hash
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner);
+            if *known == crate::net::ANY_SCENE {
+                *known = hello.scene_hash;
+            }
+        }
         if hello.role != Role::Coordinator {
             let detail = format!("node {} at {join} is a {:?}", hello.node_id, hello.role);
             coordinator(CloseCode::Refused, &detail);
@@ -468,7 +488,7 @@ pub(crate) fn spawn_shell(
             Arc::new(move |peer, addr: SocketAddr, frames| {
                 let (ep, net) = (ep.clone(), net.clone());
                 tokio::spawn(async move {
-                    let local = Hello::new(net.scene_hash, net.node(), Role::Worker);
+                    let local = Hello::new(net.scene_hash(), net.node(), Role::Worker);
                     let linked = async {
                         let name = addr.ip().to_string();
                         let conn = transport::connect(&ep, addr, &name)
@@ -508,7 +528,7 @@ pub(crate) fn spawn_shell(
                             return;
                         };
                         let me = net.node();
-                        let local = Hello::new(net.scene_hash, me, Role::Worker);
+                        let local = Hello::new(net.scene_hash(), me, Role::Worker);
                         let Ok((stream, hello)) = transport::server_handshake(&conn, &local).await
                         else {
                             return;

@@ -147,6 +147,11 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The scene hash of a node that does not know the scene yet (a cluster worker started
+/// with only the coordinator's address): it matches any scene, and the node adopts the
+/// coordinator's hash when it joins. A node that does know the scene is still checked.
+pub const ANY_SCENE: [u8; 32] = [0; 32];
+
 impl Hello {
     /// A hello for the current [`PROTOCOL_VERSION`].
     pub fn new(scene_hash: [u8; 32], node_id: u32, role: Role) -> Self {
@@ -159,7 +164,7 @@ impl Hello {
     }
 
     /// Whether a node that said `peer` may talk to this one: same protocol version, then
-    /// same scene hash.
+    /// same scene hash (unless either side says [`ANY_SCENE`]).
     pub fn check_peer(&self, peer: &Hello) -> Result<(), HandshakeError> {
         if peer.protocol_version != self.protocol_version {
             return Err(HandshakeError::VersionMismatch {
@@ -169,7 +174,8 @@ impl Hello {
                 peer_version: peer.protocol_version,
             });
         }
-        if peer.scene_hash != self.scene_hash {
+        let any = peer.scene_hash == ANY_SCENE || self.scene_hash == ANY_SCENE;
+        if !any && peer.scene_hash != self.scene_hash {
             return Err(HandshakeError::SceneMismatch {
                 local_node: self.node_id,
                 local_hash: self.scene_hash,

@@ -37,5 +37,5 @@ pub use error::{peer_close, CloseCode, NetError};
 pub use frame::{
     encode_frame, Frame, FrameDecoder, FrameError, FrameKind, DEFAULT_MAX_FRAME_BYTES,
 };
-pub use handshake::{client_handshake, server_handshake, HandshakeError, Hello, Role};
+pub use handshake::{client_handshake, server_handshake, HandshakeError, Hello, Role, ANY_SCENE};
 pub use tls::{CaCertificate, ClusterCa, NodeCredential, TlsError};

@@ -1,0 +1,427 @@
+//! The cluster commands — `grainflow certs`, `grainflow coordinator`, `grainflow worker` —
+//! and the local cluster behind `grainflow run --workers N`.
+//!
+//! Credentials: `certs init DIR` makes the cluster CA; `certs issue DIR NAME` a node
+//! credential (`DIR/NAME.pem`, `DIR/NAME.key`). A node's certificate must name the address
+//! others dial it at, so nodes are named by their IP address; every certificate also names
+//! the loopback addresses, so any credential serves a single-host run.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+
+use grainflow::sim::{self, DistSetup, Executor, WorkerOptions};
+use grainflow_runtime::net::{CaCertificate, ClusterCa, NodeCredential};
+
+use super::SceneArgs;
+
+/// Default directory of the cluster's credentials.
+pub const DEFAULT_CERTS: &str = "grainflow-certs";
+
+/// Arguments of `grainflow certs`.
+#[derive(Debug, clap::Args)]
+pub struct CertsArgs {
+    #[command(subcommand)]
+    action: CertsAction,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum CertsAction {
+    /// Create the cluster certificate authority in DIR (ca.pem, and ca.key: keep it safe).
+    Init {
+        /// Directory to create it in (refuses to overwrite an existing CA).
+        dir: PathBuf,
+    },
+    /// Issue the credential of node NAME (its IP address or DNS name) with the CA in DIR.
+    Issue {
+        /// Directory holding the CA; the credential is written there as NAME.pem, NAME.key.
+        dir: PathBuf,
+        /// The node's name: the IP address (or DNS name) other nodes reach it at.
+        name: String,
+    },
+}
+
+/// Runs `grainflow certs`.
+pub(super) fn certs(args: CertsArgs) -> anyhow::Result<()> {
+    match args.action {
+        CertsAction::Init { dir } => {
+            ClusterCa::create(&dir)?;
+            println!(
+                "cluster CA created in {}: copy {}/ca.pem to every node; keep ca.key private",
+                dir.display(),
+                dir.display()
+            );
+        }
+        CertsAction::Issue { dir, name } => {
+            let ca = ClusterCa::load(&dir)?;
+            ca.issue(&dir, &name)?;
+            let (cert, key) = NodeCredential::paths(&dir, &name);
+            println!(
+                "credential of node {name}: {} and {} (copy them with ca.pem to that node)",
+                cert.display(),
+                key.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Options shared by the coordinator commands (`run --workers`, `coordinator`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct CoordinatorOptions {
+    /// Placement file (lines `block worker`) instead of the Hilbert-curve placement.
+    #[arg(long)]
+    pub placement: Option<PathBuf>,
+    /// Seconds to wait for every worker to join.
+    #[arg(long, default_value_t = 60.0)]
+    pub join_timeout: f64,
+    /// Seconds of silence after which a worker is presumed lost.
+    #[arg(long, default_value_t = 3.0)]
+    pub failure_timeout: f64,
+}
+
+fn seconds(value: f64, flag: &str) -> anyhow::Result<Duration> {
+    if !(value.is_finite() && value > 0.0 && value < 1e6) {
+        bail!("{flag} {value}: expected a number of seconds in (0, 1e6)");
+    }
+    Ok(Duration::from_secs_f64(value))
+}
+
+/// The coordinator's setup for `workers` workers; `blocks` is the run's block count (to check
+/// a placement file).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn dist_setup(
+    opts: &CoordinatorOptions,
+    listen: SocketAddr,
+    workers: usize,
+    blocks: usize,
+    credential: NodeCredential,
+    ca: CaCertificate,
+    scene_hash: [u8; 32],
+    on_listening: Option<sim::distributed::OnListening>,
+) -> anyhow::Result<DistSetup> {
+    if workers == 0 {
+        bail!("--workers 0: a distributed run needs at least 1 worker");
+    }
+    let worker_count = u32::try_from(workers).context("--workers: too many")?;
+    let placement = match &opts.placement {
+        Some(path) => Some(sim::placement::read_placement_file(
+            path,
+            blocks,
+            worker_count,
+        )?),
+        None => None,
+    };
+    Ok(DistSetup {
+        listen,
+        workers,
+        placement,
+        credential,
+        ca,
+        scene_hash,
+        join_timeout: seconds(opts.join_timeout, "--join-timeout")?,
+        failure_timeout: seconds(opts.failure_timeout, "--failure-timeout")?,
+        on_listening,
+    })
+}
+
+/// Arguments of `grainflow coordinator`.
+#[derive(Debug, clap::Args)]
+pub struct CoordinatorArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Address to listen on for workers, e.g. 10.0.0.1:7000.
+    #[arg(long)]
+    listen: SocketAddr,
+    /// Number of workers of the run.
+    #[arg(long)]
+    workers: usize,
+    /// Directory with ca.pem and this node's credential.
+    #[arg(long, default_value = DEFAULT_CERTS)]
+    certs: PathBuf,
+    /// This node's credential name (default: the IP address of --listen).
+    #[arg(long)]
+    name: Option<String>,
+    #[command(flatten)]
+    coordinator: CoordinatorOptions,
+    #[command(flatten)]
+    output: super::run::OutputArgs,
+}
+
+/// Runs `grainflow coordinator`.
+pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
+    let name = match &args.name {
+        Some(n) => n.clone(),
+        None if args.listen.ip().is_unspecified() => bail!(
+            "--listen {} does not say which address workers dial: give --name with the IP \
+             address this node's credential was issued for",
+            args.listen
+        ),
+        None => args.listen.ip().to_string(),
+    };
+    let credential = NodeCredential::load(&args.certs, &name)?;
+    let ca = CaCertificate::load(&args.certs)?;
+    let text = read_scene_text(&args.scene.scene)?;
+    let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
+    let scene = super::run::load_scene(&args.scene, &args.output)?;
+    let blocks = block_count(&scene, args.workers)?;
+    let listen = args.listen;
+    let announce: sim::distributed::OnListening = Box::new(move |addr| {
+        eprintln!("coordinator listening on {addr} (asked for {listen}): start the workers with `grainflow worker --join {addr}`");
+    });
+    let setup = dist_setup(
+        &args.coordinator,
+        args.listen,
+        args.workers,
+        blocks,
+        credential,
+        ca,
+        hash,
+        Some(announce),
+    )?;
+    super::run::run_and_report(
+        &args.scene,
+        scene,
+        &args.output,
+        Executor::Distributed(Box::new(setup)),
+        Some(args.workers),
+    )
+}
+
+/// The number of blocks a run of `scene` on `workers` single-threaded workers uses.
+fn block_count(scene: &grainflow::scene::Scene, threads: usize) -> anyhow::Result<usize> {
+    let plan = sim::plan(scene, threads.max(1))?;
+    Ok(plan.blocks.iter().map(|&b| b as usize).product())
+}
+
+fn read_scene_text(path: &Path) -> anyhow::Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
+}
+
+/// Arguments of `grainflow worker`.
+#[derive(Debug, clap::Args)]
+pub struct WorkerArgs {
+    /// The coordinator's address.
+    #[arg(long)]
+    join: SocketAddr,
+    /// Directory with ca.pem and this node's credential.
+    #[arg(long, default_value = DEFAULT_CERTS)]
+    certs: PathBuf,
+    /// This node's credential name (default: its IP address on the route to the
+    /// coordinator).
+    #[arg(long)]
+    name: Option<String>,
+    /// Address to accept other workers' connections on (default: any port).
+    #[arg(long)]
+    listen: Option<SocketAddr>,
+    /// Compute threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// The scene, to check that the coordinator runs the same one (with the same --set).
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Scene overrides, as given to the coordinator (with --scene).
+    #[arg(long = "set", value_name = "KEY=VALUE", requires = "scene")]
+    overrides: Vec<String>,
+}
+
+/// Runs `grainflow worker`.
+pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
+    let name = match &args.name {
+        Some(n) => n.clone(),
+        None => route_ip(args.join)?.to_string(),
+    };
+    let credential = NodeCredential::load(&args.certs, &name)
+        .with_context(|| format!("no credential for node {name}: issue one with `grainflow certs issue DIR {name}`, or give --name"))?;
+    let ca = CaCertificate::load(&args.certs)?;
+    let scene_hash = match &args.scene {
+        Some(path) => Some(sim::distributed::scene_hash(
+            &read_scene_text(path)?,
+            &args.overrides,
+        )),
+        None => None,
+    };
+    let listen = args
+        .listen
+        .unwrap_or(SocketAddr::new(IpAddr::V4(Ipv4Addr::UNSPECIFIED), 0));
+    sim::serve_worker(WorkerOptions {
+        join: args.join,
+        listen,
+        threads: args.threads,
+        credential,
+        ca,
+        scene_hash,
+    })
+    .with_context(|| format!("worker of the run at {}", args.join))?;
+    Ok(())
+}
+
+/// The local IP address on the route to `peer` (no packet is sent).
+fn route_ip(peer: SocketAddr) -> anyhow::Result<IpAddr> {
+    let any = if peer.is_ipv4() {
+        SocketAddr::new(IpAddr::V4(Ipv4Addr::UNSPECIFIED), 0)
+    } else {
+        SocketAddr::new(IpAddr::V6(std::net::Ipv6Addr::UNSPECIFIED), 0)
+    };
+    let socket = UdpSocket::bind(any).context("cannot open a UDP socket")?;
+    socket
+        .connect(peer)
+        .with_context(|| format!("no route to {peer}"))?;
+    Ok(socket.local_addr()?.ip())
+}
+
+/// Worker processes of a local cluster, and the ephemeral credentials they share.
+///
+/// Dropping it kills the workers still running and removes the credentials.
+pub(super) struct LocalCluster {
+    dir: PathBuf,
+    children: Vec<(usize, Child)>,
+}
+
+/// Starts the worker processes of a [`LocalCluster`].
+pub(super) struct Spawner {
+    dir: PathBuf,
+}
+
+impl Spawner {
+    /// Starts `workers` worker processes of this executable joining `join`, with `threads`
+    /// compute threads each. On failure the processes already started are killed.
+    pub(super) fn spawn(
+        self,
+        join: SocketAddr,
+        workers: usize,
+        threads: usize,
+        log_level: &str,
+    ) -> anyhow::Result<Vec<(usize, Child)>> {
+        let exe = std::env::current_exe().context("cannot find this program's executable")?;
+        let mut children = Vec::with_capacity(workers);
+        for k in 0..workers {
+            let spawned = Command::new(&exe)
+                .arg("--log-level")
+                .arg(log_level)
+                .arg("worker")
+                .arg("--join")
+                .arg(join.to_string())
+                .arg("--certs")
+                .arg(&self.dir)
+                .arg("--name")
+                .arg(LOCAL_NAME)
+                .arg("--threads")
+                .arg(threads.to_string())
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .spawn();
+            match spawned {
+                Ok(child) => {
+                    tracing::info!(process = k, pid = child.id(), "worker process started");
+                    children.push((k, child));
+                }
+                Err(e) => {
+                    for (_, mut child) in children {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                    }
+                    return Err(anyhow::anyhow!(
+                        "cannot start worker process {k} ({}): {e}",
+                        exe.display()
+                    ));
+                }
+            }
+        }
+        Ok(children)
+    }
+}
+
+/// Credential name of every node of a local cluster.
+const LOCAL_NAME: &str = "127.0.0.1";
+
+impl LocalCluster {
+    /// An ephemeral CA in a private temporary directory, with one credential for all nodes.
+    /// Returns the cluster (no workers yet), the coordinator's credential and the CA.
+    pub(super) fn new() -> anyhow::Result<(Self, NodeCredential, CaCertificate)> {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let dir = std::env::temp_dir().join(format!(
+            "grainflow-cluster-{}-{nanos:09}",
+            std::process::id()
+        ));
+        let cluster = LocalCluster {
+            dir,
+            children: Vec::new(),
+        };
+        let ca = ClusterCa::create(&cluster.dir)?;
+        let credential = ca.issue(&cluster.dir, LOCAL_NAME)?;
+        // The workers need only the certificate and their credential.
+        let _ = std::fs::remove_file(cluster.dir.join(grainflow_runtime::net::tls::CA_KEY_FILE));
+        let ca_cert = CaCertificate::load(&cluster.dir)?;
+        Ok((cluster, credential, ca_cert))
+    }
+
+    /// What starts this cluster's worker processes (from another thread, once the
+    /// coordinator listens).
+    pub(super) fn spawner(&self) -> Spawner {
+        Spawner {
+            dir: self.dir.clone(),
+        }
+    }
+
+    /// Takes charge of worker processes a [`Spawner`] started.
+    pub(super) fn adopt(&mut self, children: Vec<(usize, Child)>) {
+        self.children.extend(children);
+    }
+
+    /// Waits (up to `limit`) for the workers to exit; reports those that failed.
+    pub(super) fn wait(&mut self, limit: Duration) -> anyhow::Result<()> {
+        let deadline = Instant::now() + limit;
+        let mut failed = Vec::new();
+        for (k, child) in &mut self.children {
+            loop {
+                match child.try_wait() {
+                    Ok(Some(status)) => {
+                        if !status.success() {
+                            failed
+                                .push(format!("worker process {k} (pid {}): {status}", child.id()));
+                        }
+                        break;
+                    }
+                    Ok(None) if Instant::now() < deadline => {
+                        std::thread::sleep(Duration::from_millis(20));
+                    }
+                    Ok(None) => {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        failed.push(format!(
+                            "worker process {k} (pid {}) did not exit",
+                            child.id()
+                        ));
+                        break;
+                    }
+                    Err(e) => {
+                        failed.push(format!("worker process {k}: {e}"));
+                        break;
+                    }
+                }
+            }
+        }
+        self.children.clear();
+        if failed.is_empty() {
+            Ok(())
+        } else {
+            bail!("{}", failed.join("; "))
+        }
+    }
+}
+
+impl Drop for LocalCluster {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.children {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}

@@ -1,0 +1,231 @@
+//! Running a scene across worker processes, with the same physics code path as in-process.
+//!
+//! The coordinator side ([`Executor::Distributed`], used through [`super::run_on`]) builds the
+//! blocks exactly as an in-process run does, places them on the workers (a Hilbert curve cut
+//! into runs of equal load, or the user's placement), and hands them to the runtime's
+//! coordinator, which steps them on the workers and calls the same reducer for every step.
+//! The worker side ([`serve_worker`]) joins a coordinator, learns from the job which contact
+//! law the blocks use (the law is a type parameter of the block, so it must be known before
+//! the blocks can be unpacked) and runs its share.
+//!
+//! Results are bitwise those of an in-process run: a block's step is a pure function of its
+//! state and its id-sorted inbox wherever it runs, and halos cross the network as exact bytes.
+
+use std::net::SocketAddr;
+use std::ops::Range;
+use std::time::Duration;
+
+use grainflow_runtime::dist::{
+    connect_worker, Coordinator, CoordinatorConfig, DistError, WorkerConfig, WorkerStats,
+};
+use grainflow_runtime::net::{CaCertificate, NodeCredential, ANY_SCENE};
+use serde::{Deserialize, Serialize};
+
+use super::placement;
+use super::{Plan, SimError, Timing};
+use crate::block::{Block, BlockError, BlockReport};
+use crate::physics::{dispatch, ContactLaw, LawVisitor, MaterialProps, ModelSpec};
+use crate::scene::Scene;
+
+/// Where a run's blocks step.
+pub enum Executor {
+    /// On the in-process executor's compute threads.
+    Local,
+    /// On worker processes, coordinated from this one.
+    Distributed(Box<DistSetup>),
+}
+
+/// Called with the coordinator's address once it listens (to start local workers).
+pub type OnListening = Box<dyn FnOnce(SocketAddr) + Send>;
+
+/// How the coordinator of a distributed run is set up.
+pub struct DistSetup {
+    /// Where workers join (port 0 picks a free one; see `on_listening`).
+    pub listen: SocketAddr,
+    /// Number of workers.
+    pub workers: usize,
+    /// Worker of each block, by block id; `None` places blocks along a Hilbert curve.
+    pub placement: Option<Vec<u32>>,
+    /// The coordinator's credential.
+    pub credential: NodeCredential,
+    /// The cluster CA.
+    pub ca: CaCertificate,
+    /// Hash of the scene ([`scene_hash`]); workers started with another scene are refused.
+    pub scene_hash: [u8; 32],
+    /// How long to wait for every worker to join.
+    pub join_timeout: Duration,
+    /// Silence after which a worker is presumed lost.
+    pub failure_timeout: Duration,
+    /// Called once the coordinator listens, with its address.
+    pub on_listening: Option<OnListening>,
+}
+
+/// What a distributed run reports beyond an in-process one.
+#[derive(Debug, Clone)]
+pub struct DistSummary {
+    /// Each worker's timings and traffic, by worker id.
+    pub workers: Vec<WorkerStats>,
+    /// Worker of each block, by block id.
+    pub placement: Vec<u32>,
+    /// Estimated load imbalance of the placement (max / mean worker load).
+    pub imbalance: f64,
+    /// Halo bytes sent between workers per step, averaged over the run.
+    pub halo_bytes_per_step: f64,
+    /// Network time per step (encoding, batching, writing, decoding), averaged over steps
+    /// and summed over workers.
+    pub network_per_step: Duration,
+    /// Wall time including joining and handing out the blocks.
+    pub wall_with_setup: Duration,
+}
+
+/// What the coordinator tells every worker: enough to pick the block type.
+#[derive(Debug, Serialize, Deserialize)]
+struct Job {
+    model: ModelSpec,
+    materials: Vec<MaterialProps>,
+}
+
+/// The hash that identifies a run's scene: SHA-256 of the scene text and its overrides.
+pub fn scene_hash(text: &str, overrides: &[String]) -> [u8; 32] {
+    let mut ctx = ring::digest::Context::new(&ring::digest::SHA256);
+    ctx.update(&(text.len() as u64).to_le_bytes());
+    ctx.update(text.as_bytes());
+    for o in overrides {
+        ctx.update(&(o.len() as u64).to_le_bytes());
+        ctx.update(o.as_bytes());
+    }
+    let mut out = [0u8; 32];
+    out.copy_from_slice(ctx.finish().as_ref());
+    if out == ANY_SCENE {
+        out[0] = 1;
+    }
+    out
+}
+
+/// Estimated cost of each block before anything ran: its particles, plus a fixed overhead
+/// that makes empty blocks cost something.
+fn initial_loads<L: ContactLaw>(blocks: &[Block<L>]) -> Vec<f64> {
+    blocks
+        .iter()
+        .map(|b| 64.0 + b.particles().n_owned as f64)
+        .collect()
+}
+
+/// Runs the blocks on the workers of `setup` (the coordinator's side).
+pub(super) fn run<L: ContactLaw>(
+    scene: &Scene,
+    plan: &Plan,
+    blocks: Vec<Block<L>>,
+    steps: Range<u64>,
+    setup: Box<DistSetup>,
+    reduce: impl FnMut(u64, Vec<(u32, BlockReport)>) -> Result<(), BlockError>,
+) -> Result<(Vec<Block<L>>, Timing), SimError> {
+    let setup = *setup;
+    let workers = setup.workers;
+    let worker_count = u32::try_from(workers)
+        .map_err(|_| SimError::Distributed(DistError::Config("too many workers".into())))?;
+    let loads = initial_loads(&blocks);
+    let placement = match setup.placement {
+        Some(p) => p,
+        None => placement::hilbert_placement(plan.blocks, &loads, worker_count),
+    };
+    let imbalance = placement::imbalance(&loads, &placement, worker_count);
+    let job = Job {
+        model: scene.model,
+        materials: scene.materials.iter().map(|m| m.props.clone()).collect(),
+    };
+    let job =
+        grainflow_runtime::pack(&job).map_err(|e| SimError::Distributed(DistError::Snapshot(e)))?;
+    let cfg = CoordinatorConfig {
+        listen: setup.listen,
+        workers,
+        placement: placement.clone(),
+        steps,
+        job,
+        scene_hash: setup.scene_hash,
+        credential: setup.credential,
+        ca: setup.ca,
+        join_timeout: setup.join_timeout,
+        failure_timeout: setup.failure_timeout,
+    };
+    let coordinator = Coordinator::bind(cfg)?;
+    tracing::info!(addr = %coordinator.local_addr(), workers, "coordinator listening");
+    if let Some(started) = setup.on_listening {
+        started(coordinator.local_addr());
+    }
+    let outcome = coordinator.run(blocks, reduce)?;
+    let stats = outcome.stats;
+    let steps = stats.steps.max(1);
+    let network: Duration = stats.workers.iter().map(|w| w.network).sum();
+    let halo: u64 = stats.halo_bytes.iter().sum();
+    let timing = Timing {
+        wall: stats.stepping,
+        compute: stats.workers.iter().map(|w| w.compute).sum(),
+        idle: stats.workers.iter().map(|w| w.idle).sum(),
+        distributed: Some(DistSummary {
+            halo_bytes_per_step: halo as f64 / steps as f64,
+            network_per_step: network / u32::try_from(steps).unwrap_or(u32::MAX),
+            workers: stats.workers,
+            placement,
+            imbalance,
+            wall_with_setup: stats.wall,
+        }),
+    };
+    Ok((outcome.actors, timing))
+}
+
+/// How a worker process joins a run.
+#[derive(Debug, Clone)]
+pub struct WorkerOptions {
+    /// The coordinator's address.
+    pub join: SocketAddr,
+    /// Where to accept peer workers' connections (port 0: any free port).
+    pub listen: SocketAddr,
+    /// Compute threads (0 = all cores).
+    pub threads: usize,
+    /// This worker's credential.
+    pub credential: NodeCredential,
+    /// The cluster CA.
+    pub ca: CaCertificate,
+    /// The scene's hash, if this worker was given the scene; `None` takes the
+    /// coordinator's.
+    pub scene_hash: Option<[u8; 32]>,
+}
+
+/// Joins a coordinator and runs this worker's share of the blocks to the end of the run.
+pub fn serve_worker(opts: WorkerOptions) -> Result<(), SimError> {
+    let cfg = WorkerConfig {
+        join: opts.join,
+        listen: opts.listen,
+        threads: opts.threads,
+        credential: opts.credential,
+        ca: opts.ca,
+        scene_hash: opts.scene_hash.unwrap_or(ANY_SCENE),
+    };
+    let (worker, job) = connect_worker(cfg)?;
+    let job: Job = match grainflow_runtime::unpack(&job) {
+        Ok(job) => job,
+        Err(e) => {
+            // Dropping the worker closes its connections, which tells the coordinator.
+            return Err(SimError::Distributed(DistError::Protocol {
+                peer: "the coordinator".into(),
+                detail: format!("unreadable job: {e}"),
+            }));
+        }
+    };
+    tracing::info!(node = worker.node(), steps = ?worker.steps(), "joined the run");
+    dispatch(&job.model, &job.materials, RunShare { worker })
+}
+
+/// Runs a worker's blocks with the law the job named.
+struct RunShare {
+    worker: grainflow_runtime::dist::Worker,
+}
+
+impl LawVisitor for RunShare {
+    type Output = Result<(), SimError>;
+
+    fn visit<L: ContactLaw>(self, _law: L) -> Self::Output {
+        Ok(self.worker.run::<Block<L>>()?)
+    }
+}

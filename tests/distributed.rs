@@ -1,0 +1,413 @@
+//! Distributed runs through the `grainflow` program: the same files as an in-process run
+//! whatever the number of workers and the placement, cluster commands with mutual TLS, and
+//! a killed worker stopping the run quickly instead of hanging it.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn grainflow() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_grainflow"))
+}
+
+fn check(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A loose polydisperse cloud falling into a box: many hand-offs between blocks, friction
+/// history and rolling resistance carried across block (and worker) boundaries.
+const POUR: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.016]
+
+[materials.glass]
+density = 2500.0
+kn = 400.0
+restitution = 0.6
+friction = 0.4
+rolling_friction = 0.05
+
+[contact]
+normal = "hooke"
+rolling = "constant"
+
+[[walls]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.016]
+material = "glass"
+
+[[particles]]
+type = "random_box"
+min = [0.0, 0.0, 0.002]
+max = [0.012, 0.012, 0.016]
+count = 600
+material = "glass"
+velocity = [0.05, -0.03, -0.1]
+radius = { distribution = "uniform", min = 0.0004, max = 0.0006 }
+
+[time]
+dt_fraction = 0.15
+steps = 3000
+
+[neighbour]
+skin = 0.0001
+
+[output]
+vtk_every = 1000
+stats_every = 100
+
+[run]
+blocks = [3, 2, 4]
+seed = 11
+"#;
+
+fn write_scene(dir: &Path) -> PathBuf {
+    let path = dir.join("pour.toml");
+    std::fs::write(&path, POUR).expect("write scene");
+    path
+}
+
+/// Every output file of a run, relative path → bytes.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).expect("read output dir") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).expect("prefix");
+                out.push((
+                    rel.display().to_string(),
+                    std::fs::read(&path).expect("read"),
+                ));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn run(scene: &Path, out: &Path, extra: &[&str]) -> String {
+    let o = grainflow()
+        .arg("run")
+        .arg(scene)
+        .arg("-q")
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("start grainflow");
+    check(&o, &format!("grainflow run {extra:?}"));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Blocks per worker, from the run summary's `worker K: N blocks` lines.
+fn blocks_per_worker(summary: &str) -> Vec<usize> {
+    summary
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("worker "))
+        .filter_map(|l| l.split(": ").nth(1)?.split(' ').next()?.parse().ok())
+        .collect()
+}
+
+#[test]
+fn workers_write_the_same_files_as_an_in_process_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write_scene(dir.path());
+    let local = dir.path().join("local");
+    run(&scene, &local, &["--threads", "2"]);
+    let reference = files(&local);
+    let names: Vec<&str> = reference.iter().map(|(n, _)| n.as_str()).collect();
+    assert!(names.contains(&"final_state.csv") && names.contains(&"stats.csv"));
+    assert!(names.contains(&"pour.pvd"));
+    // 24 blocks × 4 frames (steps 0, 1000, 2000, 3000).
+    assert_eq!(names.iter().filter(|n| n.ends_with(".vtp")).count(), 96);
+
+    // An uneven placement: worker 0 holds 3 blocks, worker 1 the other 21.
+    let placement = dir.path().join("uneven.txt");
+    let lines: String = (0..24)
+        .map(|b| format!("{b} {}\n", u32::from(b >= 3)))
+        .collect();
+    std::fs::write(&placement, format!("# block worker\n{lines}")).expect("placement");
+    let placement = placement.display().to_string();
+    let cases: [(&str, Vec<&str>); 3] = [
+        ("2 workers", vec!["--workers", "2", "--threads", "1"]),
+        ("3 workers", vec!["--workers", "3", "--threads", "1"]),
+        (
+            "2 workers, placement file",
+            vec![
+                "--workers",
+                "2",
+                "--threads",
+                "1",
+                "--placement",
+                &placement,
+            ],
+        ),
+    ];
+    for (what, args) in cases {
+        let out = dir.path().join(what.replace([' ', ','], "_"));
+        let summary = run(&scene, &out, &args);
+        let counts = blocks_per_worker(&summary);
+        assert_eq!(counts.iter().sum::<usize>(), 24, "{what}: {summary}");
+        if what.contains("placement") {
+            assert_eq!(counts, vec![3, 21], "{what}: {summary}");
+        }
+        if what.starts_with('3') {
+            assert_eq!(counts.len(), 3, "{what}: {summary}");
+        }
+        let got = files(&out);
+        assert_eq!(
+            got.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            reference.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            "{what}: different files"
+        );
+        for ((name, bytes), (_, want)) in got.iter().zip(&reference) {
+            assert!(
+                bytes == want,
+                "{what}: {name} differs from the in-process run"
+            );
+        }
+    }
+}
+
+/// Waits for the coordinator's "listening on ADDR" line on its stderr; returns ADDR and
+/// the reader (kept alive so the coordinator's stderr pipe stays open).
+fn listening_addr(
+    child: &mut std::process::Child,
+) -> (String, BufReader<std::process::ChildStderr>) {
+    let stderr = child.stderr.take().expect("stderr piped");
+    let mut reader = BufReader::new(stderr);
+    let mut line = String::new();
+    loop {
+        line.clear();
+        let n = reader
+            .read_line(&mut line)
+            .expect("read coordinator stderr");
+        assert!(n > 0, "coordinator exited before listening");
+        if let Some(rest) = line.split("listening on ").nth(1) {
+            let addr = rest.split_whitespace().next().expect("address").to_string();
+            return (addr, reader);
+        }
+    }
+}
+
+#[test]
+fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write_scene(dir.path());
+    let certs = dir.path().join("certs");
+    let rogue = dir.path().join("rogue");
+    for (d, what) in [(&certs, "cluster"), (&rogue, "rogue")] {
+        check(
+            &grainflow()
+                .args(["certs", "init"])
+                .arg(d)
+                .output()
+                .expect("certs init"),
+            &format!("certs init {what}"),
+        );
+        check(
+            &grainflow()
+                .args(["certs", "issue"])
+                .arg(d)
+                .arg("127.0.0.1")
+                .output()
+                .expect("certs issue"),
+            &format!("certs issue {what}"),
+        );
+    }
+    // A second init would lock every node out: refused.
+    let again = grainflow()
+        .args(["certs", "init"])
+        .arg(&certs)
+        .output()
+        .expect("run");
+    assert!(!again.status.success());
+
+    let out = dir.path().join("cluster_out");
+    let mut coordinator = grainflow()
+        .arg("coordinator")
+        .arg(&scene)
+        .args(["--listen", "127.0.0.1:0", "--workers", "2", "-q", "--certs"])
+        .arg(&certs)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start coordinator");
+    let (addr, _stderr) = listening_addr(&mut coordinator);
+    let worker = |certs: &Path, extra: &[&str]| {
+        grainflow()
+            .args(["worker", "--join", &addr, "--threads", "1", "--certs"])
+            .arg(certs)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start worker")
+    };
+
+    // Garbage datagrams at the coordinator's port change nothing.
+    let udp = std::net::UdpSocket::bind("127.0.0.1:0").expect("udp");
+    for k in 0..50u8 {
+        let junk: Vec<u8> = (0..(37 * u32::from(k) % 1200) as u8 + 1)
+            .map(|i| i ^ k)
+            .collect();
+        let _ = udp.send_to(&junk, &addr);
+    }
+    // A worker holding another CA's credential is refused, and says why.
+    let refused = worker(&rogue, &[])
+        .wait_with_output()
+        .expect("rogue worker");
+    assert!(!refused.status.success(), "a rogue worker joined");
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        why.contains("certificate") || why.contains("TLS") || why.contains("handshake"),
+        "rogue worker's error: {why}"
+    );
+    // A worker started with another scene is refused by the scene hash.
+    let other = dir.path().join("other.toml");
+    std::fs::write(&other, POUR.replace("seed = 11", "seed = 12")).expect("other scene");
+    let other = other.display().to_string();
+    let mismatch = worker(&certs, &["--scene", &other])
+        .wait_with_output()
+        .expect("worker");
+    assert!(
+        !mismatch.status.success(),
+        "a worker of another scene joined"
+    );
+    let why = String::from_utf8_lossy(&mismatch.stderr);
+    assert!(why.contains("scene hash mismatch"), "{why}");
+
+    // The coordinator kept serving: two proper workers (one naming the scene) run it.
+    let scene_arg = scene.display().to_string();
+    let a = worker(&certs, &["--scene", &scene_arg]);
+    let b = worker(&certs, &[]);
+    for (w, what) in [(a, "worker a"), (b, "worker b")] {
+        check(&w.wait_with_output().expect("worker"), what);
+    }
+    let done = coordinator.wait_with_output().expect("coordinator");
+    check(&done, "coordinator");
+
+    let local = dir.path().join("local");
+    run(&scene, &local, &["--threads", "1"]);
+    let want = std::fs::read(local.join("final_state.csv")).expect("local final state");
+    let got = std::fs::read(out.join("final_state.csv")).expect("cluster final state");
+    assert!(
+        got == want,
+        "the cluster run's final state differs from the in-process run"
+    );
+}
+
+/// Process ids of the children of `parent` (Linux: from /proc).
+fn children_of(parent: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...: comm may hold spaces, so split after the last ')'.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(parent) {
+            out.push(pid);
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn killing_a_worker_stops_the_run_within_seconds_naming_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write_scene(dir.path());
+    let mut run = grainflow()
+        .arg("run")
+        .arg(&scene)
+        .args(["-q", "--no-output", "--workers", "2", "--threads", "1"])
+        .args(["--set", "time.steps=10000000"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start run");
+    let began = Instant::now();
+    let workers = loop {
+        let kids = children_of(run.id());
+        if kids.len() == 2 {
+            break kids;
+        }
+        assert!(
+            began.elapsed() < Duration::from_secs(20),
+            "workers did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Let the run get going, then kill one worker as a crash would.
+    std::thread::sleep(Duration::from_millis(1500));
+    let status = Command::new("kill")
+        .args(["-9", &workers[1].to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let killed = Instant::now();
+    let deadline = killed + Duration::from_secs(10);
+    loop {
+        if run.try_wait().expect("try_wait").is_some() {
+            break;
+        }
+        if Instant::now() > deadline {
+            let _ = run.kill();
+            panic!("the run still runs 10 s after a worker was killed");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let took = killed.elapsed();
+    let out = run.wait_with_output().expect("output");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    eprintln!(
+        "stopped {:.2} s after the kill: {stderr}",
+        took.as_secs_f64()
+    );
+    assert!(!out.status.success(), "the run succeeded without a worker");
+    assert!(
+        stderr.contains("worker 0") || stderr.contains("worker 1"),
+        "the error does not name the worker: {stderr}"
+    );
+    // No worker process is left behind (a zombie awaiting its reaper counts as gone).
+    let alive = |pid: u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .ok()
+            .and_then(|s| s.rsplit_once(')').map(|(_, r)| r.trim_start().to_string()))
+            .is_some_and(|r| !r.starts_with('Z'))
+    };
+    let waited = Instant::now();
+    while workers.iter().any(|&p| alive(p)) {
+        assert!(
+            waited.elapsed() < Duration::from_secs(5),
+            "a worker process outlived the run"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
