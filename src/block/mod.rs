@@ -339,20 +339,31 @@ impl<L: ContactLaw> Actor for Block<L> {
         step: u64,
         inbox: Inbox<Self::Message>,
     ) -> Result<StepOutput<Self::Message, BlockReport>, BlockError> {
-        self.apply_inbox(step, inbox)?;
+        // Spans per phase (`--log-level trace`); disabled, each costs one relaxed load.
+        let _step = tracing::trace_span!("block_step", block = self.id, step).entered();
+        {
+            let _phase = tracing::trace_span!("apply_inbox").entered();
+            self.apply_inbox(step, inbox)?;
+        }
         if !self.needs_rebuild && self.moved_beyond_half_skin() {
             self.needs_rebuild = true;
         }
         if self.needs_rebuild {
+            let _phase = tracing::trace_span!("rebuild_lists").entered();
             self.rebuild_lists(step);
         }
         if self.params.check_lists {
             self.check_lists_against_brute_force(step)?;
         }
-        let report = kernel::forces_and_integrate(self, step)?
+        let report = {
+            let _phase = tracing::trace_span!("forces_and_integrate").entered();
+            kernel::forces_and_integrate(self, step)?
+        };
+        let report = report
             .map(|seen| self.file_observation(step, seen))
             .transpose()?;
         self.steps_done += 1;
+        let _phase = tracing::trace_span!("exchange").entered();
         let outbox = if step == self.params.last_step {
             self.produce_empty_messages()
         } else {

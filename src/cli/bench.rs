@@ -27,6 +27,10 @@ pub struct BenchArgs {
     /// Skip the 128 000-particle runs.
     #[arg(long)]
     small: bool,
+    /// Measure distributed runs instead: local worker processes against in-process runs
+    /// (each a child process, alternated), with halo traffic and network time.
+    #[arg(long)]
+    distributed: bool,
     /// Override a scene key for every run (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -111,7 +115,117 @@ fn lattice(nx: u32, ny: u32, nz: u32) -> Vec<String> {
     ]
 }
 
+/// What a child `grainflow run` printed: particle-steps/s, and for a distributed run the
+/// halo bytes and network microseconds per step.
+struct ChildRun {
+    rate: f64,
+    halo_bytes: Option<f64>,
+    network_us: Option<f64>,
+}
+
+/// The number after `before` and up to the next space in `line`.
+fn number_after(line: &str, before: &str) -> Option<f64> {
+    line.split(before)
+        .nth(1)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Runs `grainflow run` in a child process with `extra` arguments and reads its summary.
+fn child_run(args: &BenchArgs, sets: &[String], extra: &[&str]) -> anyhow::Result<ChildRun> {
+    let exe = std::env::current_exe().context("cannot find the grainflow executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("run")
+        .arg(&args.scene)
+        .args(["--quiet", "--no-output"])
+        .args(extra);
+    for s in args.overrides.iter().chain(sets) {
+        cmd.arg("--set").arg(s);
+    }
+    cmd.arg("--set").arg(format!("time.steps={}", args.steps));
+    let out = cmd.output().context("cannot run the child process")?;
+    if !out.status.success() {
+        bail!(
+            "child run {extra:?} failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rate = text
+        .lines()
+        .filter(|l| l.starts_with("wall "))
+        .find_map(|l| l.split(", ").nth(1)?.split(' ').next()?.parse().ok())
+        .context("child did not report its rate")?;
+    let workers = text.lines().find(|l| l.starts_with("workers: "));
+    Ok(ChildRun {
+        rate,
+        halo_bytes: workers.and_then(|l| number_after(l, "halo ")),
+        network_us: workers.and_then(|l| number_after(l, "network ")),
+    })
+}
+
+/// `bench --distributed`: worker processes against in-process runs on the same blocks.
+fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
+    let mut sets = if args.small {
+        Vec::new()
+    } else {
+        lattice(40, 40, 80)
+    };
+    sets.push("run.blocks=[2,2,4]".into());
+    let configs: [(&str, &[&str]); 4] = [
+        ("in-process, 1 thread", &["--threads", "1"]),
+        (
+            "--workers 1 (1 thread)",
+            &["--workers", "1", "--threads", "1"],
+        ),
+        ("in-process, 2 threads", &["--threads", "2"]),
+        (
+            "--workers 2 (1 thread each)",
+            &["--workers", "2", "--threads", "1"],
+        ),
+    ];
+    let mut best: Vec<Option<ChildRun>> = (0..configs.len()).map(|_| None).collect();
+    eprintln!(
+        "distributed timings ({} particles' scene, {} steps, 16 blocks, best of {}):",
+        if args.small { "32k" } else { "128k" },
+        args.steps,
+        args.repeat
+    );
+    for _ in 0..args.repeat.max(1) {
+        for (k, (label, extra)) in configs.iter().enumerate() {
+            let r = child_run(args, &sets, extra)?;
+            eprintln!("  {label:<32} {:>10.3e} particle-steps/s", r.rate);
+            if best[k].as_ref().is_none_or(|b| r.rate > b.rate) {
+                best[k] = Some(r);
+            }
+        }
+    }
+    let rate = |k: usize| best[k].as_ref().map_or(f64::NAN, |r| r.rate);
+    println!("grainflow bench --distributed: {}", args.scene.display());
+    println!(
+        "  --workers 1 / in-process 1 thread:   {:.3} (speed ratio)",
+        rate(1) / rate(0)
+    );
+    println!(
+        "  --workers 2 / in-process 2 threads:  {:.3} (speed ratio; target >= 0.90)",
+        rate(3) / rate(2)
+    );
+    if let Some(r) = &best[3] {
+        println!(
+            "  --workers 2: halo {:.0} bytes/step between workers, network {:.1} µs/step (both workers)",
+            r.halo_bytes.unwrap_or(f64::NAN),
+            r.network_us.unwrap_or(f64::NAN)
+        );
+    }
+    Ok(())
+}
+
 pub(super) fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    if args.distributed {
+        return bench_distributed(&args);
+    }
     let blocks = |b: [u32; 3]| format!("run.blocks=[{},{},{}]", b[0], b[1], b[2]);
     let mut report = Vec::new();
     eprintln!("timings ({} steps, best of {}):", args.steps, args.repeat);
