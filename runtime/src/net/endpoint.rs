@@ -41,11 +41,16 @@ pub struct TransportLimits {
     pub max_bidi_streams: u32,
     /// Unidirectional streams a peer may have open at once.
     pub max_uni_streams: u32,
+    /// Largest UDP payload path-MTU discovery may try (`None`: quinn's default bound).
+    pub max_udp_payload: Option<u16>,
 }
 
 /// Default per-stream receive window: 8 MiB, several steps of halo traffic between two
 /// workers at LAN round-trip times.
 pub const DEFAULT_STREAM_RECEIVE_WINDOW: u32 = 8 << 20;
+
+/// Default bound of path-MTU discovery: the largest UDP payload over IPv4 loopback.
+pub const MAX_UDP_PAYLOAD: u16 = 65_507;
 
 impl Default for TransportLimits {
     fn default() -> Self {
@@ -57,6 +62,7 @@ impl Default for TransportLimits {
             send_window: 32 << 20,
             max_bidi_streams: 64,
             max_uni_streams: 64,
+            max_udp_payload: Some(MAX_UDP_PAYLOAD),
         }
     }
 }
@@ -74,6 +80,15 @@ impl TransportLimits {
             .send_window(self.send_window)
             .max_concurrent_bidi_streams(VarInt::from_u32(self.max_bidi_streams))
             .max_concurrent_uni_streams(VarInt::from_u32(self.max_uni_streams));
+        // Halo frames are large (hundreds of kB per step between two workers): let path-MTU
+        // discovery grow packets beyond the conservative default (1452 bytes) wherever the
+        // path allows — jumbo frames on a cluster network, 64 kB on loopback — since the
+        // cost of QUIC is per packet (crypto, acknowledgements, system calls).
+        if let Some(bound) = self.max_udp_payload {
+            let mut mtu = quinn::MtuDiscoveryConfig::default();
+            mtu.upper_bound(bound);
+            config.mtu_discovery_config(Some(mtu));
+        }
         config
     }
 }
