@@ -148,3 +148,34 @@ fn kernel_variants_give_identical_bits() {
     assert!(generic.len() > 1000);
     assert!(generic == dispatched, "kernel variants differ");
 }
+
+/// Blocks frozen mid-run with their pending halos, packed to bytes and resumed — what a
+/// migration or a checkpoint does to them — continue bitwise as if nothing had happened,
+/// including cuts right after the first step and right before the last.
+#[test]
+fn blocks_packed_and_resumed_mid_run_give_the_same_bits() {
+    for (normal, rolling) in [("hooke", "epsd"), ("hertz", "constant")] {
+        let text = scene_text(normal, rolling);
+        let path = std::path::Path::new("determinism.toml");
+        let sets = vec!["run.blocks=[3,2,4]".to_string()];
+        let scene = scene::parse_str(&text, path, &sets).expect("scene");
+        let opts = RunOptions {
+            threads: Some(2),
+            ..RunOptions::default()
+        };
+        let plain = sim::run(&scene, &opts).expect("plain run");
+        let cuts = vec![1, 2, 777, 1500, 2999];
+        let cut = sim::run_on(scene.clone(), &opts, sim::Executor::LocalSegments(cuts))
+            .expect("segmented run");
+        assert!(plain.handoffs > 100);
+        assert_eq!(plain.handoffs, cut.handoffs, "{normal}: hand-offs differ");
+        assert_eq!(plain.rebuilds, cut.rebuilds, "{normal}: rebuilds differ");
+        let (a, b) = (bits(&plain.final_state), bits(&cut.final_state));
+        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        assert!(
+            first.is_none(),
+            "{normal}: particle {:?} differs after packing and resuming",
+            first.map(|k| a[k].0)
+        );
+    }
+}

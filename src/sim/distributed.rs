@@ -31,6 +31,10 @@ use crate::scene::Scene;
 pub enum Executor {
     /// On the in-process executor's compute threads.
     Local,
+    /// In-process, but cut into segments at these steps: at each, every block is frozen with
+    /// its pending halos, packed to bytes and resumed from them — what a migration or a
+    /// checkpoint does to a block, so tests can check that nothing of the state is lost.
+    LocalSegments(Vec<u64>),
     /// On worker processes, coordinated from this one.
     Distributed(Box<DistSetup>),
 }

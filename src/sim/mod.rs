@@ -361,6 +361,9 @@ fn run_with_law<L: ContactLaw>(
     let reduce = |step, reports| reducer.reduce(step, reports);
     let result = match executor {
         Executor::Local => run_local(blocks, steps, plan.threads, reduce),
+        Executor::LocalSegments(cuts) => {
+            run_local_segments(blocks, steps, &cuts, plan.threads, reduce)
+        }
         Executor::Distributed(setup) => {
             distributed::run(scene, &plan, blocks, steps, setup, reduce)
         }
@@ -411,6 +414,65 @@ fn run_with_law<L: ContactLaw>(
     })
 }
 
+fn exec_error(e: ExecError<BlockError>) -> SimError {
+    match e {
+        ExecError::Actor { source, .. } | ExecError::Reducer { source, .. } => {
+            SimError::Block(source)
+        }
+        other => SimError::Exec(other.to_string()),
+    }
+}
+
+/// Runs the blocks on the in-process executor in segments cut at `cuts`: at each cut every
+/// block is frozen with its pending halos, packed to bytes, unpacked and resumed.
+fn run_local_segments<L: ContactLaw>(
+    blocks: Vec<Block<L>>,
+    steps: std::ops::Range<u64>,
+    cuts: &[u64],
+    threads: usize,
+    mut reduce: impl FnMut(u64, Vec<(u32, BlockReport)>) -> Result<(), BlockError>,
+) -> Result<(Vec<Block<L>>, Timing), SimError> {
+    let exec = LocalExecutor::new(threads);
+    let mut bounds: Vec<u64> = cuts
+        .iter()
+        .copied()
+        .filter(|c| steps.contains(c) && *c > steps.start)
+        .collect();
+    bounds.sort_unstable();
+    bounds.dedup();
+    bounds.push(steps.end);
+    let mut timing = Timing {
+        wall: Duration::ZERO,
+        compute: Duration::ZERO,
+        idle: Duration::ZERO,
+        distributed: None,
+    };
+    let mut add = |stats: &grainflow_runtime::exec::ExecStats| {
+        timing.wall += stats.wall;
+        timing.compute += stats.compute;
+        timing.idle += stats.idle;
+    };
+    let first = exec
+        .run_frozen(blocks, steps.start..bounds[0], &mut reduce)
+        .map_err(exec_error)?;
+    add(&first.stats);
+    let mut frozen = first.frozen;
+    for w in bounds.windows(2) {
+        let bytes = grainflow_runtime::pack(&frozen)
+            .map_err(|e| SimError::Exec(format!("packing the blocks at step {}: {e}", w[0])))?;
+        drop(frozen);
+        let thawed = grainflow_runtime::unpack(&bytes)
+            .map_err(|e| SimError::Exec(format!("unpacking the blocks at step {}: {e}", w[0])))?;
+        let seg = exec
+            .resume(thawed, w[0]..w[1], &mut reduce)
+            .map_err(exec_error)?;
+        add(&seg.stats);
+        frozen = seg.frozen;
+    }
+    let blocks = frozen.into_iter().map(|f| f.actor).collect();
+    Ok((blocks, timing))
+}
+
 /// Runs the blocks on the in-process executor.
 fn run_local<L: ContactLaw>(
     blocks: Vec<Block<L>>,
@@ -420,12 +482,7 @@ fn run_local<L: ContactLaw>(
 ) -> Result<(Vec<Block<L>>, Timing), SimError> {
     let outcome = LocalExecutor::new(threads)
         .run(blocks, steps, reduce)
-        .map_err(|e| match e {
-            ExecError::Actor { source, .. } | ExecError::Reducer { source, .. } => {
-                SimError::Block(source)
-            }
-            other => SimError::Exec(other.to_string()),
-        })?;
+        .map_err(exec_error)?;
     let timing = Timing {
         wall: outcome.stats.wall,
         compute: outcome.stats.compute,

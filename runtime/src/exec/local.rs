@@ -16,10 +16,12 @@ use std::time::{Duration, Instant};
 
 use super::error::ExecError;
 use super::pool::run_pool;
-use super::scheduler::{Completion, Event, NoRemote, Shared};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+use super::scheduler::{Completion, Event, FrozenActors, NoRemote, Shared};
 use super::stats::ExecStats;
 use super::topology::Topology;
-use crate::actor::{Actor, ActorId};
+use crate::actor::{Actor, ActorId, Inbox};
 
 /// One step's reports, by actor id.
 type Reports<R> = Vec<(ActorId, R)>;
@@ -40,6 +42,55 @@ pub const DEFAULT_REDUCER_LAG: u64 = 256;
 pub struct LocalExecutor {
     threads: usize,
     reducer_lag: u64,
+}
+
+/// An actor stopped between two steps, with the messages its neighbours sent it for the
+/// next one: what a run hands to a later one (on this node or another, after packing) so
+/// that continuing is bitwise the same as never having stopped. Migration and checkpoints
+/// are built on it.
+#[derive(Serialize, Deserialize)]
+#[serde(bound(
+    serialize = "A: Serialize, A::Message: Serialize",
+    deserialize = "A: DeserializeOwned, A::Message: DeserializeOwned"
+))]
+pub struct Frozen<A: Actor> {
+    /// The actor's state after its last step.
+    pub actor: A,
+    /// The step it runs next.
+    pub step: u64,
+    /// Its inbox for `step`, sorted by sender id: one message from each neighbour.
+    pub inbox: Inbox<A::Message>,
+}
+
+/// The result of a run that froze its actors ([`LocalExecutor::run_frozen`],
+/// [`LocalExecutor::resume`]).
+pub struct Segment<A: Actor> {
+    /// The actors frozen at the end of the run, by ascending id.
+    pub frozen: Vec<Frozen<A>>,
+    /// Where the time went.
+    pub stats: ExecStats,
+}
+
+impl<A: Actor + std::fmt::Debug> std::fmt::Debug for Frozen<A> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Frozen")
+            .field("actor", &self.actor)
+            .field("step", &self.step)
+            .field(
+                "inbox_from",
+                &self.inbox.iter().map(|(id, _)| *id).collect::<Vec<_>>(),
+            )
+            .finish()
+    }
+}
+
+impl<A: Actor + std::fmt::Debug> std::fmt::Debug for Segment<A> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Segment")
+            .field("frozen", &self.frozen)
+            .field("stats", &self.stats)
+            .finish()
+    }
 }
 
 /// The result of a complete run.
@@ -110,8 +161,100 @@ impl LocalExecutor {
         &self,
         actors: Vec<A>,
         steps: Range<u64>,
-        mut reduce: F,
+        reduce: F,
     ) -> Result<RunOutcome<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        let (frozen, stats) = self.execute(actors, None, steps, reduce)?;
+        let actors = frozen.into_iter().map(|(a, _)| a).collect();
+        Ok(RunOutcome { actors, stats })
+    }
+
+    /// Like [`LocalExecutor::run`], but returns the actors [`Frozen`] at `steps.end`, with
+    /// the messages their neighbours sent them for that step, so that
+    /// [`LocalExecutor::resume`] can continue the run later — after the actors were packed,
+    /// moved or stored — bitwise as if it had never stopped. `steps` must not be empty.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`LocalExecutor::run`]; [`ExecError::Topology`] for an empty range.
+    pub fn run_frozen<A, F>(
+        &self,
+        actors: Vec<A>,
+        steps: Range<u64>,
+        reduce: F,
+    ) -> Result<Segment<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        if steps.is_empty() {
+            return Err(ExecError::Topology(
+                "an empty range of steps has no messages to freeze".into(),
+            ));
+        }
+        let end = steps.end;
+        let (frozen, stats) = self.execute(actors, None, steps, reduce)?;
+        Ok(Segment {
+            frozen: freeze(frozen, end)?,
+            stats,
+        })
+    }
+
+    /// Continues frozen actors (each frozen at `steps.start`) through `steps`, without
+    /// calling `start`, and freezes them again at `steps.end`. With the same reducer calls,
+    /// `resume(run_frozen(a, 0..s), s..n)` gives bitwise the actors of `run_frozen(a, 0..n)`.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`LocalExecutor::run`]; [`ExecError::Topology`] if an actor was frozen at
+    /// another step or its inbox does not hold exactly one message from each neighbour.
+    pub fn resume<A, F>(
+        &self,
+        frozen: Vec<Frozen<A>>,
+        steps: Range<u64>,
+        reduce: F,
+    ) -> Result<Segment<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        if let Some(f) = frozen.iter().find(|f| f.step != steps.start) {
+            return Err(ExecError::Topology(format!(
+                "actor {} was frozen at step {}, not at step {}",
+                f.actor.id(),
+                f.step,
+                steps.start
+            )));
+        }
+        if steps.is_empty() {
+            return Ok(Segment {
+                frozen,
+                stats: ExecStats::default(),
+            });
+        }
+        let mut frozen = frozen;
+        frozen.sort_by_key(|f| f.actor.id());
+        let (actors, inboxes) = frozen.into_iter().map(|f| (f.actor, f.inbox)).unzip();
+        let end = steps.end;
+        let (out, stats) = self.execute(actors, Some(inboxes), steps, reduce)?;
+        Ok(Segment {
+            frozen: freeze(out, end)?,
+            stats,
+        })
+    }
+
+    /// The common part of a run: validates, starts (or resumes from `inboxes`), steps,
+    /// reduces and returns the actors by ascending id with their inboxes for `steps.end`.
+    fn execute<A, F>(
+        &self,
+        actors: Vec<A>,
+        inboxes: Option<Vec<Inbox<A::Message>>>,
+        steps: Range<u64>,
+        mut reduce: F,
+    ) -> Result<(FrozenActors<A>, ExecStats), ExecError<A::Error>>
     where
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
@@ -120,33 +263,34 @@ impl LocalExecutor {
         let mut actors = actors;
         actors.sort_by_key(Actor::id);
         let topo = Topology::new(&actors).map_err(ExecError::Topology)?;
-        let trivial = |actors: Vec<A>, threads: usize| {
+        let trivial = |actors: Vec<A>| {
             let actor_compute = actors.iter().map(|a| (a.id(), Duration::ZERO)).collect();
-            RunOutcome {
-                actors,
-                stats: ExecStats {
-                    wall: began.elapsed(),
-                    threads,
-                    steps: steps.end.saturating_sub(steps.start),
-                    actor_compute,
-                    ..ExecStats::default()
-                },
-            }
+            let stats = ExecStats {
+                wall: began.elapsed(),
+                steps: steps.end.saturating_sub(steps.start),
+                actor_compute,
+                ..ExecStats::default()
+            };
+            (actors.into_iter().map(|a| (a, None)).collect(), stats)
         };
         if steps.is_empty() {
-            return Ok(trivial(actors, 0));
+            return Ok(trivial(actors));
         }
         if actors.is_empty() {
             for step in steps.clone() {
                 reduce(step, Vec::new()).map_err(|source| ExecError::Reducer { step, source })?;
             }
-            return Ok(trivial(actors, 0));
+            return Ok(trivial(actors));
         }
 
         let threads = self.threads.min(actors.len());
         let actor_count = actors.len();
         let horizon = steps.start.saturating_add(self.reducer_lag);
-        let shared = Shared::new(actors, topo, steps.clone(), horizon);
+        let shared = match inboxes {
+            None => Shared::new(actors, topo, steps.clone(), horizon),
+            Some(inboxes) => Shared::resume(actors, inboxes, topo, steps.clone(), horizon)
+                .map_err(ExecError::Topology)?,
+        };
         tracing::debug!(
             actors = actor_count,
             threads,
@@ -164,7 +308,7 @@ impl LocalExecutor {
                 &mut reduce,
             );
         });
-        let (actors, actor_compute) = shared.finish()?;
+        let (frozen, actor_compute) = shared.finish_frozen()?;
         let stats = ExecStats {
             wall: began.elapsed(),
             compute: totals.compute,
@@ -178,8 +322,25 @@ impl LocalExecutor {
             busy = stats.busy_fraction(),
             "local run done"
         );
-        Ok(RunOutcome { actors, stats })
+        Ok((frozen, stats))
     }
+}
+
+/// The actors of a finished run, frozen at `step` (every inbox complete in a local run).
+fn freeze<A: Actor>(
+    actors: FrozenActors<A>,
+    step: u64,
+) -> Result<Vec<Frozen<A>>, ExecError<A::Error>> {
+    actors
+        .into_iter()
+        .map(|(actor, inbox)| match inbox {
+            Some(inbox) => Ok(Frozen { actor, step, inbox }),
+            None => Err(ExecError::Topology(format!(
+                "actor {} has no complete inbox for step {step}",
+                actor.id()
+            ))),
+        })
+        .collect()
 }
 
 /// The calling thread's part of a run: gathers completions per step and reduces each step

@@ -6,8 +6,10 @@
 //! `catch_unwind`, checks the outbox, then re-takes the lock to deliver the messages, mark the
 //! receivers that became ready, and report the completion to the calling thread.
 //!
-//! Priority: the ready queue is a min-heap on `(step, kind, index)`, so the lowest step runs
-//! first (laggards catch up), then the lowest id; `start` tasks precede every step.
+//! Priority: the ready queue is a min-heap on `(step, kind, interior, index)`, so the lowest
+//! step runs first (laggards catch up); `start` tasks precede every step; within a step,
+//! actors with remote neighbours run before interior ones, so that their halos leave for
+//! the other nodes early and travel while the interior computes; then the lowest id.
 //!
 //! Remote neighbours (a distributed worker runs part of the actors): messages for them are
 //! handed, outside the lock, to an [`Outlet`]; messages from them come in through
@@ -29,7 +31,7 @@ use super::error::ExecError;
 use super::mailbox::Mailbox;
 use super::stats::ThreadStats;
 use super::topology::{Link, Topology};
-use crate::actor::{Actor, ActorId};
+use crate::actor::{Actor, ActorId, Inbox};
 
 /// Where compute threads hand the messages of a step that are for actors on other nodes.
 pub(crate) trait Outlet<M>: Sync {
@@ -79,6 +81,9 @@ const COMPLETION_BATCH: usize = 64;
 /// Compute time of each actor, by ascending id.
 pub(crate) type ActorTimes = Vec<(ActorId, Duration)>;
 
+/// Actors after a run, by ascending id, with their inbox for the step after it.
+pub(crate) type FrozenActors<A> = Vec<(A, Option<Inbox<<A as Actor>::Message>>)>;
+
 /// Where an actor is in its life cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -115,7 +120,9 @@ struct Failure<E> {
 /// Everything the mutex guards.
 struct State<A: Actor> {
     slots: Vec<Slot<A>>,
-    ready: BinaryHeap<Reverse<(u64, u8, usize)>>,
+    /// Per actor: 0 if it has a remote neighbour (runs first within a step), else 1.
+    interior: Vec<u8>,
+    ready: BinaryHeap<Reverse<(u64, u8, u8, usize)>>,
     parked: Vec<usize>,
     /// Steps `< horizon` may start (bounds how far compute runs ahead of the reducer).
     horizon: u64,
@@ -140,7 +147,8 @@ impl<A: Actor> State<A> {
             return false;
         }
         slot.phase = Phase::Queued;
-        self.ready.push(Reverse((slot.next, STEP, i)));
+        self.ready
+            .push(Reverse((slot.next, STEP, self.interior[i], i)));
         true
     }
 
@@ -191,6 +199,53 @@ impl<A: Actor> Shared<A> {
     /// Sets up a run of `actors` (sorted by id, validated as `topo`) over `steps` (not empty),
     /// with every `start` queued and steps below `horizon` allowed.
     pub(crate) fn new(actors: Vec<A>, topo: Topology, steps: Range<u64>, horizon: u64) -> Self {
+        Self::with_inboxes(actors, None, topo, steps, horizon)
+    }
+
+    /// Sets up a run that resumes frozen actors: `inboxes[i]` is actor `i`'s complete inbox
+    /// for `steps.start` (checked: one message from each neighbour), so no `start` runs.
+    pub(crate) fn resume(
+        actors: Vec<A>,
+        inboxes: Vec<Inbox<A::Message>>,
+        topo: Topology,
+        steps: Range<u64>,
+        horizon: u64,
+    ) -> Result<Self, String> {
+        if inboxes.len() != actors.len() {
+            return Err(format!(
+                "{} inboxes for {} actors",
+                inboxes.len(),
+                actors.len()
+            ));
+        }
+        let shared = Self::with_inboxes(actors, Some(inboxes), topo, steps, horizon);
+        let mut state = shared.lock();
+        if let Some(f) = state.failure.take() {
+            return Err(match f.error {
+                ExecError::Topology(detail) => detail,
+                other => other.to_string(),
+            });
+        }
+        drop(state);
+        Ok(shared)
+    }
+
+    fn with_inboxes(
+        actors: Vec<A>,
+        inboxes: Option<Vec<Inbox<A::Message>>>,
+        topo: Topology,
+        steps: Range<u64>,
+        horizon: u64,
+    ) -> Self {
+        let interior: Vec<u8> = (0..actors.len())
+            .map(|i| {
+                let remote = topo
+                    .links(i)
+                    .iter()
+                    .any(|l| matches!(l, Link::Remote { .. }));
+                u8::from(!remote)
+            })
+            .collect();
         let slots = actors
             .into_iter()
             .enumerate()
@@ -202,19 +257,53 @@ impl<A: Actor> Shared<A> {
                 compute: Duration::ZERO,
             })
             .collect::<Vec<_>>();
-        let ready = (0..slots.len())
-            .map(|i| Reverse((steps.start, START, i)))
-            .collect();
+        let resuming = inboxes.is_some();
+        let ready = if resuming {
+            BinaryHeap::new()
+        } else {
+            (0..slots.len())
+                .map(|i| Reverse((steps.start, START, interior[i], i)))
+                .collect()
+        };
+        let mut state = State {
+            slots,
+            interior,
+            ready,
+            parked: Vec::new(),
+            horizon,
+            finished: 0,
+            stop: false,
+            failure: None,
+        };
+        for (i, inbox) in inboxes.into_iter().flatten().enumerate() {
+            let senders = topo.neighbours(i);
+            let id = topo.id(i);
+            let slot = &mut state.slots[i];
+            slot.phase = Phase::Waiting;
+            for (from, message) in inbox {
+                let delivered = senders
+                    .binary_search(&from)
+                    .map_err(|_| format!("not a neighbour of {id}"))
+                    .and_then(|k| slot.mailbox.deliver(steps.start, k, message));
+                if let Err(detail) = delivered {
+                    let detail = format!("inbox of actor {id}: message from {from}: {detail}");
+                    state.record((0, 0), ExecError::Topology(detail));
+                    break;
+                }
+            }
+            if !state.stop && !state.slots[i].mailbox.is_complete(steps.start) {
+                let detail = format!(
+                    "inbox of actor {id} for step {} lacks a neighbour's message",
+                    steps.start
+                );
+                state.record((0, 0), ExecError::Topology(detail));
+            }
+            if !state.stop {
+                state.make_ready(i, steps.end);
+            }
+        }
         Self {
-            state: Mutex::new(State {
-                slots,
-                ready,
-                parked: Vec::new(),
-                horizon,
-                finished: 0,
-                stop: false,
-                failure: None,
-            }),
+            state: Mutex::new(state),
             work: Condvar::new(),
             topo,
             steps,
@@ -326,7 +415,7 @@ impl<A: Actor> Shared<A> {
                 flush(&mut done);
                 return stats;
             }
-            let Some(Reverse((step, kind, i))) = state.ready.pop() else {
+            let Some(Reverse((step, kind, _, i))) = state.ready.pop() else {
                 flush(&mut done);
                 let waiting = Instant::now();
                 state = self
@@ -402,13 +491,9 @@ impl<A: Actor> Shared<A> {
                 }
             };
             // Messages are for the step after this one (`start` produces the first step's).
+            // Those for the step after the run stay in local mailboxes: they are the frozen
+            // actors' inboxes (see `finish_frozen`); remote ones are not sent.
             let next = if kind == START { start } else { step + 1 };
-            let messages = if next < end {
-                messages
-            } else {
-                drop(messages);
-                Vec::new()
-            };
 
             let mut local = Vec::with_capacity(messages.len());
             let mut remote = Vec::new();
@@ -418,7 +503,8 @@ impl<A: Actor> Shared<A> {
             {
                 match *link {
                     Link::Local { index, back } => local.push((message, index, back)),
-                    Link::Remote { node } => remote.push((node, to, message)),
+                    Link::Remote { node } if next < end => remote.push((node, to, message)),
+                    Link::Remote { .. } => {}
                 }
             }
 
@@ -491,6 +577,15 @@ impl<A: Actor> Shared<A> {
     /// After the threads are gone: the actors (by ascending id) and their compute times, or
     /// the lowest-ranked failure. Takes them out: a second call finds no actors.
     pub(crate) fn finish(&self) -> Result<(Vec<A>, ActorTimes), ExecError<A::Error>> {
+        let (frozen, times) = self.finish_frozen()?;
+        Ok((frozen.into_iter().map(|(a, _)| a).collect(), times))
+    }
+
+    /// [`Shared::finish`], with each actor's inbox for the step after the run (complete
+    /// when every neighbour is local; `None` otherwise).
+    pub(crate) fn finish_frozen(
+        &self,
+    ) -> Result<(FrozenActors<A>, ActorTimes), ExecError<A::Error>> {
         let mut state = self.lock();
         if let Some(failure) = state.failure.take() {
             return Err(failure.error);
@@ -503,12 +598,13 @@ impl<A: Actor> Shared<A> {
         drop(state);
         let mut actors = Vec::with_capacity(slots.len());
         let mut times = Vec::with_capacity(slots.len());
-        for (i, slot) in slots.into_iter().enumerate() {
+        for (i, mut slot) in slots.into_iter().enumerate() {
             let id = self.topo.id(i);
             let Some(actor) = slot.actor else {
                 unreachable!("grainflow-runtime bug: actor {id} lost after a complete run")
             };
-            actors.push(actor);
+            let inbox = slot.mailbox.take(self.steps.end, self.topo.neighbours(i));
+            actors.push((actor, inbox));
             times.push((id, slot.compute));
         }
         Ok((actors, times))
