@@ -411,3 +411,29 @@ fn killing_a_worker_stops_the_run_within_seconds_naming_it() {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+#[test]
+fn json_logs_are_one_object_per_line_from_coordinator_and_workers() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write_scene(dir.path());
+    let out = grainflow()
+        .args(["--log-json", "--log-level", "info", "run"])
+        .arg(&scene)
+        .args(["-q", "--no-output", "--workers", "2", "--threads", "1"])
+        .args(["--set", "time.steps=50"])
+        .output()
+        .expect("run");
+    check(&out, "run with JSON logs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(lines.len() >= 3, "too few log lines: {stderr}");
+    for line in &lines {
+        assert!(
+            line.starts_with('{') && line.ends_with('}') && line.contains("\"level\":\"INFO\""),
+            "not a JSON log line: {line}"
+        );
+    }
+    // Both sides log: the coordinator's joins and each worker's own line.
+    assert!(stderr.contains("worker joined"), "{stderr}");
+    assert!(stderr.contains("joined the run"), "{stderr}");
+}

@@ -295,11 +295,16 @@ impl Spawner {
         workers: usize,
         threads: usize,
         log_level: &str,
+        log_json: bool,
     ) -> anyhow::Result<Vec<(usize, Child)>> {
         let exe = std::env::current_exe().context("cannot find this program's executable")?;
         let mut children = Vec::with_capacity(workers);
         for k in 0..workers {
-            let spawned = Command::new(&exe)
+            let mut cmd = Command::new(&exe);
+            if log_json {
+                cmd.arg("--log-json");
+            }
+            let spawned = cmd
                 .arg("--log-level")
                 .arg(log_level)
                 .arg("worker")

@@ -67,7 +67,7 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         logs.try_init()
     };
     match cli.command {
-        Command::Run(args) => run::run(args, &cli.log_level),
+        Command::Run(args) => run::run(args, &cli.log_level, cli.log_json),
         Command::Coordinator(args) => cluster::coordinator(args),
         Command::Worker(args) => cluster::worker(args),
         Command::Certs(args) => cluster::certs(args),

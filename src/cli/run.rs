@@ -55,7 +55,7 @@ pub(super) fn load_scene(args: &SceneArgs, output: &OutputArgs) -> anyhow::Resul
     Ok(scene)
 }
 
-pub(super) fn run(args: RunArgs, log_level: &str) -> anyhow::Result<()> {
+pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Result<()> {
     let scene = load_scene(&args.scene, &args.output)?;
     if args.workers == 0 {
         run_and_report(
@@ -84,7 +84,7 @@ pub(super) fn run(args: RunArgs, log_level: &str) -> anyhow::Result<()> {
         let mut spawner = Some(local.spawner());
         let on_listening: sim::distributed::OnListening = Box::new(move |addr| {
             if let Some(spawner) = spawner.take() {
-                let _ = started_tx.send(spawner.spawn(addr, workers, per_worker, &level));
+                let _ = started_tx.send(spawner.spawn(addr, workers, per_worker, &level, log_json));
             }
         });
         let listen = SocketAddr::from((Ipv4Addr::LOCALHOST, 0));
