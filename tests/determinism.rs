@@ -1,60 +1,12 @@
 //! The determinism contract: the final state is bitwise identical whatever the number of
 //! blocks and threads (and, in other test files, workers, placement and migrations).
 
+mod common;
+
+use common::pour_scene as scene_text;
 use grainflow::output::FinalState;
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions};
-
-/// A loose polydisperse cloud that falls, collides and piles up in a box: many contacts,
-/// many hand-offs between blocks, friction history and rolling resistance carried across.
-fn scene_text(normal: &str, rolling: &str) -> String {
-    format!(
-        r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.012, 0.012, 0.016]
-
-[materials.glass]
-density = 2500.0
-kn = 400.0
-young = 5.0e6
-poisson = 0.3
-restitution = 0.6
-friction = 0.4
-rolling_friction = 0.05
-
-[contact]
-normal = "{normal}"
-rolling = "{rolling}"
-
-[[walls]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.012, 0.012, 0.016]
-material = "glass"
-
-[[particles]]
-type = "random_box"
-min = [0.0, 0.0, 0.002]
-max = [0.012, 0.012, 0.016]
-count = 600
-material = "glass"
-velocity = [0.05, -0.03, -0.1]
-radius = {{ distribution = "uniform", min = 0.0004, max = 0.0006 }}
-
-[time]
-dt_fraction = 0.15
-steps = 3000
-
-[neighbour]
-skin = 0.0001
-check = false
-
-[run]
-seed = 11
-"#
-    )
-}
 
 fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64) {
     let path = std::path::Path::new("determinism.toml");

@@ -2,6 +2,8 @@
 //! whatever the number of workers and the placement, cluster commands with mutual TLS, and
 //! a killed worker stopping the run quickly instead of hanging it.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -21,58 +23,17 @@ fn check(out: &Output, what: &str) {
     );
 }
 
-/// A loose polydisperse cloud falling into a box: many hand-offs between blocks, friction
-/// history and rolling resistance carried across block (and worker) boundaries.
-const POUR: &str = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.012, 0.012, 0.016]
-
-[materials.glass]
-density = 2500.0
-kn = 400.0
-restitution = 0.6
-friction = 0.4
-rolling_friction = 0.05
-
-[contact]
-normal = "hooke"
-rolling = "constant"
-
-[[walls]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.012, 0.012, 0.016]
-material = "glass"
-
-[[particles]]
-type = "random_box"
-min = [0.0, 0.0, 0.002]
-max = [0.012, 0.012, 0.016]
-count = 600
-material = "glass"
-velocity = [0.05, -0.03, -0.1]
-radius = { distribution = "uniform", min = 0.0004, max = 0.0006 }
-
-[time]
-dt_fraction = 0.15
-steps = 3000
-
-[neighbour]
-skin = 0.0001
-
-[output]
-vtk_every = 1000
-stats_every = 100
-
-[run]
-blocks = [3, 2, 4]
-seed = 11
-"#;
+/// The determinism pour (Hooke, friction, constant rolling torque: many hand-offs with
+/// history across block and worker boundaries) on 3×2×4 blocks, with output.
+fn pour() -> String {
+    let mut text = common::pour_scene("hooke", "constant");
+    text.push_str("blocks = [3, 2, 4]\n\n[output]\nvtk_every = 1000\nstats_every = 100\n");
+    text
+}
 
 fn write_scene(dir: &Path) -> PathBuf {
     let path = dir.join("pour.toml");
-    std::fs::write(&path, POUR).expect("write scene");
+    std::fs::write(&path, pour()).expect("write scene");
     path
 }
 
@@ -280,7 +241,7 @@ fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
     );
     // A worker started with another scene is refused by the scene hash.
     let other = dir.path().join("other.toml");
-    std::fs::write(&other, POUR.replace("seed = 11", "seed = 12")).expect("other scene");
+    std::fs::write(&other, pour().replace("seed = 11", "seed = 12")).expect("other scene");
     let other = other.display().to_string();
     let mismatch = worker(&certs, &["--scene", &other])
         .wait_with_output()

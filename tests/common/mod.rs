@@ -39,3 +39,54 @@ pub fn opts(write_output: bool) -> RunOptions {
 pub fn run(scene: &Scene) -> RunSummary {
     sim::run(scene, &opts(false)).unwrap_or_else(|e| panic!("run failed: {e}"))
 }
+
+/// The determinism scene: a loose polydisperse cloud of 600 spheres that falls, collides and piles up in a box: many contacts,
+/// many hand-offs between blocks, friction history and rolling resistance carried across.
+pub fn pour_scene(normal: &str, rolling: &str) -> String {
+    format!(
+        r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.016]
+
+[materials.glass]
+density = 2500.0
+kn = 400.0
+young = 5.0e6
+poisson = 0.3
+restitution = 0.6
+friction = 0.4
+rolling_friction = 0.05
+
+[contact]
+normal = "{normal}"
+rolling = "{rolling}"
+
+[[walls]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.016]
+material = "glass"
+
+[[particles]]
+type = "random_box"
+min = [0.0, 0.0, 0.002]
+max = [0.012, 0.012, 0.016]
+count = 600
+material = "glass"
+velocity = [0.05, -0.03, -0.1]
+radius = {{ distribution = "uniform", min = 0.0004, max = 0.0006 }}
+
+[time]
+dt_fraction = 0.15
+steps = 3000
+
+[neighbour]
+skin = 0.0001
+check = false
+
+[run]
+seed = 11
+"#
+    )
+}
