@@ -11,4 +11,5 @@ pub mod physics;
 pub mod rng;
 pub mod scene;
 pub mod sim;
+pub mod sweep;
 pub mod walls;

@@ -7,6 +7,7 @@ mod bench;
 mod check;
 mod cluster;
 mod run;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -47,6 +48,8 @@ pub enum Command {
     Worker(cluster::WorkerArgs),
     /// Create the cluster's certificate authority and node credentials.
     Certs(cluster::CertsArgs),
+    /// Run a scene over combinations of keys: wall time against error, and the front.
+    Sweep(sweep::SweepArgs),
     /// Validate a scene and print what would be run, without running it.
     Check(check::CheckArgs),
     /// Measure the engine's speed and memory (ratios within one run).
@@ -71,6 +74,7 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         Command::Coordinator(args) => cluster::coordinator(args),
         Command::Worker(args) => cluster::worker(args),
         Command::Certs(args) => cluster::certs(args),
+        Command::Sweep(args) => sweep::sweep(args),
         Command::Check(args) => check::check(args),
         Command::Bench(args) => bench::bench(args),
     }

@@ -1,0 +1,179 @@
+//! What a sweep measures each run against: an analytic result where the scene has one,
+//! else the sweep's finest run.
+//!
+//! Recognised scenes: a single sphere with no wall (free fall: x(T) = x₀ + v₀T + ½gT² exactly),
+//! and two spheres with no wall and no gravity (a binary impact: the restitution realised,
+//! from the velocities after separation, against the material's). Any other scene is
+//! compared with the finest run: RMS of the particle position differences (matched by id)
+//! normalised by the mean radius, and the relative difference of the final kinetic energy.
+
+use glam::DVec3;
+
+use crate::output::FinalState;
+use crate::scene::Scene;
+
+/// The kind of reference a scene is measured against.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reference {
+    /// One sphere falling freely: exact position at the end.
+    FreeFall {
+        /// Initial position (m).
+        x0: DVec3,
+        /// Initial velocity (m/s).
+        v0: DVec3,
+        /// Gravity (m/s²).
+        g: DVec3,
+        /// Radius (m), the error's unit.
+        radius: f64,
+    },
+    /// Two spheres colliding: the realised restitution against the material's.
+    BinaryImpact {
+        /// Input coefficient of restitution.
+        restitution: f64,
+        /// Initial relative velocity along the line of centres (m/s, < 0: approaching).
+        approach: f64,
+        /// Unit vector from sphere 0 to sphere 1 at the start.
+        normal: DVec3,
+    },
+    /// No closed form: the finest run of the sweep.
+    Finest,
+}
+
+impl Reference {
+    /// The reference for `scene` (with its particles, before the run).
+    pub fn for_scene(scene: &Scene) -> Reference {
+        let p = &scene.particles;
+        if p.len() == 1 && scene.walls.is_empty() {
+            return Reference::FreeFall {
+                x0: p.x[0],
+                v0: p.v[0],
+                g: scene.gravity,
+                radius: p.radius[0],
+            };
+        }
+        if p.len() == 2 && scene.walls.is_empty() && scene.gravity == DVec3::ZERO {
+            let normal = (p.x[1] - p.x[0]).normalize_or_zero();
+            let approach = (p.v[1] - p.v[0]).dot(normal);
+            let same = p.material[0] == p.material[1];
+            if same && approach < 0.0 && normal != DVec3::ZERO {
+                let m = &scene.materials[p.material[0] as usize].props;
+                return Reference::BinaryImpact {
+                    restitution: m.restitution,
+                    approach,
+                    normal,
+                };
+            }
+        }
+        Reference::Finest
+    }
+
+    /// A short name for tables and charts.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Reference::FreeFall { .. } => "free fall: |x - x_exact| / r",
+            Reference::BinaryImpact { .. } => "binary impact: |e - e_input| / e_input",
+            Reference::Finest => "finest run: RMS(x - x_finest) / mean r",
+        }
+    }
+
+    /// The error of a run ending in `state` at time `t_end`, against the analytic result;
+    /// `None` for [`Reference::Finest`] or if the result is not measurable (the spheres
+    /// still touch at the end).
+    pub fn analytic_error(&self, state: &FinalState, t_end: f64, radii: &[f64]) -> Option<f64> {
+        match *self {
+            Reference::FreeFall { x0, v0, g, radius } => {
+                let exact = x0 + v0 * t_end + 0.5 * g * t_end * t_end;
+                Some((state.x[0] - exact).length() / radius)
+            }
+            Reference::BinaryImpact {
+                restitution,
+                approach,
+                normal,
+            } => {
+                let gap = (state.x[1] - state.x[0]).length() - radii[0] - radii[1];
+                if state.len() != 2 || gap <= 0.0 {
+                    return None;
+                }
+                let separation = (state.v[1] - state.v[0]).dot(normal);
+                let realised = -separation / approach;
+                Some((realised - restitution).abs() / restitution)
+            }
+            Reference::Finest => None,
+        }
+    }
+}
+
+/// RMS over particles of |x − x_ref| / `mean_radius`, matching particles by id; `None` if
+/// the two states do not hold the same particles.
+pub fn rms_position_error(
+    state: &FinalState,
+    reference: &FinalState,
+    mean_radius: f64,
+) -> Option<f64> {
+    if state.id != reference.id || state.is_empty() {
+        return None;
+    }
+    let sum: f64 = state
+        .x
+        .iter()
+        .zip(&reference.x)
+        .map(|(a, b)| (*a - *b).length_squared())
+        .sum();
+    Some((sum / state.len() as f64).sqrt() / mean_radius)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(x: &[DVec3], v: &[DVec3]) -> FinalState {
+        let mut s = FinalState::default();
+        for (k, (x, v)) in x.iter().zip(v).enumerate() {
+            s.push(k as u64, *x, *v, DVec3::ZERO);
+        }
+        s
+    }
+
+    #[test]
+    fn free_fall_error_is_distance_to_the_parabola_in_radii() {
+        let r = Reference::FreeFall {
+            x0: DVec3::ZERO,
+            v0: DVec3::X,
+            g: DVec3::new(0.0, 0.0, -10.0),
+            radius: 0.5,
+        };
+        let exact = state(&[DVec3::new(2.0, 0.0, -20.0)], &[DVec3::ZERO]);
+        assert!(r.analytic_error(&exact, 2.0, &[0.5]).unwrap() < 1e-15);
+        let off = state(&[DVec3::new(2.0, 0.0, -19.0)], &[DVec3::ZERO]);
+        assert!((r.analytic_error(&off, 2.0, &[0.5]).unwrap() - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn impact_error_compares_realised_and_input_restitution() {
+        let r = Reference::BinaryImpact {
+            restitution: 0.8,
+            approach: -2.0,
+            normal: DVec3::X,
+        };
+        let x = [DVec3::new(-0.01, 0.0, 0.0), DVec3::new(0.01, 0.0, 0.0)];
+        let exact = state(&x, &[DVec3::new(-0.8, 0.0, 0.0), DVec3::new(0.8, 0.0, 0.0)]);
+        assert!(r.analytic_error(&exact, 1.0, &[0.001, 0.001]).unwrap() < 1e-15);
+        let low = state(&x, &[DVec3::new(-0.6, 0.0, 0.0), DVec3::new(0.6, 0.0, 0.0)]);
+        assert!((r.analytic_error(&low, 1.0, &[0.001, 0.001]).unwrap() - 0.25).abs() < 1e-12);
+        // Still in contact: not measurable.
+        assert!(r.analytic_error(&exact, 1.0, &[0.011, 0.011]).is_none());
+    }
+
+    #[test]
+    fn rms_error_matches_by_id_in_radii() {
+        let a = state(&[DVec3::ZERO, DVec3::X], &[DVec3::ZERO; 2]);
+        let b = state(
+            &[DVec3::new(0.0, 3.0, 0.0), DVec3::new(1.0, 4.0, 0.0)],
+            &[DVec3::ZERO; 2],
+        );
+        let e = rms_position_error(&b, &a, 0.5).unwrap();
+        assert!((e - (12.5f64).sqrt() / 0.5).abs() < 1e-12);
+        let one = state(&[DVec3::ZERO], &[DVec3::ZERO]);
+        assert!(rms_position_error(&one, &a, 1.0).is_none());
+    }
+}
