@@ -30,7 +30,7 @@ pub enum SweepError {
         /// The combination.
         label: String,
         /// The scene's error.
-        source: SceneError,
+        source: Box<SceneError>,
     },
 }
 
@@ -96,7 +96,7 @@ pub fn run_sweep(
         overrides.extend(sets.iter().map(|(key, value)| format!("{key}={value}")));
         let scene = scene::load(scene_path, &overrides).map_err(|source| SweepError::Scene {
             label: label.clone(),
-            source,
+            source: Box::new(source),
         })?;
         if reference.is_none() {
             reference = Some(Reference::for_scene(&scene));
