@@ -15,6 +15,13 @@ pub struct CheckArgs {
     /// Threads to plan for (0 = all cores; default: the scene's `run.threads`).
     #[arg(long)]
     threads: Option<usize>,
+    /// Also measure what each term of the contact law costs per particle-step (short probe
+    /// runs on one thread with the term switched off) and what switching it off changes.
+    #[arg(long)]
+    cost: bool,
+    /// Steps of each probe run (with --cost).
+    #[arg(long, default_value_t = 200)]
+    probe_steps: u64,
 }
 
 pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
@@ -59,6 +66,50 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         plan.halo
     );
     println!("output     {}", scene.output.dir.display());
+    let t = grainflow::physics::terms(&scene.model);
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    println!(
+        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es)",
+        yes(t.history),
+        yes(t.rotation),
+        yes(t.rolling),
+        scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Plane { .. })).count(),
+        scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Box { .. })).count(),
+    );
+    for s in grainflow::sweep::cost::suggestions(&scene) {
+        println!("suggest    {s}");
+    }
+    if args.cost {
+        print_costs(&args)?;
+    }
     println!("ok");
+    Ok(())
+}
+
+fn print_costs(args: &CheckArgs) -> anyhow::Result<()> {
+    let path = &args.scene.scene;
+    let report = grainflow::sweep::cost::probe_costs(path, &args.scene.overrides, args.probe_steps)
+        .with_context(|| format!("{}: probe runs", path.display()))?;
+    let Some(full) = report.probes.first() else {
+        return Ok(());
+    };
+    println!(
+        "cost       {:.1} ns per particle-step for the full model ({} probe steps, 1 thread)",
+        full.ns_per_particle_step, report.steps
+    );
+    for p in &report.probes[1..] {
+        let saved = full.ns_per_particle_step - p.ns_per_particle_step;
+        let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
+        println!(
+            "  without {:<32} {:.1} ns/particle-step: the term costs {:.1} ns ({:.0} %); positions change by {} mean radii, kinetic energy by {} (--set {})",
+            p.without,
+            p.ns_per_particle_step,
+            saved,
+            100.0 * saved / full.ns_per_particle_step,
+            f(p.position_change),
+            f(p.kinetic_change),
+            p.set.as_deref().unwrap_or("")
+        );
+    }
     Ok(())
 }

@@ -103,3 +103,30 @@ pub fn describe(spec: &ModelSpec) -> String {
     }
     visit_sub_models(spec, Name)
 }
+
+/// Which costly terms a composed law includes (see [`terms`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LawTerms {
+    /// Tangential spring with per-contact history.
+    pub history: bool,
+    /// Angular velocities are integrated (something exerts torques).
+    pub rotation: bool,
+    /// Rolling resistance torque.
+    pub rolling: bool,
+}
+
+/// The terms of the law `spec` selects, from the law's own constants.
+pub fn terms(spec: &ModelSpec) -> LawTerms {
+    struct Terms;
+    impl SubModelVisitor for Terms {
+        type Output = LawTerms;
+        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> LawTerms {
+            LawTerms {
+                history: <Composed<N, D, T, R> as ContactLaw>::HAS_HISTORY,
+                rotation: <Composed<N, D, T, R> as ContactLaw>::ROTATES,
+                rolling: <Composed<N, D, T, R> as ContactLaw>::ROLLS,
+            }
+        }
+    }
+    visit_sub_models(spec, Terms)
+}

@@ -27,7 +27,7 @@ pub mod timestep;
 mod tests;
 
 pub use composed::{Composed, ComposedHistory};
-pub use dispatch::{describe, dispatch, LawVisitor};
+pub use dispatch::{describe, dispatch, terms, LawTerms, LawVisitor};
 pub use law::{ContactForce, ContactKinematics, ContactLaw};
 pub use spec::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
 pub use table::{PairCoeffs, PairTable};
