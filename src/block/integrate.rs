@@ -11,11 +11,29 @@ use super::contacts::ContactSummary;
 use super::report::Observation;
 use super::{Block, BlockError, BlockFrame, BlockStats};
 use crate::physics::ContactLaw;
+use crate::scene::Integrator;
 
 impl<L: ContactLaw> Block<L> {
-    /// Gathers forces, integrates step `step` and returns the report due at this step.
+    /// Gathers forces, integrates step `step` with the run's scheme and returns the report
+    /// due at this step.
     #[inline(always)]
     pub(crate) fn integrate(
+        &mut self,
+        step: u64,
+        contact: ContactSummary,
+    ) -> Result<Option<Observation>, BlockError> {
+        match self.params.integrator {
+            Integrator::VelocityVerlet => self.integrate_with::<true>(step, contact),
+            Integrator::SymplecticEuler => self.integrate_with::<false>(step, contact),
+        }
+    }
+
+    /// The integration loop, for velocity Verlet (`VERLET`) or symplectic Euler. Forces
+    /// `f(n)` are those at `x(n)`. Verlet: `v(n) = v(n−½) + a(n) dt/2` (reported), then
+    /// `v(n+½) = v(n) + a(n) dt/2`, `x(n+1) = x(n) + v(n+½) dt`. Symplectic Euler: `v(n)`
+    /// is reported, then `v(n+1) = v(n) + a(n) dt`, `x(n+1) = x(n) + v(n+1) dt`.
+    #[inline(always)]
+    fn integrate_with<const VERLET: bool>(
         &mut self,
         step: u64,
         contact: ContactSummary,
@@ -59,7 +77,7 @@ impl<L: ContactLaw> Block<L> {
             let inv_m = p.inv_mass[i];
             let acc = f * inv_m + g;
             let mut v = p.v[i];
-            if !first {
+            if VERLET && !first {
                 v += acc * half;
             }
             let mut w = p.omega[i];
@@ -68,7 +86,7 @@ impl<L: ContactLaw> Block<L> {
             } else {
                 DVec3::ZERO
             };
-            if L::ROTATES && !first {
+            if VERLET && L::ROTATES && !first {
                 w += alpha * half;
             }
             if want_stats {
@@ -92,9 +110,10 @@ impl<L: ContactLaw> Block<L> {
                 fr.force.push(f);
             }
             if !last {
-                v += acc * half;
+                let kick = if VERLET { half } else { dt };
+                v += acc * kick;
                 if L::ROTATES {
-                    w += alpha * half;
+                    w += alpha * kick;
                 }
                 let x = p.x[i] + v * dt;
                 if !(x.x + x.y + x.z + v.x + v.y + v.z).is_finite() && bad.is_none() {

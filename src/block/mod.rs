@@ -52,6 +52,8 @@ pub struct BlockParams {
     pub grid: BlockGrid,
     /// Time step (s).
     pub dt: f64,
+    /// Time integration scheme.
+    pub integrator: crate::scene::Integrator,
     /// Critical time step (s), for messages.
     pub dt_critical: f64,
     /// Gravity (m/s²).

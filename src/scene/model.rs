@@ -74,6 +74,19 @@ pub struct TimeSpec {
     /// Run even if the step exceeds the critical step (`time.force = true`). The check itself
     /// is the engine's, once it knows the critical step.
     pub force: bool,
+    /// The time integration scheme (`time.integrator`).
+    pub integrator: Integrator,
+}
+
+/// A time integration scheme; each uses one force evaluation per step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Integrator {
+    /// Velocity Verlet (`"verlet"`, the default): symplectic, second order.
+    #[default]
+    VelocityVerlet,
+    /// Symplectic (semi-implicit) Euler (`"symplectic_euler"`): v += a dt, then x += v dt;
+    /// symplectic, first order.
+    SymplecticEuler,
 }
 
 impl TimeSpec {

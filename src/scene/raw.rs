@@ -202,7 +202,10 @@ fn first_line(m: &str) -> String {
 const SECTION_KEYS: &[(&str, &[&str])] = &[
     ("domain", &["min", "max", "gravity"]),
     ("contact", &["normal", "tangential", "rolling"]),
-    ("time", &["dt", "dt_fraction", "steps", "end", "force"]),
+    (
+        "time",
+        &["dt", "dt_fraction", "steps", "end", "force", "integrator"],
+    ),
     ("neighbour", &["skin", "check"]),
     (
         "output",

@@ -8,7 +8,8 @@ use glam::DVec3;
 
 use super::errors::fmt_len;
 use super::model::{
-    BlocksSpec, DivergenceSpec, NeighbourSpec, OutputSpec, RunSpec, TimeSpec, TimeStepSpec,
+    BlocksSpec, DivergenceSpec, Integrator, NeighbourSpec, OutputSpec, RunSpec, TimeSpec,
+    TimeStepSpec,
 };
 use super::raw::Tab;
 use super::validate::{axis_name, section};
@@ -22,7 +23,7 @@ pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
             ": add [time] with steps = N (or end = seconds); the step defaults to 0.2 of the critical step",
         )?
         .table()?;
-    t.check_keys(&["dt", "dt_fraction", "steps", "end", "force"])?;
+    t.check_keys(&["dt", "dt_fraction", "steps", "end", "force", "integrator"])?;
     let dt = match (t.get("dt"), t.get("dt_fraction")) {
         (Some(_), Some(_)) => {
             return Err(t.rule("give dt (seconds) or dt_fraction (of the critical step), not both"))
@@ -58,11 +59,19 @@ pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
             ))
         }
     };
+    let integrator = match t.get("integrator") {
+        None => Integrator::VelocityVerlet,
+        Some(f) => match f.choice(&["verlet", "symplectic_euler"])? {
+            "symplectic_euler" => Integrator::SymplecticEuler,
+            _ => Integrator::VelocityVerlet,
+        },
+    };
     Ok(TimeSpec {
         dt,
         steps,
         end,
         force: t.bool_or("force", false)?,
+        integrator,
     })
 }
 

@@ -245,6 +245,7 @@ fn prepare<L: ContactLaw>(
     let params = BlockParams {
         grid,
         dt: plan.dt,
+        integrator: scene.time.integrator,
         dt_critical: plan.critical.dt,
         gravity: scene.gravity,
         skin: scene.neighbour.skin,

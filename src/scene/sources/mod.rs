@@ -63,7 +63,13 @@ pub(crate) struct Batch {
 }
 
 /// The keys every source may have.
-const COMMON: &[&str] = &["type", "material", "velocity", "angular_velocity"];
+const COMMON: &[&str] = &[
+    "type",
+    "material",
+    "velocity",
+    "angular_velocity",
+    "max_wall_overlap",
+];
 const LATTICE: &[&str] = &["radius", "min", "count", "spacing", "jitter"];
 const RANDOM_BOX: &[&str] = &["radius", "min", "max", "count"];
 const RANDOM_CYL: &[&str] = &["radius", "base", "axis", "radius_cyl", "height", "count"];
@@ -80,6 +86,7 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
     let all_keys: Vec<&str> = [COMMON, LATTICE, RANDOM_BOX, RANDOM_CYL, CSV].concat();
     let mut out = InitialParticles::default();
     let mut sources: Vec<(usize, Tab<'_>)> = Vec::new(); // (end index, table)
+    let mut wall_tolerance: Vec<f64> = Vec::new(); // per source, fraction of the radius
     for (s, f) in list.iter().enumerate() {
         let t = f.table()?;
         t.check_keys(&all_keys)?;
@@ -142,8 +149,18 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
                 "brings the scene to {total} particles, more than the {MAX_PARTICLES} supported"
             )));
         }
+        let tolerance = match t.get("max_wall_overlap") {
+            None => TOUCH_TOL,
+            Some(f) => f
+                .f64_where(
+                    |v| (0.0..=0.1).contains(&v),
+                    "must be in [0, 0.1] (fraction of the radius by which a sphere may start inside a wall)",
+                )?
+                .max(TOUCH_TOL),
+        };
         append(&mut out, batch);
         sources.push((out.len(), t));
+        wall_tolerance.push(tolerance);
     }
     if sources.is_empty() {
         return Err(root.rule("particles is empty: add at least one [[particles]] source"));
@@ -151,7 +168,7 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
     if out.is_empty() {
         return Err(root.rule("the particle sources produced no particle"));
     }
-    check(&out, &sources, env)?;
+    check(&out, &sources, &wall_tolerance, env)?;
     Ok(out)
 }
 
@@ -185,6 +202,7 @@ fn source_of<'t, 'a>(sources: &'t [(usize, Tab<'a>)], i: usize) -> &'t Tab<'a> {
 fn check(
     p: &InitialParticles,
     sources: &[(usize, Tab<'_>)],
+    wall_tolerance: &[f64],
     env: &Env<'_>,
 ) -> Result<(), SceneError> {
     let (dmin, dmax) = env.domain;
@@ -200,11 +218,15 @@ fn check(
                 fmt_vec(dmax)
             )));
         }
+        let k = sources
+            .partition_point(|(end, _)| *end <= i)
+            .min(sources.len() - 1);
+        let tolerance = wall_tolerance.get(k).copied().unwrap_or(TOUCH_TOL);
         for w in env.walls {
             let c = wall_clearance(w, x, r);
-            if c < -TOUCH_TOL * r {
+            if c < -tolerance * r {
                 return Err(src.rule(format!(
-                    "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box walls and on the side a plane's normal points to",
+                    "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box walls and on the side a plane's normal points to (max_wall_overlap allows a small initial overlap)",
                     fmt_vec(x),
                     fmt_len(r),
                     w.name,

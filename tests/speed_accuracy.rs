@@ -1,0 +1,123 @@
+//! Speed against accuracy: sweeps over the time step show each integrator's order of
+//! convergence on a smooth problem, and `check --cost` names the law's terms.
+
+use grainflow::sim::RunOptions;
+use grainflow::sweep::{self, Sweep};
+
+/// Steel-like sphere (R = 1 mm) resting on a plane under gravity, released from above its
+/// equilibrium overlap but still in contact: without damping it oscillates in permanent Hertz
+/// contact, a smooth problem (no contact starts or ends between steps).
+struct Oscillator {
+    /// Period of the small oscillations about equilibrium (s).
+    period: f64,
+    /// Scene text with `DT` and `STEPS` to fill.
+    text: String,
+}
+
+fn oscillator() -> Oscillator {
+    let (r, rho, young, nu, g) = (1e-3_f64, 7800.0, 2e11_f64, 0.3_f64, 9.81);
+    let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    // Sphere against a plane of the same material: E* = E / (2 (1 − ν²)), R* = R.
+    let e_star = young / (2.0 * (1.0 - nu * nu));
+    let k_hertz = 4.0 / 3.0 * e_star * r.sqrt();
+    let delta_eq = (m * g / k_hertz).powf(2.0 / 3.0);
+    let stiffness = 1.5 * k_hertz * delta_eq.sqrt();
+    let period = 2.0 * std::f64::consts::PI * (m / stiffness).sqrt();
+    // Start at half the equilibrium overlap, at rest: the overlap swings between about
+    // 0.5 and 1.4 δ_eq, never losing contact.
+    let z0 = r - 0.5 * delta_eq;
+    // A one-sphere lattice: its centre is at min + r.
+    let (m0, mz) = (-r, z0 - r);
+    let text = format!(
+        r#"
+[domain]
+min = [-0.005, -0.005, -0.002]
+max = [0.005, 0.005, 0.005]
+gravity = [0.0, 0.0, -{g:?}]
+
+[materials.steel]
+density = {rho:?}
+young = {young:?}
+poisson = {nu:?}
+restitution = 1.0
+friction = 0.0
+
+[contact]
+normal = "hertz"
+
+[[walls]]
+type = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+
+[[particles]]
+type = "lattice"
+radius = {r:?}
+min = [{m0:?}, {m0:?}, {mz:?}]
+count = [1, 1, 1]
+max_wall_overlap = 1e-3
+
+[time]
+force = true
+
+[output]
+vtk_every = 0
+stats_every = 0
+"#
+    );
+    Oscillator { period, text }
+}
+
+fn run_order_sweep(integrator: &str) -> (Sweep, Vec<f64>) {
+    let osc = oscillator();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("oscillator.toml");
+    std::fs::write(&scene, &osc.text).expect("scene");
+    // Three steps of 1/40, 1/80 and 1/160 of the period, and a reference 32× finer than the
+    // finest, all over the same end time (5 periods).
+    let end = 5.0 * osc.period;
+    let fractions = [40.0, 80.0, 160.0, 5120.0];
+    let dts: Vec<String> = fractions
+        .iter()
+        .map(|n| format!("{:?}", osc.period / n))
+        .collect();
+    let vary = [sweep::parse_vary(&format!("time.dt={}", dts.join(","))).expect("vary")];
+    let base = vec![
+        format!("time.end={end:?}"),
+        format!("time.integrator=\"{integrator}\""),
+    ];
+    let opts = RunOptions {
+        threads: Some(1),
+        progress: false,
+        write_output: false,
+    };
+    let s = sweep::run_sweep(&scene, &base, &vary, &opts, |_, _, _| {}).expect("sweep");
+    let errors: Vec<f64> = s.points[..3]
+        .iter()
+        .map(|p| p.error.expect("error measured against the finest run"))
+        .collect();
+    (s, errors)
+}
+
+fn assert_order(integrator: &str, order: f64) {
+    let (s, e) = run_order_sweep(integrator);
+    assert_eq!(s.finest, Some(3), "the finest run is the reference");
+    let slopes: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("{integrator}: errors {e:?} (in radii), observed orders {slopes:?}");
+    for slope in &slopes {
+        assert!(
+            (slope - order).abs() <= 0.3,
+            "{integrator}: observed order {slope:.2}, expected {order} ± 0.3 (errors {e:?})"
+        );
+    }
+}
+
+#[test]
+fn velocity_verlet_converges_at_second_order() {
+    assert_order("verlet", 2.0);
+}
+
+#[test]
+fn symplectic_euler_converges_at_first_order() {
+    assert_order("symplectic_euler", 1.0);
+}
