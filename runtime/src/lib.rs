@@ -13,10 +13,13 @@
 //! - [`net`]: the network transport between nodes (QUIC, mutual TLS with a cluster CA,
 //!   framing, handshake), on which distributed executors are built;
 //! - [`dist`]: the distributed executor: a coordinator and workers that run actors across
-//!   processes, bit for bit like [`exec::LocalExecutor`].
+//!   processes, bit for bit like [`exec::LocalExecutor`];
+//! - [`balance`]: load balancing by moving actors: load measurement and prediction,
+//!   strategies, the load-balancing history and its offline replay.
 #![warn(missing_docs, unreachable_pub)]
 
 pub mod actor;
+pub mod balance;
 pub mod dist;
 pub mod exec;
 pub mod net;
