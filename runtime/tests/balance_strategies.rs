@@ -51,7 +51,10 @@ impl Case {
         v.validate().expect("a consistent view");
         let moves = s.plan(&v);
         for m in &moves {
-            assert_eq!(self.placement[m.block as usize], m.from, "{m:?} is not from the block's worker");
+            assert_eq!(
+                self.placement[m.block as usize], m.from,
+                "{m:?} is not from the block's worker"
+            );
             assert_ne!(m.from, m.to);
         }
         let mut blocks: Vec<u32> = moves.iter().map(|m| m.block).collect();
@@ -70,7 +73,10 @@ impl Case {
     }
 
     fn max_time(&self, placement: &[u32]) -> f64 {
-        self.view().worker_times(placement).into_iter().fold(0.0, f64::max)
+        self.view()
+            .worker_times(placement)
+            .into_iter()
+            .fold(0.0, f64::max)
     }
 }
 
@@ -83,7 +89,10 @@ fn skewed() -> Case {
 fn contiguous(order: &[u32], placement: &[u32]) -> bool {
     let along: Vec<u32> = order.iter().map(|&b| placement[b as usize]).collect();
     let mut seen = std::collections::HashSet::new();
-    along.iter().enumerate().all(|(i, w)| (i > 0 && along[i - 1] == *w) || seen.insert(*w))
+    along
+        .iter()
+        .enumerate()
+        .all(|(i, w)| (i > 0 && along[i - 1] == *w) || seen.insert(*w))
 }
 
 #[test]
@@ -102,7 +111,10 @@ fn balance_runs_keeps_runs_contiguous_and_lowers_the_max_on_a_skewed_case() {
     let moves = case.plan(&mut Runs);
     assert!(!moves.is_empty());
     let after = case.after(&moves);
-    assert!(contiguous(&case.order, &after), "runs broke contiguity: {after:?}");
+    assert!(
+        contiguous(&case.order, &after),
+        "runs broke contiguity: {after:?}"
+    );
     let (before, now) = (case.max_time(&case.placement), case.max_time(&after));
     assert!(now < 0.6 * before, "max {before} -> {now}");
     // Every move goes to the adjacent run along the order.
@@ -160,13 +172,19 @@ fn balance_no_move_when_the_gain_is_below_the_migration_cost() {
     for name in ["runs", "refine"] {
         let mut s = strategy_by_name(name).expect("known");
         let mut case = skewed();
-        assert!(!case.plan(s.as_mut()).is_empty(), "{name} should move with a long horizon");
+        assert!(
+            !case.plan(s.as_mut()).is_empty(),
+            "{name} should move with a long horizon"
+        );
         // The best possible gain is under 5e-3 s per step: 1 step left cannot pay 10 ms.
         case.remaining = 1;
         assert!(case.plan(s.as_mut()).is_empty(), "{name} moved for no gain");
         case.remaining = 10_000;
         case.migration.fill(1e6);
-        assert!(case.plan(s.as_mut()).is_empty(), "{name} moved despite the cost");
+        assert!(
+            case.plan(s.as_mut()).is_empty(),
+            "{name} moved despite the cost"
+        );
     }
 }
 
@@ -180,27 +198,34 @@ fn balance_moves_respect_the_cap() {
         for cap in [0, 1, 2] {
             case.cap = cap;
             let moves = case.plan(s.as_mut());
-            assert!(moves.len() <= cap, "{name}: {} moves for a cap of {cap}", moves.len());
+            assert!(
+                moves.len() <= cap,
+                "{name}: {} moves for a cap of {cap}",
+                moves.len()
+            );
         }
         case.cap = 2;
         let moves = case.plan(s.as_mut());
-        assert!(case.max_time(&case.after(&moves)) < case.max_time(&case.placement), "{name}");
+        assert!(
+            case.max_time(&case.after(&moves)) < case.max_time(&case.placement),
+            "{name}"
+        );
     }
 }
 
-/// Made-up measurements: 32 blocks of varied particles and contacts, alternately on 2
-/// workers, worker 1 at `slow`, 3 % noise.
+/// Made-up measurements: blocks of varied particles and contacts on 2 workers, worker 1 at
+/// `slow`, 3 % noise.
 fn measured(window: u64, slow: f64, placement: &[u32]) -> WindowLoad {
     let n = placement.len();
     let mut load = WindowLoad::zeroed(10, n, 2);
-    for b in 0..n {
+    for (b, &w) in placement.iter().enumerate() {
         let p = 200 + ((b * 37 + window as usize * 11) % 101) * 8;
         let c = ((b * 53 + 7) % 89) * 20;
-        let jitter = 1.0 + 0.03 * (((b as u64 * 2654435761 + window * 97) % 1000) as f64 / 500.0 - 1.0);
+        let jitter =
+            1.0 + 0.03 * (((b as u64 * 2654435761 + window * 97) % 1000) as f64 / 500.0 - 1.0);
         let t = (1e-5 + 2e-7 * p as f64 + 5e-7 * c as f64) * 10.0 * jitter;
-        let w = placement[b] as usize;
         load.block_seconds[b] = t * if w == 1 { slow } else { 1.0 };
-        load.worker_seconds[w] += load.block_seconds[b];
+        load.worker_seconds[w as usize] += load.block_seconds[b];
         load.particles[b] = p as u64;
         load.contacts[b] = c as u64;
     }

@@ -11,7 +11,8 @@ use crate::actor::ActorId;
 
 /// Number of blocks of a grid (saturating at `usize::MAX`).
 pub fn block_count(dims: [u32; 3]) -> usize {
-    dims.iter().fold(1usize, |n, &d| n.saturating_mul(d as usize))
+    dims.iter()
+        .fold(1usize, |n, &d| n.saturating_mul(d as usize))
 }
 
 /// Grid coordinates of block `id`.
@@ -74,7 +75,10 @@ pub fn snake_order(dims: [u32; 3]) -> Vec<ActorId> {
 ///
 /// Panics if a scale is 0 or the tiled grid has more than `u32::MAX` blocks.
 pub fn tile(dims: [u32; 3], scale: [u32; 3]) -> ([u32; 3], Vec<ActorId>) {
-    assert!(scale.iter().all(|&s| s > 0), "tiling scale {scale:?} has a 0");
+    assert!(
+        scale.iter().all(|&s| s > 0),
+        "tiling scale {scale:?} has a 0"
+    );
     let tiled = [0, 1, 2].map(|i| {
         dims[i]
             .checked_mul(scale[i])

@@ -84,12 +84,18 @@ pub struct History {
 impl History {
     /// The step after the last window (the run's length when it started at step 0).
     pub fn end_step(&self) -> u64 {
-        self.windows.last().map_or(0, |w| w.first_step + w.load.steps)
+        self.windows
+            .last()
+            .map_or(0, |w| w.first_step + w.load.steps)
     }
 
     /// Mean measured seconds per migration, if any was recorded.
     pub fn mean_migration_seconds(&self) -> Option<f64> {
-        let all: Vec<f64> = self.windows.iter().flat_map(|w| w.migration_seconds.iter().copied()).collect();
+        let all: Vec<f64> = self
+            .windows
+            .iter()
+            .flat_map(|w| w.migration_seconds.iter().copied())
+            .collect();
         (!all.is_empty()).then(|| all.iter().sum::<f64>() / all.len() as f64)
     }
 }
@@ -152,12 +158,19 @@ fn write_line<T: Serialize>(out: &mut impl Write, value: &T) -> std::io::Result<
 
 /// Writes `history` to the file `path` (created or truncated).
 pub fn write_history(path: &Path, history: &History) -> Result<(), HistoryError> {
-    let io = |context| move |source| HistoryError::Io { path: path.to_path_buf(), context, source };
+    let io = |context| {
+        move |source| HistoryError::Io {
+            path: path.to_path_buf(),
+            context,
+            source,
+        }
+    };
     let file = std::fs::File::create(path).map_err(io("cannot create the history file"))?;
     let mut w = HistoryWriter::new(std::io::BufWriter::new(file), &history.header)
         .map_err(io("cannot write the history file"))?;
     for record in &history.windows {
-        w.window(record).map_err(io("cannot write the history file"))?;
+        w.window(record)
+            .map_err(io("cannot write the history file"))?;
     }
     w.finish().map_err(io("cannot write the history file"))?;
     Ok(())
@@ -176,7 +189,11 @@ pub fn read_history(path: &Path) -> Result<History, HistoryError> {
 /// Reads and checks a history from `input`; `path` names it in errors. Blank lines are
 /// skipped.
 pub fn parse_history(input: impl BufRead, path: &Path) -> Result<History, HistoryError> {
-    let err = |line, message: String| HistoryError::Line { path: path.to_path_buf(), line, message };
+    let err = |line, message: String| HistoryError::Line {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
     let mut header: Option<HistoryHeader> = None;
     let mut windows: Vec<WindowRecord> = Vec::new();
     for (i, text) in input.lines().enumerate() {
@@ -190,14 +207,18 @@ pub fn parse_history(input: impl BufRead, path: &Path) -> Result<History, Histor
             continue;
         }
         let Some(h) = &header else {
-            let h: HistoryHeader = serde_json::from_str(&text)
-                .map_err(|e| err(line, format!("expected the header line ({HISTORY_FORMAT}): {e}")))?;
+            let h: HistoryHeader = serde_json::from_str(&text).map_err(|e| {
+                err(
+                    line,
+                    format!("expected the header line ({HISTORY_FORMAT}): {e}"),
+                )
+            })?;
             check_header(&h).map_err(|m| err(line, m))?;
             header = Some(h);
             continue;
         };
-        let r: WindowRecord =
-            serde_json::from_str(&text).map_err(|e| err(line, format!("not a window record: {e}")))?;
+        let r: WindowRecord = serde_json::from_str(&text)
+            .map_err(|e| err(line, format!("not a window record: {e}")))?;
         let previous_end = windows.last().map(|w| w.first_step + w.load.steps);
         check_window(h, &r, previous_end).map_err(|m| err(line, m))?;
         windows.push(r);
@@ -208,14 +229,23 @@ pub fn parse_history(input: impl BufRead, path: &Path) -> Result<History, Histor
 
 fn check_header(h: &HistoryHeader) -> Result<(), String> {
     if h.format != HISTORY_FORMAT {
-        return Err(format!("format is `{}`, expected `{HISTORY_FORMAT}`", h.format));
+        return Err(format!(
+            "format is `{}`, expected `{HISTORY_FORMAT}`",
+            h.format
+        ));
     }
     if h.version != HISTORY_VERSION {
-        return Err(format!("format version {} is not supported (this build reads {HISTORY_VERSION})", h.version));
+        return Err(format!(
+            "format version {} is not supported (this build reads {HISTORY_VERSION})",
+            h.version
+        ));
     }
     let n = block_count(h.blocks);
     if n == 0 || n > u32::MAX as usize {
-        return Err(format!("blocks {:?}: the grid must have 1 to 2^32 - 1 blocks", h.blocks));
+        return Err(format!(
+            "blocks {:?}: the grid must have 1 to 2^32 - 1 blocks",
+            h.blocks
+        ));
     }
     if h.workers == 0 {
         return Err("workers is 0".into());
@@ -224,18 +254,31 @@ fn check_header(h: &HistoryHeader) -> Result<(), String> {
 }
 
 /// Checks a window against the header and the end step of the previous window.
-fn check_window(h: &HistoryHeader, r: &WindowRecord, previous_end: Option<u64>) -> Result<(), String> {
+fn check_window(
+    h: &HistoryHeader,
+    r: &WindowRecord,
+    previous_end: Option<u64>,
+) -> Result<(), String> {
     let (n, w) = (h.block_count(), h.workers);
     r.load.validate(n, w as usize)?;
     if r.placement.len() != n {
-        return Err(format!("placement has {} entries, expected one per block ({n})", r.placement.len()));
+        return Err(format!(
+            "placement has {} entries, expected one per block ({n})",
+            r.placement.len()
+        ));
     }
     if let Some(b) = r.placement.iter().position(|&x| x >= w) {
-        return Err(format!("placement puts block {b} on worker {}, but the run has {w}", r.placement[b]));
+        return Err(format!(
+            "placement puts block {b} on worker {}, but the run has {w}",
+            r.placement[b]
+        ));
     }
     if let Some(end) = previous_end {
         if r.first_step < end {
-            return Err(format!("window starts at step {}, before the previous one ends ({end})", r.first_step));
+            return Err(format!(
+                "window starts at step {}, before the previous one ends ({end})",
+                r.first_step
+            ));
         }
     }
     if r.migration_seconds.len() != r.moves.len() {
@@ -245,14 +288,21 @@ fn check_window(h: &HistoryHeader, r: &WindowRecord, previous_end: Option<u64>) 
             r.moves.len()
         ));
     }
-    if let Some(t) = r.migration_seconds.iter().find(|t| !t.is_finite() || **t < 0.0) {
+    if let Some(t) = r
+        .migration_seconds
+        .iter()
+        .find(|t| !t.is_finite() || **t < 0.0)
+    {
         return Err(format!("migration time {t} is not a time"));
     }
     let mut moved = std::collections::HashSet::new();
     for m in &r.moves {
         let b = m.block as usize;
         if b >= n || m.to >= w {
-            return Err(format!("move of block {} to worker {}: no such block or worker", m.block, m.to));
+            return Err(format!(
+                "move of block {} to worker {}: no such block or worker",
+                m.block, m.to
+            ));
         }
         if m.from != r.placement[b] || !moved.insert(m.block) {
             return Err(format!(

@@ -72,7 +72,9 @@ impl WindowLoad {
             ("contacts", self.contacts.len()),
         ] {
             if len != blocks {
-                return Err(format!("{name} has {len} entries, expected one per block ({blocks})"));
+                return Err(format!(
+                    "{name} has {len} entries, expected one per block ({blocks})"
+                ));
             }
         }
         if self.worker_seconds.len() != workers {
@@ -83,10 +85,16 @@ impl WindowLoad {
         }
         let bad = |v: &[f64]| v.iter().position(|t| !t.is_finite() || *t < 0.0);
         if let Some(b) = bad(&self.block_seconds) {
-            return Err(format!("block_seconds[{b}] = {} is not a time", self.block_seconds[b]));
+            return Err(format!(
+                "block_seconds[{b}] = {} is not a time",
+                self.block_seconds[b]
+            ));
         }
         if let Some(w) = bad(&self.worker_seconds) {
-            return Err(format!("worker_seconds[{w}] = {} is not a time", self.worker_seconds[w]));
+            return Err(format!(
+                "worker_seconds[{w}] = {} is not a time",
+                self.worker_seconds[w]
+            ));
         }
         Ok(())
     }
@@ -142,10 +150,19 @@ impl LoadModel {
         let blocks = self.intrinsic.len();
         assert_eq!(load.block_seconds.len(), blocks, "one time per block");
         assert_eq!(placement.len(), blocks, "one worker per block");
-        assert!(placement.iter().all(|&w| (w as usize) < self.workers), "worker out of range");
+        assert!(
+            placement.iter().all(|&w| (w as usize) < self.workers),
+            "worker out of range"
+        );
         let steps = load.steps.max(1) as f64;
         let per_step: Vec<f64> = load.block_seconds.iter().map(|t| t / steps).collect();
-        let slowdown = fit_slowdowns(&per_step, &load.particles, &load.contacts, placement, self.workers);
+        let slowdown = fit_slowdowns(
+            &per_step,
+            &load.particles,
+            &load.contacts,
+            placement,
+            self.workers,
+        );
         if self.recent.len() == self.history {
             self.recent.pop_front();
         }
@@ -162,8 +179,17 @@ impl LoadModel {
         let mut vals = Vec::with_capacity(self.recent.len());
         for w in 0..self.workers {
             vals.clear();
-            vals.extend(self.recent.iter().map(|o| o.slowdown[w]).filter(|s| s.is_finite()));
-            self.slowdown[w] = if vals.is_empty() { 1.0 } else { median(&mut vals) };
+            vals.extend(
+                self.recent
+                    .iter()
+                    .map(|o| o.slowdown[w])
+                    .filter(|s| s.is_finite()),
+            );
+            self.slowdown[w] = if vals.is_empty() {
+                1.0
+            } else {
+                median(&mut vals)
+            };
         }
         let fastest = self.slowdown.iter().copied().fold(f64::INFINITY, f64::min);
         if fastest.is_finite() && fastest > 0.0 {
@@ -256,7 +282,11 @@ fn fit_slowdowns(
             model[w] += fitted[b];
         }
         for w in 0..workers {
-            slowdown[w] = if model[w] > 0.0 { measured[w] / model[w] } else { f64::NAN };
+            slowdown[w] = if model[w] > 0.0 {
+                measured[w] / model[w]
+            } else {
+                f64::NAN
+            };
         }
         let fastest = slowdown
             .iter()
@@ -269,7 +299,11 @@ fn fit_slowdowns(
         // Workers without blocks (no estimate) count as 1 in the next round's division, which
         // none of their blocks takes part in anyway.
         for s in &mut slowdown {
-            *s = if s.is_finite() && *s > 0.0 { *s / fastest } else { 1.0 };
+            *s = if s.is_finite() && *s > 0.0 {
+                *s / fastest
+            } else {
+                1.0
+            };
         }
     }
     // Workers without blocks have no estimate.
@@ -300,8 +334,9 @@ fn solve3(mut a: [[f64; 3]; 3], mut y: [f64; 3]) -> [f64; 3] {
         }
         for row in col + 1..3 {
             let f = a[row][col] / a[col][col];
-            for k in col..3 {
-                a[row][k] -= f * a[col][k];
+            let pivot_row = a[col];
+            for (x, p) in a[row].iter_mut().zip(pivot_row).skip(col) {
+                *x -= f * p;
             }
             y[row] -= f * y[col];
         }

@@ -47,11 +47,10 @@ pub use load::{LoadModel, WindowLoad, DEFAULT_HISTORY};
 pub use refine::Refine;
 pub use runs::{contiguous_placement, Runs};
 pub use sim::{
-    replay, SimConfig, SimError, SimReport, SimWindow, DEFAULT_MAX_MOVES,
-    DEFAULT_MIGRATION_SECONDS,
+    replay, SimConfig, SimError, SimReport, SimWindow, DEFAULT_MAX_MOVES, DEFAULT_MIGRATION_SECONDS,
 };
 pub use strategy::{
     best_prefix, strategy_by_name, BalanceView, Move, NoBalancing, Strategy, UnknownStrategy,
-    DEFAULT_STRATEGY, STRATEGIES,
+    DEFAULT_STRATEGY, PLAN_AHEAD, STRATEGIES,
 };
 pub use synthetic::{synthetic_pour, PourSpec};

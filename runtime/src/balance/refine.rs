@@ -14,7 +14,7 @@
 
 use crate::actor::ActorId;
 
-use super::strategy::{best_prefix, BalanceView, Move, Strategy};
+use super::strategy::{best_prefix, BalanceView, Move, Strategy, PLAN_AHEAD};
 use super::times::WorkerTimes;
 
 /// The `refine` strategy (see the module documentation).
@@ -64,9 +64,14 @@ impl Strategy for Refine {
         let mut times = WorkerTimes::new(v.worker_times(&placement));
         let max_before = times.max().map_or(0.0, |(_, t)| t);
         let mut planned = Vec::new();
-        let limit = v.max_moves.min(4 * placement.len());
+        let limit = v
+            .max_moves
+            .saturating_mul(PLAN_AHEAD)
+            .min(4 * placement.len());
         while planned.len() < limit {
-            let (Some((a, ta)), Some((z, tz))) = (times.max(), times.min()) else { break };
+            let (Some((a, ta)), Some((z, tz))) = (times.max(), times.min()) else {
+                break;
+            };
             if a == z {
                 break;
             }
@@ -95,7 +100,11 @@ impl Strategy for Refine {
             times.add(z, v.cost_on(block, z));
             members.shift(block, a, z);
             placement[block as usize] = z;
-            let m = Move { block, from: a, to: z };
+            let m = Move {
+                block,
+                from: a,
+                to: z,
+            };
             planned.push((m, times.max().map_or(0.0, |(_, t)| t)));
         }
         // A block may have moved twice (a → z, later z → y): keep its first origin and last

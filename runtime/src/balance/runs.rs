@@ -6,8 +6,11 @@
 //! it so, and a moved block always goes to the worker next to it along the curve.
 //!
 //! How: the order of workers along the curve stays; the smallest achievable maximum run time
-//! `T` (each run timed at its worker's slowdown) is found by bisection; then target cuts are
-//! chosen, run by run, as close to the current cuts as `T` allows (fewest moves). Moves are
+//! `T*` (each run timed at its worker's slowdown) is found by bisection. For a few target
+//! times `T` between `T*` and the current maximum, target cuts are chosen, run by run, as
+//! close to the current cuts as `T` allows (a looser `T` moves fewer blocks: reaching `T*`
+//! exactly may shift every cut of a long curve); the target whose gain over the remaining
+//! steps minus its migration cost is largest wins. Moves are
 //! planned one block at a time, always from the currently most loaded run towards its target,
 //! so a cap on moves stops at a useful intermediate state; [`super::best_prefix`] then keeps
 //! what pays for its migrations.
@@ -82,12 +85,10 @@ fn feasible(p: &Prefix, s: &[f64], t: f64) -> bool {
     pos == n
 }
 
-/// Cuts (`k + 1` of them, from 0 to n) whose largest run time is (within bisection precision)
-/// the smallest possible for contiguous non-empty runs with slowdowns `s`, each cut as close
-/// to `current[j]` as that allows. Needs `n ≥ k ≥ 1`.
-fn target_cuts(p: &Prefix, s: &[f64], current: &[usize]) -> Vec<usize> {
-    let (n, k) = (p.len(), s.len());
-    let total = p.sum(0, n);
+/// The smallest largest run time (within bisection precision) of contiguous non-empty runs
+/// with slowdowns `s` along `p`. Needs `n ≥ k ≥ 1`.
+fn min_max_time(p: &Prefix, s: &[f64]) -> f64 {
+    let total = p.sum(0, p.len());
     let smax = s.iter().copied().fold(1.0, f64::max);
     let mut hi = total * smax + 1e-300;
     let mut lo = total / s.iter().map(|x| 1.0 / x).sum::<f64>();
@@ -102,12 +103,21 @@ fn target_cuts(p: &Prefix, s: &[f64], current: &[usize]) -> Vec<usize> {
             lo = mid;
         }
     }
-    let t = hi;
+    hi
+}
+
+/// Cuts (`k + 1` of them, from 0 to n) with every run time at most `t` (a feasible time),
+/// each cut as close to `current[j]` as that allows, run by run. Needs `n ≥ k ≥ 1`.
+fn cuts_within(p: &Prefix, s: &[f64], current: &[usize], t: f64) -> Vec<usize> {
+    let (n, k) = (p.len(), s.len());
     // Earliest cut j such that runs j..k can still cover the rest.
     let mut earliest = vec![0; k + 1];
     earliest[k] = n;
     for j in (1..k).rev() {
-        earliest[j] = p.back(earliest[j + 1], slack(t) / s[j]).max(j).min(earliest[j + 1] - 1);
+        earliest[j] = p
+            .back(earliest[j + 1], slack(t) / s[j])
+            .max(j)
+            .min(earliest[j + 1] - 1);
     }
     let mut cuts = vec![0; k + 1];
     cuts[k] = n;
@@ -122,6 +132,39 @@ fn target_cuts(p: &Prefix, s: &[f64], current: &[usize]) -> Vec<usize> {
     cuts
 }
 
+/// Where between the best time `T*` and the current maximum the target time is tried: a
+/// looser target moves fewer blocks.
+const TARGET_FRACTIONS: [f64; 8] = [0.0, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.7];
+
+/// The target cuts worth the most: for target times between the best achievable and the
+/// current maximum `max_now`, the cuts as close to `current` as each allows, scored by
+/// `(max_now − target) × remaining_steps − migration cost of the blocks that change run`.
+fn target_cuts(
+    v: &BalanceView<'_>,
+    p: &Prefix,
+    s: &[f64],
+    current: &[usize],
+    max_now: f64,
+) -> Vec<usize> {
+    let best = min_max_time(p, s).min(max_now);
+    let mut chosen = (f64::NEG_INFINITY, current.to_vec());
+    for f in TARGET_FRACTIONS {
+        let t = best + f * (max_now - best);
+        let cuts = cuts_within(p, s, current, t);
+        let cost: f64 = cuts
+            .iter()
+            .zip(current)
+            .flat_map(|(&a, &b)| a.min(b)..a.max(b))
+            .map(|i| v.migration_cost[v.order[i] as usize])
+            .sum();
+        let net = (max_now - t) * v.remaining_steps as f64 - cost;
+        if net > chosen.0 {
+            chosen = (net, cuts);
+        }
+    }
+    chosen.1
+}
+
 /// The worker of each block when `order` is cut into `workers` contiguous runs (worker `j`
 /// gets run `j`) whose largest time `Σ cost × slowdown[j]` is the smallest possible; every
 /// worker gets a block when there are at least as many blocks as workers. A starting
@@ -129,7 +172,12 @@ fn target_cuts(p: &Prefix, s: &[f64], current: &[usize]) -> Vec<usize> {
 ///
 /// Panics if `workers` is 0, `slowdown` has not `workers` entries or `order` is not a
 /// permutation of `0..cost.len()`.
-pub fn contiguous_placement(order: &[ActorId], cost: &[f64], slowdown: &[f64], workers: u32) -> Vec<u32> {
+pub fn contiguous_placement(
+    order: &[ActorId],
+    cost: &[f64],
+    slowdown: &[f64],
+    workers: u32,
+) -> Vec<u32> {
     assert!(workers > 0, "placement on 0 workers");
     assert_eq!(slowdown.len(), workers as usize, "one slowdown per worker");
     assert_eq!(order.len(), cost.len(), "one cost per block");
@@ -137,7 +185,12 @@ pub fn contiguous_placement(order: &[ActorId], cost: &[f64], slowdown: &[f64], w
     let k = (workers as usize).min(n.max(1));
     let p = Prefix::new(order.iter().map(|&b| cost[b as usize]));
     let even: Vec<usize> = (0..=k).map(|j| j * n / k).collect();
-    let cuts = if n == 0 { even } else { target_cuts(&p, &slowdown[..k], &even) };
+    let cuts = if n == 0 {
+        even
+    } else {
+        let s = &slowdown[..k];
+        cuts_within(&p, s, &even, min_max_time(&p, s))
+    };
     let mut placement = vec![0; n];
     for (j, run) in cuts.windows(2).enumerate() {
         for &b in &order[run[0]..run[1]] {
@@ -166,7 +219,10 @@ impl Strategy for Runs {
             let w = v.placement[b as usize];
             if w != worker[worker.len() - 1] {
                 if std::mem::replace(&mut seen[w as usize], true) {
-                    tracing::debug!(worker = w, "placement is not contiguous runs: runs leaves it");
+                    tracing::debug!(
+                        worker = w,
+                        "placement is not contiguous runs: runs leaves it"
+                    );
                     return Vec::new();
                 }
                 cur.push(i);
@@ -180,17 +236,24 @@ impl Strategy for Runs {
         }
         let s: Vec<f64> = worker.iter().map(|&w| v.slowdown[w as usize]).collect();
         let p = Prefix::new(v.order.iter().map(|&b| v.cost[b as usize]));
-        let target = target_cuts(&p, &s, &cur);
-        let mut times = WorkerTimes::new((0..k).map(|j| p.sum(cur[j], cur[j + 1]) * s[j]).collect());
+        let mut times =
+            WorkerTimes::new((0..k).map(|j| p.sum(cur[j], cur[j + 1]) * s[j]).collect());
         let max_before = times.max().map_or(0.0, |(_, t)| t);
+        let target = target_cuts(v, &p, &s, &cur, max_before);
         let mut planned = Vec::new();
-        while planned.len() < v.max_moves {
+        // Cuts only move towards their targets, so a block moves at most once: the whole
+        // plan (at most n moves, O(log W) each) is judged, however far beyond the cap.
+        while planned.len() < n {
             let Some((j, tj)) = times.max() else { break };
             let j = j as usize;
             let mut best: Option<(f64, usize, usize)> = None; // (pair max, cut index, to run)
             if j > 0 && cur[j] < target[j] && cur[j] + 1 < cur[j + 1] {
                 let c = v.cost[v.order[cur[j]] as usize];
-                best = Some(((tj - c * s[j]).max(times.get(j as u32 - 1) + c * s[j - 1]), j, j - 1));
+                best = Some((
+                    (tj - c * s[j]).max(times.get(j as u32 - 1) + c * s[j - 1]),
+                    j,
+                    j - 1,
+                ));
             }
             if j + 1 < k && cur[j + 1] > target[j + 1] && cur[j + 1] - 1 > cur[j] {
                 let c = v.cost[v.order[cur[j + 1] - 1] as usize];

@@ -148,23 +148,41 @@ pub fn replay(
         return Err(SimError::Config("0 workers".into()));
     }
     if config.scale.contains(&0) {
-        return Err(SimError::Config(format!("block scale {:?} has a 0", config.scale)));
+        return Err(SimError::Config(format!(
+            "block scale {:?} has a 0",
+            config.scale
+        )));
     }
-    let tiled_count = h.blocks.iter().zip(config.scale).map(|(&d, s)| u64::from(d) * u64::from(s));
+    let tiled_count = h
+        .blocks
+        .iter()
+        .zip(config.scale)
+        .map(|(&d, s)| u64::from(d) * u64::from(s));
     if tiled_count.product::<u64>() > u64::from(u32::MAX) {
-        return Err(SimError::Config(format!("{:?} × {:?}: too many blocks", h.blocks, config.scale)));
+        return Err(SimError::Config(format!(
+            "{:?} × {:?}: too many blocks",
+            h.blocks, config.scale
+        )));
     }
     let (dims, source) = tile(h.blocks, config.scale);
     let n = source.len();
     let mut seen = vec![false; n];
-    if order.len() != n || !order.iter().all(|&b| (b as usize) < n && !std::mem::replace(&mut seen[b as usize], true)) {
-        return Err(SimError::Config(format!("the order is not a permutation of the {n} blocks of {dims:?}")));
+    if order.len() != n
+        || !order
+            .iter()
+            .all(|&b| (b as usize) < n && !std::mem::replace(&mut seen[b as usize], true))
+    {
+        return Err(SimError::Config(format!(
+            "the order is not a permutation of the {n} blocks of {dims:?}"
+        )));
     }
     let w = config.workers as usize;
     let mut slow = vec![1.0; w];
     for &(worker, f) in &config.slowdowns {
         if worker as usize >= w || !(f.is_finite() && f > 0.0) {
-            return Err(SimError::Config(format!("slowdown {f} of worker {worker}: needs a worker in 0..{w} and a factor > 0")));
+            return Err(SimError::Config(format!(
+                "slowdown {f} of worker {worker}: needs a worker in 0..{w} and a factor > 0"
+            )));
         }
         slow[worker as usize] = f;
     }
@@ -186,7 +204,9 @@ pub fn replay(
             .validate(h.block_count(), h.workers as usize)
             .map_err(|e| SimError::Config(format!("window {i}: {e}")))?;
         if rec.placement.len() != h.block_count() || rec.placement.iter().any(|&x| x >= h.workers) {
-            return Err(SimError::Config(format!("window {i}: placement does not fit the header")));
+            return Err(SimError::Config(format!(
+                "window {i}: placement does not fit the header"
+            )));
         }
         recorded.observe(&rec.load, &rec.placement);
         let rs = recorded.slowdowns();
@@ -203,9 +223,17 @@ pub fn replay(
         let (_, smax, smean) = window_times(&cost, &slow, &fixed, steps);
         let load = WindowLoad {
             steps: rec.load.steps,
-            block_seconds: (0..n).map(|b| cost[b] * slow[placement[b] as usize] * steps).collect(),
-            particles: source.iter().map(|&s| rec.load.particles[s as usize]).collect(),
-            contacts: source.iter().map(|&s| rec.load.contacts[s as usize]).collect(),
+            block_seconds: (0..n)
+                .map(|b| cost[b] * slow[placement[b] as usize] * steps)
+                .collect(),
+            particles: source
+                .iter()
+                .map(|&s| rec.load.particles[s as usize])
+                .collect(),
+            contacts: source
+                .iter()
+                .map(|&s| rec.load.contacts[s as usize])
+                .collect(),
             worker_seconds,
         };
         model.observe(&load, &placement);

@@ -74,10 +74,17 @@ impl BalanceView<'_> {
             }
         }
         if self.slowdown.len() != self.workers as usize {
-            return Err(format!("{} slowdowns for {} workers", self.slowdown.len(), self.workers));
+            return Err(format!(
+                "{} slowdowns for {} workers",
+                self.slowdown.len(),
+                self.workers
+            ));
         }
         if let Some(b) = self.placement.iter().position(|&w| w >= self.workers) {
-            return Err(format!("block {b} is on worker {} of {}", self.placement[b], self.workers));
+            return Err(format!(
+                "block {b} is on worker {} of {}",
+                self.placement[b], self.workers
+            ));
         }
         let mut seen = vec![false; n];
         for &b in self.order {
@@ -86,7 +93,11 @@ impl BalanceView<'_> {
                 _ => return Err(format!("order is not a permutation of the blocks (at {b})")),
             }
         }
-        if let Some(b) = self.neighbours.iter().position(|v| v.iter().any(|&x| x as usize >= n)) {
+        if let Some(b) = self
+            .neighbours
+            .iter()
+            .position(|v| v.iter().any(|&x| x as usize >= n))
+        {
             return Err(format!("block {b} has a neighbour that is not a block"));
         }
         Ok(())
@@ -152,21 +163,34 @@ pub fn strategy_by_name(name: &str) -> Result<Box<dyn Strategy>, UnknownStrategy
     }
 }
 
-/// The prefix of `planned` (moves, each with the predicted maximum worker time after it)
-/// with the largest net gain over `view.remaining_steps`, at most `view.max_moves` long;
-/// empty if no prefix gains more than its migration cost. Ties go to the shorter prefix.
+/// How far strategies plan ahead of the cap, to judge whether a rebalance pays: a plan may be
+/// [`PLAN_AHEAD`] × `max_moves` long, and only its first `max_moves` moves are made now.
+pub const PLAN_AHEAD: usize = 8;
+
+/// The moves to make now out of `planned` (moves in the order planned, each with the
+/// predicted maximum worker time after it): the prefix with the largest net gain
+/// `(max_before − max_after) × remaining_steps − Σ migration_cost`, empty if no prefix gains
+/// more than its cost, then cut to its first `view.max_moves` moves.
+///
+/// The prefix is judged whole, beyond the cap: when many workers are equally overloaded, no
+/// short prefix lowers the maximum (another worker still holds it), yet the whole plan does;
+/// its first moves are made now and the rest is planned again at the next rebalance. Ties go
+/// to the shorter prefix.
 pub fn best_prefix(view: &BalanceView<'_>, max_before: f64, planned: &[(Move, f64)]) -> Vec<Move> {
     let horizon = view.remaining_steps as f64;
     let mut cost = 0.0;
     let (mut best, mut best_net) = (0, 0.0);
-    for (k, (m, max_after)) in planned.iter().take(view.max_moves).enumerate() {
+    for (k, (m, max_after)) in planned.iter().enumerate() {
         cost += view.migration_cost[m.block as usize];
         let net = (max_before - max_after) * horizon - cost;
         if net > best_net {
             (best, best_net) = (k + 1, net);
         }
     }
-    planned[..best].iter().map(|(m, _)| *m).collect()
+    planned[..best.min(view.max_moves)]
+        .iter()
+        .map(|(m, _)| *m)
+        .collect()
 }
 
 #[cfg(test)]

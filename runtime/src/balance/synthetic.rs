@@ -102,7 +102,11 @@ fn pour_state(spec: &PourSpec, f: f64) -> (Vec<u64>, Vec<u64>) {
         .iter()
         .enumerate()
         .map(|(b, &p)| {
-            let bottom = if coords(dims, b as ActorId)[2] == 0 { 1.0 } else { 0.4 };
+            let bottom = if coords(dims, b as ActorId)[2] == 0 {
+                1.0
+            } else {
+                0.4
+            };
             (p as f64 * (0.2 + 2.8 * g * bottom)).round() as u64
         })
         .collect();
@@ -125,7 +129,10 @@ pub fn synthetic_pour(spec: &PourSpec, order: &[ActorId], strategy: &mut dyn Str
     let migration = vec![spec.migration_seconds; n];
     let end = spec.windows as u64 * spec.steps_per_window;
     let (p0, _) = pour_state(spec, 0.0);
-    let initial: Vec<f64> = p0.iter().map(|&p| OVERHEAD + PER_PARTICLE * p as f64).collect();
+    let initial: Vec<f64> = p0
+        .iter()
+        .map(|&p| OVERHEAD + PER_PARTICLE * p as f64)
+        .collect();
     let mut placement = contiguous_placement(order, &initial, &vec![1.0; w], spec.workers);
     let mut model = LoadModel::new(n, w, DEFAULT_HISTORY);
     let mut windows = Vec::with_capacity(spec.windows);
@@ -136,7 +143,8 @@ pub fn synthetic_pour(spec: &PourSpec, order: &[ActorId], strategy: &mut dyn Str
         let steps = spec.steps_per_window.max(1);
         let mut load = WindowLoad::zeroed(steps, n, w);
         for b in 0..n {
-            let cost = OVERHEAD + PER_PARTICLE * particles[b] as f64 + PER_CONTACT * contacts[b] as f64;
+            let cost =
+                OVERHEAD + PER_PARTICLE * particles[b] as f64 + PER_CONTACT * contacts[b] as f64;
             let jitter = 1.0 + 0.03 * noise(spec.seed, (i * n + b) as u64);
             let t = cost * slow[placement[b] as usize] * steps as f64 * jitter;
             load.block_seconds[b] = t;
@@ -159,7 +167,10 @@ pub fn synthetic_pour(spec: &PourSpec, order: &[ActorId], strategy: &mut dyn Str
         let moves = strategy.plan(&view);
         let migration_seconds = moves
             .iter()
-            .map(|m| spec.migration_seconds * (1.0 + 0.1 * noise(spec.seed ^ 0xabc, u64::from(m.block) + first_step)))
+            .map(|m| {
+                spec.migration_seconds
+                    * (1.0 + 0.1 * noise(spec.seed ^ 0xabc, u64::from(m.block) + first_step))
+            })
             .collect();
         let record = WindowRecord {
             first_step,
