@@ -6,6 +6,7 @@
 mod bench;
 mod check;
 mod cluster;
+mod lb;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -51,6 +52,10 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Measure the engine's speed and memory (ratios within one run).
     Bench(bench::BenchArgs),
+    /// Replay a load-balancing history offline with a strategy and a worker count.
+    LbSim(lb::LbSimArgs),
+    /// Draw a chart (`plot lb`: load per worker over time).
+    Plot(lb::PlotArgs),
 }
 
 /// Runs the parsed command line.
@@ -73,5 +78,7 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         Command::Certs(args) => cluster::certs(args),
         Command::Check(args) => check::check(args),
         Command::Bench(args) => bench::bench(args),
+        Command::LbSim(args) => lb::lb_sim(args),
+        Command::Plot(args) => lb::plot(args),
     }
 }
