@@ -232,8 +232,7 @@ fn plot_lb(a: &PlotLbArgs) -> anyhow::Result<()> {
         bail!("{}: the history has no window to draw", a.file.display());
     }
     let size = parse_size(&a.size)?;
-    plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| anyhow!("the embedded font cannot be read"))?;
+    grainflow::output::chart::ensure_font()?;
     draw_lb(&history, &a.file, &a.output, size)
         .with_context(|| format!("{}: cannot draw the chart", a.output.display()))?;
     eprintln!("wrote {}", a.output.display());

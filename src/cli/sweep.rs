@@ -84,6 +84,21 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             Some(why) => println!("{:<40} failed: {why}", p.label),
         }
     }
-    println!("wrote {}", csv.display());
+    let (png, svg) = (args.out.join("sweep.png"), args.out.join("sweep.svg"));
+    let title = format!(
+        "{}: error against wall time",
+        args.scene
+            .scene
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+    );
+    sweep::chart::write_charts(&result, &title, &png, &svg, (1100, 720))
+        .with_context(|| format!("{}: cannot draw the chart", png.display()))?;
+    println!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        png.display(),
+        svg.display()
+    );
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! Output: VTK series for ParaView ([`vtk`]), statistics CSV ([`stats`]) and the final
 //! particle state ([`final_state`]).
+pub mod chart;
 pub mod final_state;
 pub mod stats;
 pub mod vtk;

@@ -5,6 +5,7 @@
 //! A run that is refused (step above the critical one) or diverges is kept as a failed
 //! point with its cause: the sweep shows where a setting fails, not just that it is slow.
 
+pub mod chart;
 pub mod cost;
 pub mod reference;
 pub mod spec;

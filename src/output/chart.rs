@@ -1,0 +1,34 @@
+//! What every chart shares: the embedded font (no system fonts are needed) and the error
+//! type of a drawing.
+
+use std::sync::OnceLock;
+
+/// Why a chart could not be drawn.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ChartError(pub String);
+
+impl ChartError {
+    /// Wraps any drawing error.
+    pub fn from_display(e: &dyn std::fmt::Display) -> Self {
+        ChartError(e.to_string())
+    }
+}
+
+/// Registers the embedded DejaVu Sans as the charts' "sans-serif" font (once per process).
+pub fn ensure_font() -> Result<(), ChartError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(
+            "sans-serif",
+            plotters::style::FontStyle::Normal,
+            dejavu::sans::regular(),
+        )
+        .is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(ChartError("the embedded font cannot be read".into()))
+    }
+}
