@@ -151,6 +151,8 @@ pub(super) fn run<L: ContactLaw>(
         ca: setup.ca,
         join_timeout: setup.join_timeout,
         failure_timeout: setup.failure_timeout,
+        segment: 0,
+        rebalance: None,
     };
     let coordinator = Coordinator::bind(cfg)?;
     tracing::info!(addr = %coordinator.local_addr(), workers, "coordinator listening");

@@ -5,7 +5,7 @@
 //! checks protocol version and scene hash, then a `Join`), numbers them in join order,
 //! refuses any beyond the configured count, and, once all have joined, sends each its
 //! assignment, the job and its actors. It then relays the driver's commands (`Start`,
-//! `Horizon`, `Stop`, `Finish`) to every worker. Per worker, a writer sends its messages
+//! `Horizon`, epoch tables, migrants, `Stop`, `Finish`) to every worker or to one. Per worker, a writer sends its messages
 //! and heartbeats, and a reader turns its frames into [`CoordEvent`]s for the driver,
 //! reporting the worker lost when the connection fails or stays silent for the failure
 //! timeout. The hub carries no halo traffic.
@@ -22,8 +22,8 @@ use crate::net::{CaCertificate, CloseCode, FrameReader, FramedStream, NodeCreden
 
 use super::error::DistError;
 use super::protocol::{
-    decode_to_coordinator, encode_to_worker, Assignment, Failure, FinalReport, StepReport,
-    ToCoordinator, ToWorker,
+    decode_to_coordinator, encode_to_worker, Assignment, Failure, FinalReport, Migrant,
+    SegmentDone, StepReport, ToCoordinator, ToWorker,
 };
 use super::shell::{describe, heartbeat_for, Closer, LINGER};
 
@@ -48,6 +48,12 @@ pub(crate) enum CoordEvent {
     Steps(u32, StepReport),
     /// A worker's final report and its actors' final snapshots.
     Final(u32, FinalReport, Vec<Vec<u8>>),
+    /// A worker's actors are frozen at the end of a segment.
+    SegmentDone(u32, SegmentDone),
+    /// A worker sent an actor that leaves it.
+    Migrant(u32, Migrant),
+    /// A worker set up the next segment of an epoch.
+    Installed(u32, u64),
     /// A worker reported a failure.
     Failed(u32, Failure),
     /// A worker's connection failed or went silent.
@@ -65,6 +71,10 @@ pub(crate) enum CoordCmd {
     Start,
     /// Steps below this may start.
     Horizon(u64),
+    /// Send a message to every worker (an epoch table).
+    Broadcast(ToWorker),
+    /// Send a message to one worker (a migrant).
+    Relay(u32, ToWorker),
     /// Tell every worker to stop with `reason`, close everything, then signal `done`.
     Stop {
         /// Why the run stopped.
@@ -92,6 +102,8 @@ pub(crate) struct Plan {
     pub(crate) steps: std::ops::Range<u64>,
     /// Initial horizon.
     pub(crate) horizon: u64,
+    /// Steps per segment (0: one segment).
+    pub(crate) segment: u64,
 }
 
 /// How the hub admits and watches workers.
@@ -225,6 +237,12 @@ pub(crate) fn spawn_hub(
                 cmd = cmds.recv() => match cmd {
                     Some(CoordCmd::Start) => broadcast(&members, &ToWorker::Start),
                     Some(CoordCmd::Horizon(h)) => broadcast(&members, &ToWorker::Horizon(h)),
+                    Some(CoordCmd::Broadcast(message)) => broadcast(&members, &message),
+                    Some(CoordCmd::Relay(worker, message)) => {
+                        if let Some(member) = members.get(worker as usize) {
+                            let _ = member.tx.send(message);
+                        }
+                    }
                     Some(CoordCmd::Begin(_)) => {}
                     Some(CoordCmd::Stop { reason, done }) => {
                         finishing.store(true, Ordering::SeqCst);
@@ -313,6 +331,7 @@ fn hand_out(members: &[Member], plan: Plan) {
             table: plan.table.clone(),
             listen: listen.clone(),
             actors: actors.len() as u32,
+            segment: plan.segment,
         };
         let _ = member.tx.send(ToWorker::Assign(assignment));
         let _ = member.tx.send(ToWorker::Job(plan.job.clone()));
@@ -397,6 +416,9 @@ async fn worker_reader(
             ToCoordinator::Ready => CoordEvent::Ready(worker),
             ToCoordinator::Steps(report) => CoordEvent::Steps(worker, report),
             ToCoordinator::Failed(failure) => CoordEvent::Failed(worker, failure),
+            ToCoordinator::SegmentDone(done) => CoordEvent::SegmentDone(worker, done),
+            ToCoordinator::Migrant(migrant) => CoordEvent::Migrant(worker, migrant),
+            ToCoordinator::Installed(epoch) => CoordEvent::Installed(worker, epoch),
             ToCoordinator::Final(report) if last.is_none() => {
                 if report.actors > 0 {
                     last = Some((report, Vec::new()));
@@ -436,6 +458,9 @@ fn kind_of(message: &ToCoordinator) -> &'static str {
         ToCoordinator::Steps(_) => "Steps",
         ToCoordinator::Final(_) => "Final",
         ToCoordinator::Actor(_) => "Actor",
+        ToCoordinator::SegmentDone(_) => "SegmentDone",
+        ToCoordinator::Migrant(_) => "Migrant",
+        ToCoordinator::Installed(_) => "Installed",
         ToCoordinator::Failed(_) => "Failed",
         ToCoordinator::Heartbeat => "Heartbeat",
     }

@@ -7,6 +7,11 @@
 //! the reducer for each step in order once every actor completed it, and unpacks the final
 //! states at the end. It carries no halo traffic.
 //!
+//! A run cut into segments ([`CoordinatorConfig::segment`]) also drives each segment
+//! boundary (see `epochs`): it gathers the workers' loads, asks the rebalance callback for
+//! the next placement, sends the new epoch's table, relays the migrants and starts the next
+//! segment once every worker installed it.
+//!
 //! Failures: the first failure event (a worker's report, a lost or silent worker, malformed
 //! data, the reducer's error) opens a short grace period in which other reports of the same
 //! incident are gathered; the most telling one wins (an actor's error, lowest `(step, id)`
@@ -26,9 +31,10 @@ use crate::exec::{Topology, DEFAULT_REDUCER_LAG};
 use crate::net::{CaCertificate, NodeCredential};
 
 use super::coord_shell::{spawn_hub, CoordCmd, CoordEvent, HubConfig, Plan};
+use super::epochs::{CoordFault, Epochs, Rebalance};
 use super::error::DistError;
 use super::progress::Progress;
-use super::protocol::Failure;
+use super::protocol::{Failure, ToWorker, UNASSIGNED_NODE};
 use super::shell::{runtime, LINGER};
 use super::stats::{DistOutcome, DistStats, WorkerStats};
 use super::wire::WireMessage;
@@ -37,7 +43,6 @@ use super::wire::WireMessage;
 pub const FAILURE_GRACE: Duration = Duration::from_millis(300);
 
 /// How a coordinator runs a distributed run.
-#[derive(Debug, Clone)]
 pub struct CoordinatorConfig {
     /// Where workers join (port 0 picks a free port; see [`Coordinator::local_addr`]).
     pub listen: SocketAddr,
@@ -60,6 +65,28 @@ pub struct CoordinatorConfig {
     /// Silence after which a worker (or, on a worker, the coordinator) is presumed lost;
     /// heartbeats go every quarter of it.
     pub failure_timeout: Duration,
+    /// Steps per segment: the run is cut into segments of this many steps (the last one
+    /// possibly shorter), at whose boundaries actors may migrate. 0: one segment.
+    pub segment: u64,
+    /// Picks the placement of the next segment at each boundary, from the segment's
+    /// measured loads; `None` keeps the placement.
+    pub rebalance: Option<Rebalance>,
+}
+
+impl std::fmt::Debug for CoordinatorConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CoordinatorConfig")
+            .field("listen", &self.listen)
+            .field("workers", &self.workers)
+            .field("placement", &self.placement)
+            .field("steps", &self.steps)
+            .field("job_bytes", &self.job.len())
+            .field("join_timeout", &self.join_timeout)
+            .field("failure_timeout", &self.failure_timeout)
+            .field("segment", &self.segment)
+            .field("rebalance", &self.rebalance.is_some())
+            .finish_non_exhaustive()
+    }
 }
 
 /// A bound coordinator, ready to [`run`](Coordinator::run).
@@ -70,6 +97,7 @@ pub struct Coordinator {
     events: Receiver<CoordEvent>,
     cfg: CoordinatorConfig,
     began: Instant,
+    faults: Vec<CoordFault>,
 }
 
 impl std::fmt::Debug for Coordinator {
@@ -134,12 +162,19 @@ impl Coordinator {
             events,
             cfg,
             began: Instant::now(),
+            faults: Vec::new(),
         })
     }
 
     /// The address workers join at.
     pub fn local_addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// Arms a misbehaviour to inject during [`Coordinator::run`] (tests of the workers'
+    /// checks of the migration protocol).
+    pub fn inject_fault(&mut self, fault: CoordFault) {
+        self.faults.push(fault);
     }
 
     /// Runs `actors` on the workers as [`run_coordinator`] describes.
@@ -180,10 +215,8 @@ impl Coordinator {
             .zip(placement.iter().copied())
             .collect();
         let mut packed = vec![Vec::new(); workers];
-        let mut counts = vec![0usize; workers];
         for (actor, &w) in actors.iter().zip(&placement) {
             packed[w as usize].push(crate::pack(actor)?);
-            counts[w as usize] += 1;
         }
         let total = actors.len();
         drop(actors);
@@ -195,9 +228,12 @@ impl Coordinator {
             table: table.clone(),
             steps: steps.clone(),
             horizon: steps.start.saturating_add(lag),
+            segment: self.cfg.segment,
         };
         self.command(CoordCmd::Begin(plan))?;
 
+        let mut epochs = Epochs::new(table, workers, steps.clone(), self.cfg.segment);
+        let mut rebalance = self.cfg.rebalance.take();
         let mut progress: Progress<A::Report> = Progress::new(steps.clone(), total, lag + 2);
         let mut next = vec![steps.start; workers];
         let mut ready = vec![false; workers];
@@ -218,10 +254,6 @@ impl Coordinator {
                 }
             }
         }
-        let owner = |id: ActorId| {
-            let k = table.binary_search_by_key(&id, |(a, _)| *a).ok()?;
-            Some(table[k].1)
-        };
         let protocol = |w: u32, detail: String| DistError::Protocol {
             peer: format!("worker {w}"),
             detail,
@@ -246,14 +278,16 @@ impl Coordinator {
                 }
                 CoordEvent::Steps(w, report) => {
                     let k = w as usize;
-                    if report.step != next[k] || counts[k] == 0 {
+                    let count = epochs.count(w);
+                    let in_segment = epochs.is_running() && report.step < epochs.current().end;
+                    if report.step != next[k] || count == 0 || !in_segment {
                         let detail = format!("reported step {} out of turn", report.step);
                         break self.candidate(protocol(w, detail), 0);
                     }
                     let mut reports = Vec::with_capacity(report.reports.len());
                     let mut bad = None;
                     for (id, bytes) in &report.reports {
-                        if owner(*id) != Some(w) {
+                        if epochs.owner(*id) != Some(w) {
                             bad = Some(format!("report of actor {id}, which it does not run"));
                             break;
                         }
@@ -267,7 +301,7 @@ impl Coordinator {
                     }
                     let handled = match bad {
                         Some(detail) => Err(detail),
-                        None => progress.handle_completed(report.step, counts[k], reports),
+                        None => progress.handle_completed(report.step, count, reports),
                     };
                     if let Err(detail) = handled {
                         break self.candidate(protocol(w, detail), 0);
@@ -297,17 +331,74 @@ impl Coordinator {
                         self.command(CoordCmd::Horizon(horizon))?;
                     }
                 }
+                CoordEvent::SegmentDone(w, done) => {
+                    let k = w as usize;
+                    if next[k] < done.end && epochs.count(w) > 0 {
+                        let detail = format!("segment done at {} after step {}", done.end, next[k]);
+                        break self.candidate(protocol(w, detail), 0);
+                    }
+                    let loads = match epochs.segment_done(w, done) {
+                        Err(detail) => break self.candidate(protocol(w, detail), 0),
+                        Ok(None) => continue,
+                        Ok(Some(loads)) => loads,
+                    };
+                    let placement = rebalance.as_mut().and_then(|choose| choose(&loads));
+                    let mut table = match epochs.next_epoch(placement) {
+                        Ok(table) => table,
+                        Err(detail) => break self.candidate(DistError::Config(detail), 0),
+                    };
+                    next.iter_mut().for_each(|n| *n = loads.steps.end);
+                    tracing::info!(
+                        epoch = table.epoch,
+                        at = table.at,
+                        migrations = epochs.migrations(),
+                        "new epoch"
+                    );
+                    for fault in self.faults.iter().filter(|f| f.at() == table.at) {
+                        match fault {
+                            CoordFault::StaleEpoch { .. } => table.epoch -= 1,
+                            CoordFault::FutureEpoch { .. } => table.epoch += 1,
+                            CoordFault::MisrouteMigrant { .. } => {}
+                        }
+                    }
+                    self.command(CoordCmd::Broadcast(ToWorker::Epoch(table)))?;
+                }
+                CoordEvent::Migrant(w, migrant) => {
+                    let to = match epochs.migrant(w, &migrant) {
+                        Ok(to) => to,
+                        Err(detail) => break self.candidate(protocol(w, detail), 0),
+                    };
+                    let at = epochs.current().end;
+                    let misroute = CoordFault::MisrouteMigrant { at };
+                    if let Some(k) = self.faults.iter().position(|f| *f == misroute) {
+                        self.faults.remove(k);
+                        let copy = ToWorker::Migrant(migrant.clone());
+                        self.command(CoordCmd::Relay(w, copy))?;
+                    }
+                    self.command(CoordCmd::Relay(to, ToWorker::Migrant(migrant)))?;
+                }
+                CoordEvent::Installed(w, epoch) => match epochs.installed(w, epoch) {
+                    Err(detail) => break self.candidate(protocol(w, detail), 0),
+                    Ok(false) => {}
+                    Ok(true) => {
+                        let segment = epochs.current();
+                        tracing::debug!(epoch, ?segment, "every worker installed: starting");
+                        self.command(CoordCmd::Start)?;
+                    }
+                },
                 CoordEvent::Final(w, report, bytes) => {
                     let k = w as usize;
-                    let complete = next[k] >= steps.end || counts[k] == 0;
-                    if !complete || bytes.len() != counts[k] || finals[k].is_some() {
+                    let count = epochs.count(w);
+                    let last = epochs.is_running() && epochs.current().end >= steps.end;
+                    let complete = last && (next[k] >= steps.end || count == 0);
+                    if !complete || bytes.len() != count || finals[k].is_some() {
                         let detail = format!("final report with {} actors", bytes.len());
                         break self.candidate(protocol(w, detail), 0);
                     }
                     let mut unpacked = Vec::with_capacity(bytes.len());
                     for b in &bytes {
                         match crate::unpack::<A>(b) {
-                            Ok(a) if owner(a.id()) == Some(w) => unpacked.push(a),
+                            Ok(a) if epochs.owner(a.id()) == Some(w) => unpacked.push(a),
                             Ok(a) => {
                                 let detail =
                                     format!("final state of actor {}, not its own", a.id());
@@ -321,7 +412,8 @@ impl Coordinator {
                     }
                     finals[k] = Some((report.stats, unpacked));
                     if finals.iter().all(Option::is_some) {
-                        return self.finish(finals, steps, stepping);
+                        let moved = (epochs.epoch(), epochs.migrations());
+                        return self.finish(finals, steps, stepping, moved);
                     }
                 }
                 other => match self.classify(other, progress.base(), 0) {
@@ -391,13 +483,14 @@ impl Coordinator {
                         message,
                     },
                 },
-                Failure::Protocol { peer, detail } => self.candidate(
-                    DistError::Protocol {
-                        peer: format!("worker {peer}"),
-                        detail,
-                    },
-                    order,
-                ),
+                Failure::Protocol { peer, detail } => {
+                    let peer = if peer == UNASSIGNED_NODE {
+                        "the coordinator".to_string()
+                    } else {
+                        format!("worker {peer}")
+                    };
+                    self.candidate(DistError::Protocol { peer, detail }, order)
+                }
                 Failure::Internal { detail } => {
                     self.candidate(DistError::Worker { worker: w, detail }, order)
                 }
@@ -454,6 +547,7 @@ impl Coordinator {
         finals: Vec<Option<(WorkerStats, Vec<A>)>>,
         steps: Range<u64>,
         stepping: Duration,
+        (epochs, migrations): (u64, u64),
     ) -> Result<DistOutcome<A>, DistError> {
         let (done, finished) = mpsc::channel();
         if self.command(CoordCmd::Finish { done }).is_ok() {
@@ -478,6 +572,8 @@ impl Coordinator {
             steps: span,
             workers,
             halo_bytes,
+            epochs,
+            migrations,
         };
         Ok(DistOutcome { actors, stats })
     }

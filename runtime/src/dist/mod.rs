@@ -11,6 +11,14 @@
 //! a pure function of the actor's state and its id-sorted inbox, messages cross the network
 //! through [`WireMessage`] without loss, and reports are reduced in id order.
 //!
+//! Migration: a run may be cut into segments (`CoordinatorConfig::segment`). At each
+//! boundary every actor is frozen with its complete inbox for the next step, the
+//! coordinator picks the next placement through a pluggable callback ([`Rebalance`], given
+//! the segment's [`SegmentLoads`]), moves the location table to a new epoch, and relays the
+//! actors that change workers; the next segment starts once every worker installed it. Since
+//! a frozen actor carries its inbox and resumes exactly where it stopped, the results stay
+//! bit for bit those of a local run (see [`protocol`] for the flow).
+//!
 //! Why two phases on the worker: the job (for grainflow, the scene) decides the concrete
 //! actor type (the contact law is a type parameter of the block), so [`connect_worker`]
 //! returns the job and the caller then picks `run::<A>()`.
@@ -20,8 +28,8 @@
 //! - [`protocol`]: the coordinator–worker messages and how they become frames;
 //! - `progress`: sans-IO step bookkeeping shared by both ends;
 //! - `coordinator`, `coord_shell`: the coordinator's driver and network shell;
-//! - `worker`, `worker_shell`, `halo`: the worker's driver, network shell and halo
-//!   batching/delivery;
+//! - `worker`, `worker_shell`, `halo`, `segment`: the worker's driver, network shell, halo
+//!   batching/delivery, and segments with their boundaries (freezing, migrants);
 //! - `shell`: what both shells share (runtime, heartbeats, closing);
 //! - `error`, `stats`: [`DistError`], [`DistOutcome`] and [`DistStats`].
 //!
@@ -36,10 +44,12 @@
 
 mod coord_shell;
 mod coordinator;
+mod epochs;
 mod error;
 mod halo;
 mod progress;
 pub mod protocol;
+mod segment;
 mod shell;
 mod stats;
 pub mod wire;
@@ -47,6 +57,7 @@ mod worker;
 mod worker_shell;
 
 pub use coordinator::{run_coordinator, Coordinator, CoordinatorConfig, FAILURE_GRACE};
+pub use epochs::{ActorLoad, CoordFault, Rebalance, SegmentLoads};
 pub use error::DistError;
 pub use stats::{DistOutcome, DistStats, WorkerStats};
 pub use wire::{WireError, WireMessage};

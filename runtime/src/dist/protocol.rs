@@ -24,6 +24,33 @@
 //!                          <-    Finish                (once every worker sent Final)
 //! ```
 //!
+//! A run cut into segments (`Assignment::segment` steps each, the last one possibly
+//! shorter) repeats the middle part at every segment boundary `at` but the last, where
+//! actors may migrate between workers:
+//!
+//! ```text
+//! worker                         coordinator
+//!   Steps(..) … up to step at-1 ->
+//!   SegmentDone(at, loads)  ->    (its actors frozen at `at`, each with its complete
+//!                                  inbox for `at`: halos for `at` crossed as usual)
+//!                          <-    Epoch(e, at, table)   (once every worker is done: the
+//!                                  rebalance callback picked the new table)
+//!   Migrant(e, a, ..) × out ->    (each actor that leaves it, with its inbox)
+//!                          <-    Migrant(e, a, ..) × in (relayed from their old workers)
+//!   Installed(e)            ->    (all its migrants in, next segment set up, new peers
+//!                                  registered)
+//!                          <-    Start                 (once every worker installed)
+//! ```
+//!
+//! Epochs count from 0 (the initial placement) and grow by one per boundary; a worker
+//! takes only the epoch after its own at the step it froze at, and only the migrants the
+//! old and new tables send it; the coordinator relays only migrants of the current epoch
+//! that leave their sender for another worker. Anything else is a protocol error. Since
+//! no worker starts the next segment before every worker installed it, no halo of the new
+//! epoch reaches a worker still in the old one; and since every actor froze with its
+//! complete inbox, no halo of the old epoch is still in flight. The coordinator relays
+//! migrants but still carries no halo traffic.
+//!
 //! Either side sends `Heartbeat` every `heartbeat` of silence; a side that hears nothing for
 //! `failure_timeout` declares the other lost. A worker that fails sends `Failed`; the
 //! coordinator stops the others with `Stop`.
@@ -60,6 +87,45 @@ pub struct Assignment {
     pub listen: Vec<SocketAddr>,
     /// How many `Actor` messages follow the job.
     pub actors: u32,
+    /// Steps per segment (0: the run is one segment, no migration).
+    pub segment: u64,
+}
+
+/// A worker's actors all reached the end of a segment and are frozen there.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentDone {
+    /// The segment's end step (where its actors are frozen).
+    pub end: u64,
+    /// Compute time of each of its actors over the segment, by ascending id.
+    pub actor_compute: Vec<(ActorId, Duration)>,
+}
+
+/// A new location table, from a segment boundary on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochTable {
+    /// The table's version: the previous one plus one.
+    pub epoch: u64,
+    /// The step the actors are frozen at (the boundary).
+    pub at: u64,
+    /// Every actor of the run and the worker that runs it from `at`, by ascending id.
+    pub table: Vec<(ActorId, u32)>,
+}
+
+/// A frozen actor moving to another worker at an epoch change.
+///
+/// The state is packed with [`crate::pack`]; the inbox uses the halo payload layout of
+/// [`super::wire`] (step `at`, one entry per neighbour, `to` the actor), since actor
+/// messages cross the network through [`super::WireMessage`], not serde.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Migrant {
+    /// The epoch it moves in.
+    pub epoch: u64,
+    /// The actor's id.
+    pub actor: ActorId,
+    /// Its packed state.
+    pub state: Vec<u8>,
+    /// Its inbox for the boundary step, as a halo payload.
+    pub inbox: Vec<u8>,
 }
 
 /// One step completed by every actor of a worker.
@@ -94,7 +160,7 @@ pub enum Failure {
     },
     /// A peer worker sent it malformed or out-of-protocol data.
     Protocol {
-        /// The offending peer.
+        /// The offending peer ([`UNASSIGNED_NODE`]: the coordinator).
         peer: u32,
         /// What was wrong.
         detail: String,
@@ -135,6 +201,10 @@ pub enum ToWorker {
     Start,
     /// Steps below this may start (the reducer has caught up).
     Horizon(u64),
+    /// The location table of the next segment (bulk).
+    Epoch(EpochTable),
+    /// An actor that comes to this worker, relayed from its old one (bulk).
+    Migrant(Migrant),
     /// The run failed elsewhere: stop, send nothing more.
     Stop {
         /// Why the run stopped.
@@ -163,6 +233,12 @@ pub enum ToCoordinator {
     Final(FinalReport),
     /// One final actor snapshot, packed (bulk).
     Actor(Vec<u8>),
+    /// Its actors are frozen at the end of a segment (bulk).
+    SegmentDone(SegmentDone),
+    /// An actor that leaves it at the current epoch change (bulk).
+    Migrant(Migrant),
+    /// Its migrants arrived and the next segment is set up, for this epoch.
+    Installed(u64),
     /// It failed and stops.
     Failed(Failure),
     /// Still here.
@@ -195,13 +271,23 @@ trait Bulky {
 
 impl Bulky for ToWorker {
     fn is_bulk(&self) -> bool {
-        matches!(self, Self::Assign(_) | Self::Job(_) | Self::Actor(_))
+        matches!(
+            self,
+            Self::Assign(_) | Self::Job(_) | Self::Actor(_) | Self::Epoch(_) | Self::Migrant(_)
+        )
     }
 }
 
 impl Bulky for ToCoordinator {
     fn is_bulk(&self) -> bool {
-        matches!(self, Self::Steps(_) | Self::Final(_) | Self::Actor(_))
+        matches!(
+            self,
+            Self::Steps(_)
+                | Self::Final(_)
+                | Self::Actor(_)
+                | Self::SegmentDone(_)
+                | Self::Migrant(_)
+        )
     }
 }
 
@@ -276,6 +362,7 @@ mod tests {
             table: vec![(1, 0), (4, 1)],
             listen: vec!["127.0.0.1:4000".parse().unwrap(); 2],
             actors: 1,
+            segment: 7,
         });
         let (kind, bytes) = encode_to_worker(&assign).unwrap();
         assert_eq!(kind, FrameKind::Snapshot);
@@ -292,6 +379,19 @@ mod tests {
         });
         let encoded = frame(encode_to_coordinator(&failed).unwrap());
         assert_eq!(decode_to_coordinator(&encoded).unwrap(), failed);
+        let migrant = Migrant {
+            epoch: 3,
+            actor: 7,
+            state: vec![1, 2],
+            inbox: vec![3],
+        };
+        let (kind, bytes) =
+            encode_to_coordinator(&ToCoordinator::Migrant(migrant.clone())).unwrap();
+        assert_eq!(kind, FrameKind::Snapshot);
+        let back = decode_to_coordinator(&frame((kind, bytes))).unwrap();
+        assert_eq!(back, ToCoordinator::Migrant(migrant));
+        let (kind, _) = encode_to_coordinator(&ToCoordinator::Installed(3)).unwrap();
+        assert_eq!(kind, FrameKind::Control);
     }
 
     #[test]

@@ -25,7 +25,8 @@ pub struct WorkerStats {
     /// Halo payload bytes it sent, per step of the run (index 0: the run's first step),
     /// counting the messages that step consumes.
     pub halo_bytes: Vec<u64>,
-    /// Compute time of each of its actors, by ascending id.
+    /// Compute time of each actor it ran, by ascending id, summed over the segments it ran
+    /// it in.
     pub actor_compute: Vec<(ActorId, Duration)>,
 }
 
@@ -44,6 +45,10 @@ pub struct DistStats {
     /// Halo payload bytes sent between workers per step (index 0: the run's first step),
     /// summed over workers.
     pub halo_bytes: Vec<u64>,
+    /// Epoch changes (segment boundaries) of the run.
+    pub epochs: u64,
+    /// Actor migrations (an actor moving to another worker at an epoch change).
+    pub migrations: u64,
 }
 
 /// The result of a complete distributed run.

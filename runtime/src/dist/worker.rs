@@ -7,12 +7,15 @@
 //!
 //! On the calling thread of [`Worker::run`] (the *driver*): unpacking, setting up the
 //! scheduler (the same one [`crate::exec::LocalExecutor`] uses, with remote neighbours),
-//! gathering step completions into one report per step, and packing the final states.
-//! Co-located neighbours exchange messages in memory (moved, never serialised); messages to
+//! gathering step completions into one report per step, and packing the final states. A run
+//! cut into segments repeats the setting up and running per segment, with the boundary in
+//! between (freezing, migrants, the next epoch: see `segment`). Co-located neighbours exchange messages in memory (moved, never serialised); messages to
 //! actors on other workers are batched per peer and step (see `halo`). The network thread
 //! (see `worker_shell`) never runs actor code.
 
+use std::collections::BTreeMap;
 use std::net::SocketAddr;
+use std::ops::Range;
 use std::sync::mpsc::{self, Receiver};
 use std::sync::Arc;
 use std::time::Duration;
@@ -21,15 +24,14 @@ use serde::Serialize;
 use tokio::sync::mpsc::UnboundedSender;
 
 use crate::actor::{Actor, ActorId};
-use crate::exec::{
-    run_pool, Completion, Event, ExecError, Link, Shared, Topology, DEFAULT_REDUCER_LAG,
-};
+use crate::exec::{run_pool, Completion, Event, ExecError, Shared, DEFAULT_REDUCER_LAG};
 use crate::net::{CaCertificate, NodeCredential};
 
 use super::error::DistError;
-use super::halo::{Batcher, Inbound, PeerOut, HALO_QUEUE};
+use super::halo::Batcher;
 use super::progress::Progress;
 use super::protocol::{Assignment, Failure, FinalReport, StepReport, ToCoordinator};
+use super::segment::{build_segment, segment_end, RunState};
 use super::shell::{runtime, LINGER};
 use super::stats::WorkerStats;
 use super::wire::WireMessage;
@@ -91,12 +93,58 @@ impl Fault {
 pub struct Worker {
     runtime: Option<tokio::runtime::Runtime>,
     threads: usize,
-    assignment: Assignment,
-    events: Receiver<NetEvent>,
+    pub(super) assignment: Assignment,
+    pub(super) events: Receiver<NetEvent>,
     ctl: UnboundedSender<ToCoordinator>,
     cmds: UnboundedSender<ShellCmd>,
-    net: Arc<WorkerNet>,
+    pub(super) net: Arc<WorkerNet>,
     faults: Vec<Fault>,
+}
+
+/// A worker's figures, summed over the segments of its run.
+struct Totals {
+    compute: Duration,
+    idle: Duration,
+    threads: usize,
+    batching: Duration,
+    /// Halo bytes per step of the run.
+    halo_bytes: Vec<u64>,
+    /// Compute time of every actor it ran, over the segments it ran it.
+    actor_compute: BTreeMap<ActorId, Duration>,
+    first: u64,
+}
+
+impl Totals {
+    fn new(a: &Assignment) -> Self {
+        let span = a.steps.end.saturating_sub(a.steps.start);
+        Self {
+            compute: Duration::ZERO,
+            idle: Duration::ZERO,
+            threads: 0,
+            batching: Duration::ZERO,
+            halo_bytes: vec![0; usize::try_from(span).unwrap_or(0)],
+            actor_compute: BTreeMap::new(),
+            first: a.steps.start,
+        }
+    }
+
+    /// Adds the halo bytes and batching time of a segment starting at `first`.
+    fn add_halo_bytes<M>(&mut self, first: u64, batcher: &Batcher<M>) {
+        let (bytes, batching) = batcher.totals();
+        self.batching += batching;
+        let offset = usize::try_from(first - self.first).unwrap_or(usize::MAX);
+        for (k, b) in bytes.into_iter().enumerate() {
+            if let Some(total) = self.halo_bytes.get_mut(offset.saturating_add(k)) {
+                *total += b;
+            }
+        }
+    }
+
+    fn add_compute(&mut self, times: Vec<(ActorId, Duration)>) {
+        for (id, t) in times {
+            *self.actor_compute.entry(id).or_default() += t;
+        }
+    }
 }
 
 impl std::fmt::Debug for Worker {
@@ -151,6 +199,7 @@ pub fn connect_worker(cfg: WorkerConfig) -> Result<(Worker, Vec<u8>), DistError>
             table: Vec::new(),
             listen: Vec::new(),
             actors: 0,
+            segment: 0,
         },
         events,
         ctl,
@@ -222,7 +271,9 @@ impl Worker {
                 step: *step,
                 message: message.clone(),
             },
-            DistError::Topology(detail) | DistError::Config(detail) => Failure::Internal {
+            DistError::Topology(detail)
+            | DistError::Config(detail)
+            | DistError::Worker { detail, .. } => Failure::Internal {
                 detail: detail.clone(),
             },
             DistError::Snapshot(e) => Failure::Internal {
@@ -240,7 +291,7 @@ impl Worker {
         true
     }
 
-    fn next_event(&self) -> Result<NetEvent, DistError> {
+    pub(crate) fn next_event(&self) -> Result<NetEvent, DistError> {
         match self.events.recv() {
             Ok(NetEvent::Failed(err)) => Err(err),
             Ok(event) => Ok(event),
@@ -289,71 +340,82 @@ impl Worker {
             }
         }
         actors.sort_by_key(Actor::id);
-        let table = &a.table;
-        let locate = |id: ActorId| {
-            let k = table.binary_search_by_key(&id, |(a, _)| *a).ok()?;
-            Some(table[k].1)
-        };
-        let topo = Topology::partial(&actors, a.node, locate).map_err(DistError::Topology)?;
-        let count = topo.len();
-        // Per peer: neighbour pairs (messages per frame) and local actors that contribute.
-        let mut pairs: std::collections::BTreeMap<u32, (usize, usize)> = Default::default();
-        // An empty run exchanges nothing: no peer links then.
-        let linked = if a.steps.is_empty() { 0 } else { count };
-        for i in 0..linked {
-            let mut seen = Vec::new();
-            for link in topo.links(i) {
-                if let Link::Remote { node } = *link {
-                    let entry = pairs.entry(node).or_default();
-                    entry.0 += 1;
-                    if !seen.contains(&node) {
-                        seen.push(node);
-                        entry.1 += 1;
-                    }
+        let mut run = RunState::new(&a);
+        let mut totals = Totals::new(&a);
+        let mut inboxes = None;
+        let mut first = a.steps.start;
+        loop {
+            let end = segment_end(first, a.segment, a.steps.end);
+            let last = end >= a.steps.end;
+            let horizon = self.net.horizon().max(a.horizon);
+            let seg = build_segment(a.node, actors, inboxes, first..end, horizon, last, &mut run)?;
+            let report = if first == a.steps.start {
+                ToCoordinator::Ready
+            } else {
+                ToCoordinator::Installed(run.epoch)
+            };
+            let install = ShellCmd::Install {
+                sink: seg.sink.clone(),
+                peers: seg.new_peers,
+                report,
+            };
+            self.cmds
+                .send(install)
+                .map_err(|_| DistError::Shell("the network thread stopped".into()))?;
+            match self.next_event()? {
+                NetEvent::Start => {}
+                other if first == a.steps.start => return Err(self.unexpected(&other, "the start")),
+                other => {
+                    let detail = format!("sent {other:?} where the start at {first} was due");
+                    return Err(self.coordinator_error(detail));
                 }
             }
+            self.run_segment::<A>(
+                &seg.shared,
+                &seg.batcher,
+                seg.count,
+                first..end,
+                &mut totals,
+            )?;
+            totals.add_halo_bytes(first, &seg.batcher);
+            drop(seg.batcher);
+            if last {
+                let (done, actor_compute) = seg.shared.finish().map_err(exec_error)?;
+                totals.add_compute(actor_compute);
+                // The peers' frame queues close: nothing more goes to them.
+                drop(run.links);
+                return self.finish_run(&a, done, totals);
+            }
+            let frozen = self.freeze_segment(&seg.shared, end)?;
+            let (next, next_inboxes) = self.migrate(frozen, end, &mut run)?;
+            (actors, inboxes, first) = (next, Some(next_inboxes), end);
         }
-        let mut outs = Vec::new();
-        let mut queues = Vec::new();
-        for (&node, &(_, contributors)) in &pairs {
-            let (frames, queue) = tokio::sync::mpsc::channel(HALO_QUEUE);
-            outs.push(PeerOut {
-                node,
-                contributors,
-                frames,
-            });
-            queues.push((node, queue));
-        }
-        let steps = a.steps.clone();
-        let span = steps.end.saturating_sub(steps.start);
-        let batcher = Batcher::<A::Message>::new(steps.start, span, outs);
-        let shared = Arc::new(Shared::new(actors, topo, steps.clone(), a.horizon));
-        let expected = pairs.iter().map(|(&n, &(p, _))| (n, p)).collect();
-        let sink = Arc::new(Inbound {
-            shared: shared.clone(),
-            expected,
-        });
-        let install = ShellCmd::Install {
-            sink,
-            peers: queues,
-        };
-        self.cmds
-            .send(install)
-            .map_err(|_| DistError::Shell("the network thread stopped".into()))?;
-        match self.next_event()? {
-            NetEvent::Start => {}
-            other => return Err(self.unexpected(&other, "the start")),
-        }
+    }
 
+    /// Runs one segment's steps on the compute pool, reporting each step.
+    fn run_segment<A>(
+        &self,
+        shared: &Arc<Shared<A>>,
+        batcher: &Batcher<A::Message>,
+        count: usize,
+        steps: Range<u64>,
+        totals: &mut Totals,
+    ) -> Result<(), DistError>
+    where
+        A: Actor,
+        A::Message: WireMessage,
+        A::Report: Serialize,
+    {
         let threads = self.threads.min(count).max(1);
         let mut progress = Progress::new(steps.clone(), count, DEFAULT_REDUCER_LAG + 2);
-        let (mut used, mut totals) = (0, Default::default());
         if count > 0 && !steps.is_empty() {
-            let driven = run_pool(&shared, threads, &batcher, |events| {
-                self.drive_steps::<A>(events, &mut progress, &batcher)
+            let driven = run_pool(shared, threads, batcher, |events| {
+                self.drive_steps::<A>(events, &mut progress, batcher)
             });
             let (reported, t, n) = driven;
-            (totals, used) = (t, n);
+            totals.compute += t.compute;
+            totals.idle += t.idle;
+            totals.threads = totals.threads.max(n);
             if let Err(err) = reported {
                 shared.halt();
                 return Err(err);
@@ -371,20 +433,27 @@ impl Worker {
                 .err()
                 .unwrap_or_else(|| DistError::Shell("compute stopped without a failure".into())));
         }
-        let (actors, actor_compute) = shared.finish().map_err(exec_error)?;
-        let (halo_bytes, batching) = batcher.totals();
-        drop(batcher);
-        let network = batching
+        Ok(())
+    }
+
+    /// Ends the run on this worker: the final report and states, then waits for `Finish`.
+    fn finish_run<A: Actor>(
+        &mut self,
+        a: &Assignment,
+        actors: Vec<A>,
+        totals: Totals,
+    ) -> Result<(), DistError> {
+        let network = totals.batching
             + Duration::from_nanos(self.net.nanos.load(std::sync::atomic::Ordering::Relaxed));
         let stats = WorkerStats {
             worker: a.node,
             actors: actors.len(),
-            threads: used,
+            threads: totals.threads,
             compute: totals.compute,
             idle: totals.idle,
             network,
-            halo_bytes,
-            actor_compute,
+            halo_bytes: totals.halo_bytes,
+            actor_compute: totals.actor_compute.into_iter().collect(),
         };
         let report = FinalReport {
             actors: actors.len() as u32,
@@ -400,7 +469,7 @@ impl Worker {
         }
     }
 
-    fn send(&self, message: ToCoordinator) -> Result<(), DistError> {
+    pub(crate) fn send(&self, message: ToCoordinator) -> Result<(), DistError> {
         self.ctl
             .send(message)
             .map_err(|_| DistError::Shell("the network thread stopped".into()))
@@ -468,7 +537,7 @@ impl Drop for Worker {
 }
 
 /// An executor error of the worker's actors, as a distributed error.
-fn exec_error<E: std::error::Error>(err: ExecError<E>) -> DistError {
+pub(crate) fn exec_error<E: std::error::Error>(err: ExecError<E>) -> DistError {
     let (actor, step, message) = match err {
         ExecError::Actor {
             actor,

@@ -2,14 +2,18 @@
 //!
 //! Runs on the worker's network thread. Tasks:
 //! - the coordinator's control stream: a writer (messages from the driver, heartbeats) and a
-//!   reader that hands the job and actors to the driver, applies horizons, dials the
-//!   higher-id peers on `Start`, and declares the coordinator lost after `failure_timeout`
-//!   of silence;
+//!   reader that hands the job, actors, epochs and migrants to the driver, applies
+//!   horizons, dials the higher-id peers it was not linked to yet on each `Start`, and
+//!   declares the coordinator lost after `failure_timeout` of silence;
 //! - an accept loop for the lower-id peers, which connect to this worker (one QUIC
 //!   connection per worker pair, mutual TLS, handshake with the scene hash and their id);
 //! - per peer, a writer that sends the batcher's frames (awaiting flow control) and a
 //!   reader that hands halo frames to the scheduler; malformed input closes that connection
 //!   and fails the run, it never panics.
+//!
+//! The halo sink (the current segment's scheduler) is swapped by the driver at each segment
+//! boundary; connections to peers stay up for the whole run, and new ones are made when a
+//! new placement links this worker to a peer for the first time.
 //!
 //! Any failure goes through [`WorkerNet::fail`]: the first one halts compute, is reported to
 //! the coordinator when this worker is the one that noticed it, and wakes the driver.
@@ -17,7 +21,7 @@
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc, Mutex, OnceLock, PoisonError};
+use std::sync::{mpsc, Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use tokio::sync::mpsc::{Receiver, UnboundedSender};
@@ -28,7 +32,9 @@ use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream};
 
 use super::error::DistError;
 use super::halo::HaloSink;
-use super::protocol::{decode_to_worker, Assignment, Failure, ToCoordinator, ToWorker};
+use super::protocol::{
+    decode_to_worker, Assignment, EpochTable, Failure, Migrant, ToCoordinator, ToWorker,
+};
 use super::shell::{closed_orderly, describe, Closer};
 use super::wire::parse_halo;
 
@@ -41,8 +47,12 @@ pub(crate) enum NetEvent {
     Job(Vec<u8>),
     /// One packed actor.
     Actor(Vec<u8>),
-    /// Every worker is ready: run.
+    /// Every worker is ready: run (the next segment).
     Start,
+    /// The location table of the next segment.
+    Epoch(EpochTable),
+    /// An actor that comes to this worker.
+    Migrant(Migrant),
     /// The run is over everywhere.
     Finish,
     /// The run failed (first failure only).
@@ -64,8 +74,10 @@ pub(crate) struct WorkerNet {
     node: AtomicU32,
     heartbeat_ms: AtomicU64,
     timeout_ms: AtomicU64,
-    /// Where halo frames go, once the driver has set up its scheduler.
-    pub(crate) sink: OnceLock<Arc<dyn HaloSink>>,
+    /// Where halo frames go, once the driver has set up its (current segment's) scheduler.
+    sink: Mutex<Option<Arc<dyn HaloSink>>>,
+    /// The latest horizon from the coordinator (applied to each new sink).
+    horizon: AtomicU64,
     /// Frame queues of peers not yet linked.
     peers: Mutex<HashMap<u32, Receiver<Vec<u8>>>>,
     listen: Mutex<Vec<SocketAddr>>,
@@ -100,7 +112,8 @@ impl WorkerNet {
             node: AtomicU32::new(super::protocol::UNASSIGNED_NODE),
             heartbeat_ms: AtomicU64::new(1_000),
             timeout_ms: AtomicU64::new(millis(HANDSHAKE_TIMEOUT)),
-            sink: OnceLock::new(),
+            sink: Mutex::new(None),
+            horizon: AtomicU64::new(0),
             peers: Mutex::new(HashMap::new()),
             listen: Mutex::new(Vec::new()),
             failed: AtomicBool::new(false),
@@ -130,7 +143,8 @@ impl WorkerNet {
         Duration::from_millis(self.heartbeat_ms.load(Ordering::Relaxed))
     }
 
-    fn failure_timeout(&self) -> Duration {
+    /// Silence after which the coordinator is presumed lost.
+    pub(crate) fn failure_timeout(&self) -> Duration {
         Duration::from_millis(self.timeout_ms.load(Ordering::Relaxed))
     }
 
@@ -141,6 +155,29 @@ impl WorkerNet {
 
     fn finishing(&self) -> bool {
         self.finishing.load(Ordering::Relaxed)
+    }
+
+    /// The current halo sink, if one is installed.
+    pub(crate) fn sink(&self) -> Option<Arc<dyn HaloSink>> {
+        self.sink
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+
+    /// The latest horizon the coordinator allowed.
+    pub(crate) fn horizon(&self) -> u64 {
+        self.horizon.load(Ordering::SeqCst)
+    }
+
+    /// Replaces the halo sink (a new segment) and applies the latest horizon to it; halts
+    /// it at once if the run already failed.
+    fn install(&self, sink: Arc<dyn HaloSink>) {
+        sink.advance_horizon(self.horizon());
+        *self.sink.lock().unwrap_or_else(PoisonError::into_inner) = Some(sink);
+        if self.failed.load(Ordering::SeqCst) {
+            self.halt();
+        }
     }
 
     /// Registers the frame queues of the peers, before any of them may connect.
@@ -190,7 +227,7 @@ impl WorkerNet {
 
     /// Stops compute, if it was set up.
     fn halt(&self) {
-        if let Some(sink) = self.sink.get() {
+        if let Some(sink) = self.sink() {
             sink.halt();
         }
     }
@@ -253,10 +290,13 @@ pub(crate) async fn coordinator_reader(
             ToWorker::Assign(assignment) => {
                 *net.listen.lock().unwrap_or_else(PoisonError::into_inner) =
                     assignment.listen.clone();
+                net.horizon.fetch_max(assignment.horizon, Ordering::SeqCst);
                 net.tell(NetEvent::Assigned(assignment));
             }
             ToWorker::Job(job) => net.tell(NetEvent::Job(job)),
             ToWorker::Actor(actor) => net.tell(NetEvent::Actor(actor)),
+            ToWorker::Epoch(table) => net.tell(NetEvent::Epoch(table)),
+            ToWorker::Migrant(migrant) => net.tell(NetEvent::Migrant(migrant)),
             ToWorker::Start => {
                 net.tell(NetEvent::Start);
                 let me = net.node();
@@ -273,7 +313,8 @@ pub(crate) async fn coordinator_reader(
                 }
             }
             ToWorker::Horizon(horizon) => {
-                if let Some(sink) = net.sink.get() {
+                net.horizon.fetch_max(horizon, Ordering::SeqCst);
+                if let Some(sink) = net.sink() {
                     sink.advance_horizon(horizon);
                 }
             }
@@ -348,7 +389,7 @@ async fn peer_reader(mut reader: FrameReader, net: Arc<WorkerNet>, peer: u32, cl
         let delivered = if frame.kind != FrameKind::Halo {
             Err(format!("a {:?} frame on a halo stream", frame.kind))
         } else {
-            match (parse_halo(&frame.payload), net.sink.get()) {
+            match (parse_halo(&frame.payload), net.sink()) {
                 (Err(err), _) => Err(format!("malformed halo frame: {err}")),
                 (Ok(_), None) => Err("halo frame before the run started".to_string()),
                 (Ok((step, entries)), Some(sink)) => sink.deliver(peer, step, &entries),
@@ -377,13 +418,16 @@ fn add_nanos(total: &AtomicU64, since: Instant) {
 
 /// What the driver asks of the network thread.
 pub(crate) enum ShellCmd {
-    /// The scheduler is set up: deliver halos to `sink`, accept and dial `peers`, and tell
-    /// the coordinator this worker is ready.
+    /// A segment's scheduler is set up: deliver halos to `sink` from now on, accept and
+    /// dial `peers` (those not linked before), then tell the coordinator `report` (`Ready`
+    /// or `Installed`).
     Install {
         /// Where halo frames go.
         sink: Arc<dyn HaloSink>,
-        /// The frame queue of every peer worker.
+        /// The frame queue of every peer worker this worker was not linked to yet.
         peers: Vec<(u32, Receiver<Vec<u8>>)>,
+        /// What to tell the coordinator once installed.
+        report: ToCoordinator,
     },
     /// Fault injection: close the endpoint at once, as a crash would.
     Crash,
@@ -553,10 +597,14 @@ pub(crate) fn spawn_shell(
 
         while let Some(cmd) = cmds.recv().await {
             match cmd {
-                ShellCmd::Install { sink, peers } => {
-                    let _ = net.sink.set(sink);
+                ShellCmd::Install {
+                    sink,
+                    peers,
+                    report,
+                } => {
+                    net.install(sink);
                     net.set_peers(peers);
-                    let _ = net.ctl.send(ToCoordinator::Ready);
+                    let _ = net.ctl.send(report);
                 }
                 ShellCmd::Crash => {
                     ep.close(

@@ -129,6 +129,10 @@ struct State<A: Actor> {
     /// Actors that ran their last step.
     finished: usize,
     stop: bool,
+    /// Set by [`Shared::halt`], a failure or [`Shared::finish_frozen`]: remote messages are
+    /// ignored from then on. (`stop` alone also comes from the compute pool ending, after
+    /// which a segment still receives the messages for its end step.)
+    closed: bool,
     failure: Option<Failure<A::Error>>,
 }
 
@@ -162,6 +166,7 @@ impl<A: Actor> State<A> {
             self.failure = Some(Failure { rank, error });
         }
         self.stop = true;
+        self.closed = true;
     }
 }
 
@@ -171,6 +176,9 @@ pub(crate) struct Shared<A: Actor> {
     work: Condvar,
     topo: Topology,
     steps: Range<u64>,
+    /// A segment of a longer run: messages for remote neighbours for `steps.end` are sent,
+    /// and accepted from them, so that every actor's inbox for that step completes.
+    segment: bool,
 }
 
 /// Sets `stop` when dropped, so that leaving a thread (normally or by unwinding) never leaves
@@ -273,6 +281,7 @@ impl<A: Actor> Shared<A> {
             horizon,
             finished: 0,
             stop: false,
+            closed: false,
             failure: None,
         };
         for (i, inbox) in inboxes.into_iter().flatten().enumerate() {
@@ -307,7 +316,17 @@ impl<A: Actor> Shared<A> {
             work: Condvar::new(),
             topo,
             steps,
+            segment: false,
         }
+    }
+
+    /// Makes this run a segment of a longer one (before it starts): messages between this
+    /// node and others for the step after the run are exchanged too (see
+    /// [`Shared::wait_next_inboxes`]), so that [`Shared::finish_frozen`] finds every inbox
+    /// for that step complete.
+    pub(crate) fn into_segment(mut self) -> Self {
+        self.segment = true;
+        self
     }
 
     /// Locks the state. A poisoned lock is recovered: actor code never runs under it, so a
@@ -345,14 +364,49 @@ impl<A: Actor> Shared<A> {
     /// Stops the run without recording a failure (the caller knows why): compute threads
     /// finish the actor call they are in and exit.
     pub(crate) fn halt(&self) {
-        self.lock().stop = true;
+        let mut state = self.lock();
+        state.stop = true;
+        state.closed = true;
+        drop(state);
         self.work.notify_all();
+    }
+
+    /// Waits at most `max` until every actor holds its complete inbox for the step after
+    /// the run (in a segment, the messages of remote neighbours for it come after the
+    /// compute pool ended). Returns whether they all do; false at once if the run was
+    /// halted or failed.
+    pub(crate) fn wait_next_inboxes(&self, max: Duration) -> bool {
+        let end = self.steps.end;
+        let deadline = Instant::now() + max;
+        let mut state = self.lock();
+        loop {
+            if state.closed {
+                return false;
+            }
+            if state.slots.iter().all(|s| s.mailbox.is_complete(end)) {
+                return true;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return false;
+            }
+            state = self
+                .work
+                .wait_timeout(state, left)
+                .unwrap_or_else(PoisonError::into_inner)
+                .0;
+        }
+    }
+
+    /// Whether the run was halted or failed.
+    pub(crate) fn is_closed(&self) -> bool {
+        self.lock().closed
     }
 
     /// Delivers a message from `from`, an actor on node `node`, to local actor `to` for
     /// `step`. Fails (and changes nothing) unless `from` is a neighbour of `to` placed on
     /// `node`, and `step` is one `to` can still receive for: its next step or the one after,
-    /// before the end of the run.
+    /// before the end of the run (in a segment: up to its end step included).
     pub(crate) fn deliver_remote(
         &self,
         node: u32,
@@ -362,6 +416,7 @@ impl<A: Actor> Shared<A> {
         message: A::Message,
     ) -> Result<(), String> {
         let end = self.steps.end;
+        let limit = end.saturating_add(u64::from(self.segment));
         let Some(i) = self.topo.index_of(to) else {
             return Err(format!("message for actor {to}, which does not run here"));
         };
@@ -372,13 +427,13 @@ impl<A: Actor> Shared<A> {
             ));
         };
         let mut state = self.lock();
-        if state.stop {
+        if state.closed || (state.stop && !self.segment) {
             // The run is over here; what still comes in no longer matters.
             return Ok(());
         }
         let slot = &mut state.slots[i];
-        let live = slot.next..slot.next.saturating_add(2).min(end);
-        if slot.phase == Phase::Done || !live.contains(&step) {
+        let live = slot.next..slot.next.saturating_add(2).min(limit);
+        if (slot.phase == Phase::Done && !self.segment) || !live.contains(&step) {
             return Err(format!(
                 "message from {from} to {to} for step {step}, outside the steps {to} can receive ({live:?})"
             ));
@@ -389,6 +444,10 @@ impl<A: Actor> Shared<A> {
         if state.make_ready(i, end) {
             drop(state);
             self.work.notify_one();
+        } else if step == end {
+            // Someone may wait for the inboxes of the next segment.
+            drop(state);
+            self.work.notify_all();
         }
         Ok(())
     }
@@ -492,7 +551,7 @@ impl<A: Actor> Shared<A> {
             };
             // Messages are for the step after this one (`start` produces the first step's).
             // Those for the step after the run stay in local mailboxes: they are the frozen
-            // actors' inboxes (see `finish_frozen`); remote ones are not sent.
+            // actors' inboxes (see `finish_frozen`); remote ones are sent only in a segment.
             let next = if kind == START { start } else { step + 1 };
 
             let mut local = Vec::with_capacity(messages.len());
@@ -503,7 +562,9 @@ impl<A: Actor> Shared<A> {
             {
                 match *link {
                     Link::Local { index, back } => local.push((message, index, back)),
-                    Link::Remote { node } if next < end => remote.push((node, to, message)),
+                    Link::Remote { node } if next < end || self.segment => {
+                        remote.push((node, to, message));
+                    }
                     Link::Remote { .. } => {}
                 }
             }
@@ -592,6 +653,7 @@ impl<A: Actor> Shared<A> {
         }
         // Nothing runs or arrives any more (remote deliveries and horizons are ignored).
         state.stop = true;
+        state.closed = true;
         state.parked.clear();
         state.ready.clear();
         let slots = std::mem::take(&mut state.slots);

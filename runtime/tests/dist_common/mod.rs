@@ -10,8 +10,8 @@ use std::thread;
 use std::time::Duration;
 
 use grainflow_runtime::dist::{
-    connect_worker, Coordinator, CoordinatorConfig, DistError, DistOutcome, Fault, WireError,
-    WireMessage, WorkerConfig,
+    connect_worker, CoordFault, Coordinator, CoordinatorConfig, DistError, DistOutcome, Fault,
+    Rebalance, WireError, WireMessage, WorkerConfig,
 };
 use grainflow_runtime::exec::LocalExecutor;
 use grainflow_runtime::net::{ClusterCa, NodeCredential};
@@ -262,6 +262,12 @@ pub struct Setup {
     pub failure_timeout: Duration,
     /// Faults, by worker id.
     pub faults: Vec<(u32, Fault)>,
+    /// Steps per segment (0: one segment).
+    pub segment: u64,
+    /// The rebalance callback at segment boundaries.
+    pub rebalance: Option<Rebalance>,
+    /// Misbehaviours of the coordinator.
+    pub coord_faults: Vec<CoordFault>,
 }
 
 impl Setup {
@@ -274,6 +280,9 @@ impl Setup {
             steps: 0..steps,
             failure_timeout: Duration::from_secs(3),
             faults: Vec::new(),
+            segment: 0,
+            rebalance: None,
+            coord_faults: Vec::new(),
         }
     }
 }
@@ -305,6 +314,8 @@ pub fn coordinator_config(ca: &ClusterCa, setup: &Setup) -> CoordinatorConfig {
         ca: ca.certificate().clone(),
         join_timeout: Duration::from_secs(20),
         failure_timeout: setup.failure_timeout,
+        segment: 0,
+        rebalance: None,
     }
 }
 
@@ -344,11 +355,17 @@ pub fn spawn_worker(
 }
 
 /// Runs `cells` on a cluster as `setup` says, bounded to 60 s.
-pub fn run_cluster(cells: Vec<Cell>, setup: Setup) -> Ran {
+pub fn run_cluster(cells: Vec<Cell>, mut setup: Setup) -> Ran {
     within_timeout(move || {
         let ca = ClusterCa::ephemeral().expect("ca");
         let began = std::time::Instant::now();
-        let coordinator = Coordinator::bind(coordinator_config(&ca, &setup)).expect("bind");
+        let mut cfg = coordinator_config(&ca, &setup);
+        cfg.segment = setup.segment;
+        cfg.rebalance = setup.rebalance.take();
+        let mut coordinator = Coordinator::bind(cfg).expect("bind");
+        for fault in std::mem::take(&mut setup.coord_faults) {
+            coordinator.inject_fault(fault);
+        }
         let join = coordinator.local_addr();
         let (done, results) = mpsc::channel();
         for k in 0..setup.workers {
