@@ -265,6 +265,38 @@ fn a_worker_crashing_at_a_boundary_is_named_within_seconds() {
     }
 }
 
+#[test]
+fn a_worker_crashing_in_the_middle_of_a_migration_is_named_within_seconds() {
+    for workers in [2usize, 3] {
+        let initial: Vec<u32> = (0..N).map(|k| (k % workers) as u32).collect();
+        let (rebalance, _) = recording(initial.clone(), workers, move |epoch, _| {
+            (0..N)
+                .map(|k| ((k as u64 + epoch) % workers as u64) as u32)
+                .collect()
+        });
+        let mut setup = Setup::new(workers, 2, initial, 200);
+        setup.segment = 7;
+        setup.rebalance = Some(rebalance);
+        // Worker 1 sends its migrants of epoch 2 (at step 14), then dies.
+        setup.faults = vec![(1, Fault::CrashInMigration { epoch: 2 })];
+        let ran = run_cluster(grid(W, H), setup);
+        match &ran.outcome {
+            Err(DistError::WorkerLost {
+                worker: 1, step, ..
+            }) => assert_eq!(*step, 14, "lost at the boundary"),
+            other => panic!("{workers} workers: expected worker 1 lost, got {other:?}"),
+        }
+        assert!(
+            ran.elapsed < Duration::from_secs(10),
+            "{workers} workers: took {:?}",
+            ran.elapsed
+        );
+        assert!(ran.workers.iter().all(Result::is_err), "{:?}", ran.workers);
+        let last = ran.reduced.last().map_or(0, |(s, _, _)| *s);
+        assert_eq!(last, 13, "every step before the boundary, none after");
+    }
+}
+
 /// Runs a rotating 2-worker run with `fault` injected into the coordinator and checks
 /// that it fails with a protocol error blaming the coordinator, whose detail has `want`.
 fn assert_coordinator_refused(fault: CoordFault, want: &str) {

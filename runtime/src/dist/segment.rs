@@ -29,8 +29,8 @@ use super::protocol::{
     Assignment, EpochTable, Failure, Migrant, SegmentDone, ToCoordinator, UNASSIGNED_NODE,
 };
 use super::wire::{parse_halo, HaloWriter, WireMessage};
-use super::worker::{exec_error, Worker};
-use super::worker_shell::NetEvent;
+use super::worker::{exec_error, Fault, Worker};
+use super::worker_shell::{NetEvent, ShellCmd};
 
 /// The least a worker waits, after its compute pool ended, for the halos of a segment's
 /// end step (a peer may still be computing its last step); see [`boundary_wait`].
@@ -298,6 +298,11 @@ impl Worker {
             };
             self.send(ToCoordinator::Migrant(migrant))?;
             left += 1;
+        }
+        if self.faults.contains(&Fault::CrashInMigration { epoch }) {
+            tracing::warn!(worker = node, epoch, "injecting a crash in a migration");
+            let _ = self.cmds.send(ShellCmd::Crash);
+            return Err(DistError::Shell("crashed by fault injection".into()));
         }
         let mut expected: BTreeSet<ActorId> = next
             .table

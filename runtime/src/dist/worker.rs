@@ -77,12 +77,22 @@ pub enum Fault {
         /// The frame's payload.
         payload: Vec<u8>,
     },
+    /// Close the endpoint right after sending the migrants of the change to `epoch`,
+    /// before receiving its own, as if the process died in the middle of a migration.
+    /// (Not step-triggered: it applies at that epoch change.)
+    CrashInMigration {
+        /// The epoch being installed.
+        epoch: u64,
+    },
 }
 
 impl Fault {
-    fn after(&self) -> u64 {
+    fn after(&self) -> Option<u64> {
         match self {
-            Fault::Crash { after } | Fault::Freeze { after } | Fault::Halo { after, .. } => *after,
+            Fault::Crash { after } | Fault::Freeze { after } | Fault::Halo { after, .. } => {
+                Some(*after)
+            }
+            Fault::CrashInMigration { .. } => None,
         }
     }
 }
@@ -96,9 +106,9 @@ pub struct Worker {
     pub(super) assignment: Assignment,
     pub(super) events: Receiver<NetEvent>,
     ctl: UnboundedSender<ToCoordinator>,
-    cmds: UnboundedSender<ShellCmd>,
+    pub(super) cmds: UnboundedSender<ShellCmd>,
     pub(super) net: Arc<WorkerNet>,
-    faults: Vec<Fault>,
+    pub(super) faults: Vec<Fault>,
 }
 
 /// A worker's figures, summed over the segments of its run.
@@ -508,8 +518,13 @@ impl Worker {
             }
             while let Some((step, reports)) = progress.poll_complete() {
                 self.send(ToCoordinator::Steps(StepReport { step, reports }))?;
-                for fault in self.faults.iter().filter(|f| f.after() == step) {
+                for fault in self.faults.iter().filter(|f| f.after() == Some(step)) {
                     self.inject(fault, batcher);
+                    if matches!(fault, Fault::Crash { .. }) {
+                        // A dead process reports nothing more (the shell closes the
+                        // endpoint asynchronously: do not race it with more steps).
+                        return Err(DistError::Shell("crashed by fault injection".into()));
+                    }
                 }
             }
         }
@@ -526,6 +541,7 @@ impl Worker {
                     let _ = frames.blocking_send(payload.clone());
                 }
             }
+            Fault::CrashInMigration { .. } => {}
         }
     }
 }
