@@ -28,8 +28,9 @@
 //! - [`protocol`]: the coordinator–worker messages and how they become frames;
 //! - `progress`: sans-IO step bookkeeping shared by both ends;
 //! - `coordinator`, `coord_shell`: the coordinator's driver and network shell;
-//! - `worker`, `worker_shell`, `halo`, `segment`: the worker's driver, network shell, halo
-//!   batching/delivery, and segments with their boundaries (freezing, migrants);
+//! - `worker`, `worker_shell`, `worker_peers`, `halo`, `segment`: the worker's driver,
+//!   network shell, peer links, halo batching/delivery, and segments with their boundaries
+//!   (freezing, migrants);
 //! - `shell`: what both shells share (runtime, heartbeats, closing);
 //! - `error`, `stats`: [`DistError`], [`DistOutcome`] and [`DistStats`].
 //!
@@ -54,6 +55,7 @@ mod shell;
 mod stats;
 pub mod wire;
 mod worker;
+mod worker_peers;
 mod worker_shell;
 
 pub use coordinator::{run_coordinator, Coordinator, CoordinatorConfig, FAILURE_GRACE};

@@ -7,9 +7,7 @@
 //!   declares the coordinator lost after `failure_timeout` of silence;
 //! - an accept loop for the lower-id peers, which connect to this worker (one QUIC
 //!   connection per worker pair, mutual TLS, handshake with the scene hash and their id);
-//! - per peer, a writer that sends the batcher's frames (awaiting flow control) and a
-//!   reader that hands halo frames to the scheduler; malformed input closes that connection
-//!   and fails the run, it never panics.
+//! - per peer, a writer and a reader of halo frames (see `worker_peers`).
 //!
 //! The halo sink (the current segment's scheduler) is swapped by the driver at each segment
 //! boundary; connections to peers stay up for the whole run, and new ones are made when a
@@ -22,21 +20,21 @@ use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc, Mutex, PoisonError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use tokio::sync::mpsc::{Receiver, UnboundedSender};
 use tokio::sync::Notify;
 
 use crate::net::handshake::HANDSHAKE_TIMEOUT;
-use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream};
+use crate::net::{CloseCode, FrameReader};
 
 use super::error::DistError;
 use super::halo::HaloSink;
 use super::protocol::{
     decode_to_worker, Assignment, EpochTable, Failure, Migrant, ToCoordinator, ToWorker,
 };
-use super::shell::{closed_orderly, describe, Closer};
-use super::wire::parse_halo;
+use super::shell::{describe, Closer};
+use super::worker_peers::link_peer;
 
 /// What the network thread tells the worker's driver.
 #[derive(Debug)]
@@ -233,7 +231,7 @@ impl WorkerNet {
     }
 
     /// A peer link failed for a reason other than an orderly close.
-    fn fail_peer(&self, peer: u32, reason: String) {
+    pub(crate) fn fail_peer(&self, peer: u32, reason: String) {
         let err = DistError::WorkerLost {
             worker: peer,
             step: 0,
@@ -330,90 +328,6 @@ pub(crate) async fn coordinator_reader(
             ToWorker::Heartbeat => {}
         }
     }
-}
-
-/// Starts the writer and reader of an established link with `peer`.
-pub(crate) fn link_peer(
-    net: &Arc<WorkerNet>,
-    peer: u32,
-    frames: Receiver<Vec<u8>>,
-    stream: FramedStream,
-    close: Closer,
-) {
-    net.closers
-        .lock()
-        .unwrap_or_else(PoisonError::into_inner)
-        .push(close.clone());
-    let (writer, reader) = stream.into_split();
-    tokio::spawn(peer_writer(writer, frames, net.clone(), peer));
-    tokio::spawn(peer_reader(reader, net.clone(), peer, close));
-}
-
-async fn peer_writer(
-    mut writer: FrameWriter,
-    mut frames: Receiver<Vec<u8>>,
-    net: Arc<WorkerNet>,
-    peer: u32,
-) {
-    while let Some(payload) = frames.recv().await {
-        if net.is_frozen() {
-            std::future::pending::<()>().await;
-        }
-        let began = Instant::now();
-        if let Err(err) = writer.send(FrameKind::Halo, &payload).await {
-            if !closed_orderly(&err) {
-                net.fail_peer(peer, describe(&err));
-            }
-            return;
-        }
-        add_nanos(&net.nanos, began);
-    }
-    // The batcher is gone: this worker's run is over, nothing more goes to this peer.
-    let _ = writer.finish();
-}
-
-async fn peer_reader(mut reader: FrameReader, net: Arc<WorkerNet>, peer: u32, close: Closer) {
-    loop {
-        let frame = match reader.recv().await {
-            Ok(Some(frame)) => frame,
-            // The peer's run is over.
-            Ok(None) => return,
-            Err(err) => {
-                if !closed_orderly(&err) {
-                    net.fail_peer(peer, describe(&err));
-                }
-                return;
-            }
-        };
-        let began = Instant::now();
-        let delivered = if frame.kind != FrameKind::Halo {
-            Err(format!("a {:?} frame on a halo stream", frame.kind))
-        } else {
-            match (parse_halo(&frame.payload), net.sink()) {
-                (Err(err), _) => Err(format!("malformed halo frame: {err}")),
-                (Ok(_), None) => Err("halo frame before the run started".to_string()),
-                (Ok((step, entries)), Some(sink)) => sink.deliver(peer, step, &entries),
-            }
-        };
-        add_nanos(&net.nanos, began);
-        if let Err(detail) = delivered {
-            let detail = format!(
-                "worker {} refused data from worker {peer}: {detail}",
-                net.node()
-            );
-            close(CloseCode::Malformed, &detail);
-            let err = DistError::Protocol {
-                peer: format!("worker {peer}"),
-                detail: detail.clone(),
-            };
-            return net.fail(err, Some(Failure::Protocol { peer, detail }));
-        }
-    }
-}
-
-fn add_nanos(total: &AtomicU64, since: Instant) {
-    let spent = u64::try_from(since.elapsed().as_nanos()).unwrap_or(u64::MAX);
-    total.fetch_add(spent, Ordering::Relaxed);
 }
 
 /// What the driver asks of the network thread.
