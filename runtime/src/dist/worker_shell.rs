@@ -2,14 +2,16 @@
 //!
 //! Runs on the worker's network thread. Tasks:
 //! - the coordinator's control stream: a writer (messages from the driver, heartbeats) and a
-//!   reader that hands the job and actors to the driver, applies horizons, dials the
-//!   higher-id peers on `Start`, and declares the coordinator lost after `failure_timeout`
-//!   of silence;
+//!   reader that hands the job, actors, epochs and migrants to the driver, applies
+//!   horizons, dials the higher-id peers it was not linked to yet on each `Start`, and
+//!   declares the coordinator lost after `failure_timeout` of silence;
 //! - an accept loop for the lower-id peers, which connect to this worker (one QUIC
 //!   connection per worker pair, mutual TLS, handshake with the scene hash and their id);
-//! - per peer, a writer that sends the batcher's frames (awaiting flow control) and a
-//!   reader that hands halo frames to the scheduler; malformed input closes that connection
-//!   and fails the run, it never panics.
+//! - per peer, a writer and a reader of halo frames (see `worker_peers`).
+//!
+//! The halo sink (the current segment's scheduler) is swapped by the driver at each segment
+//! boundary; connections to peers stay up for the whole run, and new ones are made when a
+//! new placement links this worker to a peer for the first time.
 //!
 //! Any failure goes through [`WorkerNet::fail`]: the first one halts compute, is reported to
 //! the coordinator when this worker is the one that noticed it, and wakes the driver.
@@ -17,20 +19,22 @@
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc, Mutex, OnceLock, PoisonError};
-use std::time::{Duration, Instant};
+use std::sync::{mpsc, Arc, Mutex, PoisonError};
+use std::time::Duration;
 
 use tokio::sync::mpsc::{Receiver, UnboundedSender};
 use tokio::sync::Notify;
 
 use crate::net::handshake::HANDSHAKE_TIMEOUT;
-use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream};
+use crate::net::{CloseCode, FrameReader};
 
 use super::error::DistError;
 use super::halo::HaloSink;
-use super::protocol::{decode_to_worker, Assignment, Failure, ToCoordinator, ToWorker};
-use super::shell::{closed_orderly, describe, Closer};
-use super::wire::parse_halo;
+use super::protocol::{
+    decode_to_worker, Assignment, EpochTable, Failure, Migrant, ToCoordinator, ToWorker,
+};
+use super::shell::{describe, Closer};
+use super::worker_peers::link_peer;
 
 /// What the network thread tells the worker's driver.
 #[derive(Debug)]
@@ -41,8 +45,12 @@ pub(crate) enum NetEvent {
     Job(Vec<u8>),
     /// One packed actor.
     Actor(Vec<u8>),
-    /// Every worker is ready: run.
+    /// Every worker is ready: run (the next segment).
     Start,
+    /// The location table of the next segment.
+    Epoch(EpochTable),
+    /// An actor that comes to this worker.
+    Migrant(Migrant),
     /// The run is over everywhere.
     Finish,
     /// The run failed (first failure only).
@@ -64,8 +72,10 @@ pub(crate) struct WorkerNet {
     node: AtomicU32,
     heartbeat_ms: AtomicU64,
     timeout_ms: AtomicU64,
-    /// Where halo frames go, once the driver has set up its scheduler.
-    pub(crate) sink: OnceLock<Arc<dyn HaloSink>>,
+    /// Where halo frames go, once the driver has set up its (current segment's) scheduler.
+    sink: Mutex<Option<Arc<dyn HaloSink>>>,
+    /// The latest horizon from the coordinator (applied to each new sink).
+    horizon: AtomicU64,
     /// Frame queues of peers not yet linked.
     peers: Mutex<HashMap<u32, Receiver<Vec<u8>>>>,
     listen: Mutex<Vec<SocketAddr>>,
@@ -100,7 +110,8 @@ impl WorkerNet {
             node: AtomicU32::new(super::protocol::UNASSIGNED_NODE),
             heartbeat_ms: AtomicU64::new(1_000),
             timeout_ms: AtomicU64::new(millis(HANDSHAKE_TIMEOUT)),
-            sink: OnceLock::new(),
+            sink: Mutex::new(None),
+            horizon: AtomicU64::new(0),
             peers: Mutex::new(HashMap::new()),
             listen: Mutex::new(Vec::new()),
             failed: AtomicBool::new(false),
@@ -130,7 +141,8 @@ impl WorkerNet {
         Duration::from_millis(self.heartbeat_ms.load(Ordering::Relaxed))
     }
 
-    fn failure_timeout(&self) -> Duration {
+    /// Silence after which the coordinator is presumed lost.
+    pub(crate) fn failure_timeout(&self) -> Duration {
         Duration::from_millis(self.timeout_ms.load(Ordering::Relaxed))
     }
 
@@ -141,6 +153,29 @@ impl WorkerNet {
 
     fn finishing(&self) -> bool {
         self.finishing.load(Ordering::Relaxed)
+    }
+
+    /// The current halo sink, if one is installed.
+    pub(crate) fn sink(&self) -> Option<Arc<dyn HaloSink>> {
+        self.sink
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+
+    /// The latest horizon the coordinator allowed.
+    pub(crate) fn horizon(&self) -> u64 {
+        self.horizon.load(Ordering::SeqCst)
+    }
+
+    /// Replaces the halo sink (a new segment) and applies the latest horizon to it; halts
+    /// it at once if the run already failed.
+    fn install(&self, sink: Arc<dyn HaloSink>) {
+        sink.advance_horizon(self.horizon());
+        *self.sink.lock().unwrap_or_else(PoisonError::into_inner) = Some(sink);
+        if self.failed.load(Ordering::SeqCst) {
+            self.halt();
+        }
     }
 
     /// Registers the frame queues of the peers, before any of them may connect.
@@ -190,13 +225,13 @@ impl WorkerNet {
 
     /// Stops compute, if it was set up.
     fn halt(&self) {
-        if let Some(sink) = self.sink.get() {
+        if let Some(sink) = self.sink() {
             sink.halt();
         }
     }
 
     /// A peer link failed for a reason other than an orderly close.
-    fn fail_peer(&self, peer: u32, reason: String) {
+    pub(crate) fn fail_peer(&self, peer: u32, reason: String) {
         let err = DistError::WorkerLost {
             worker: peer,
             step: 0,
@@ -253,10 +288,13 @@ pub(crate) async fn coordinator_reader(
             ToWorker::Assign(assignment) => {
                 *net.listen.lock().unwrap_or_else(PoisonError::into_inner) =
                     assignment.listen.clone();
+                net.horizon.fetch_max(assignment.horizon, Ordering::SeqCst);
                 net.tell(NetEvent::Assigned(assignment));
             }
             ToWorker::Job(job) => net.tell(NetEvent::Job(job)),
             ToWorker::Actor(actor) => net.tell(NetEvent::Actor(actor)),
+            ToWorker::Epoch(table) => net.tell(NetEvent::Epoch(table)),
+            ToWorker::Migrant(migrant) => net.tell(NetEvent::Migrant(migrant)),
             ToWorker::Start => {
                 net.tell(NetEvent::Start);
                 let me = net.node();
@@ -273,7 +311,8 @@ pub(crate) async fn coordinator_reader(
                 }
             }
             ToWorker::Horizon(horizon) => {
-                if let Some(sink) = net.sink.get() {
+                net.horizon.fetch_max(horizon, Ordering::SeqCst);
+                if let Some(sink) = net.sink() {
                     sink.advance_horizon(horizon);
                 }
             }
@@ -291,99 +330,18 @@ pub(crate) async fn coordinator_reader(
     }
 }
 
-/// Starts the writer and reader of an established link with `peer`.
-pub(crate) fn link_peer(
-    net: &Arc<WorkerNet>,
-    peer: u32,
-    frames: Receiver<Vec<u8>>,
-    stream: FramedStream,
-    close: Closer,
-) {
-    net.closers
-        .lock()
-        .unwrap_or_else(PoisonError::into_inner)
-        .push(close.clone());
-    let (writer, reader) = stream.into_split();
-    tokio::spawn(peer_writer(writer, frames, net.clone(), peer));
-    tokio::spawn(peer_reader(reader, net.clone(), peer, close));
-}
-
-async fn peer_writer(
-    mut writer: FrameWriter,
-    mut frames: Receiver<Vec<u8>>,
-    net: Arc<WorkerNet>,
-    peer: u32,
-) {
-    while let Some(payload) = frames.recv().await {
-        if net.is_frozen() {
-            std::future::pending::<()>().await;
-        }
-        let began = Instant::now();
-        if let Err(err) = writer.send(FrameKind::Halo, &payload).await {
-            if !closed_orderly(&err) {
-                net.fail_peer(peer, describe(&err));
-            }
-            return;
-        }
-        add_nanos(&net.nanos, began);
-    }
-    // The batcher is gone: this worker's run is over, nothing more goes to this peer.
-    let _ = writer.finish();
-}
-
-async fn peer_reader(mut reader: FrameReader, net: Arc<WorkerNet>, peer: u32, close: Closer) {
-    loop {
-        let frame = match reader.recv().await {
-            Ok(Some(frame)) => frame,
-            // The peer's run is over.
-            Ok(None) => return,
-            Err(err) => {
-                if !closed_orderly(&err) {
-                    net.fail_peer(peer, describe(&err));
-                }
-                return;
-            }
-        };
-        let began = Instant::now();
-        let delivered = if frame.kind != FrameKind::Halo {
-            Err(format!("a {:?} frame on a halo stream", frame.kind))
-        } else {
-            match (parse_halo(&frame.payload), net.sink.get()) {
-                (Err(err), _) => Err(format!("malformed halo frame: {err}")),
-                (Ok(_), None) => Err("halo frame before the run started".to_string()),
-                (Ok((step, entries)), Some(sink)) => sink.deliver(peer, step, &entries),
-            }
-        };
-        add_nanos(&net.nanos, began);
-        if let Err(detail) = delivered {
-            let detail = format!(
-                "worker {} refused data from worker {peer}: {detail}",
-                net.node()
-            );
-            close(CloseCode::Malformed, &detail);
-            let err = DistError::Protocol {
-                peer: format!("worker {peer}"),
-                detail: detail.clone(),
-            };
-            return net.fail(err, Some(Failure::Protocol { peer, detail }));
-        }
-    }
-}
-
-fn add_nanos(total: &AtomicU64, since: Instant) {
-    let spent = u64::try_from(since.elapsed().as_nanos()).unwrap_or(u64::MAX);
-    total.fetch_add(spent, Ordering::Relaxed);
-}
-
 /// What the driver asks of the network thread.
 pub(crate) enum ShellCmd {
-    /// The scheduler is set up: deliver halos to `sink`, accept and dial `peers`, and tell
-    /// the coordinator this worker is ready.
+    /// A segment's scheduler is set up: deliver halos to `sink` from now on, accept and
+    /// dial `peers` (those not linked before), then tell the coordinator `report` (`Ready`
+    /// or `Installed`).
     Install {
         /// Where halo frames go.
         sink: Arc<dyn HaloSink>,
-        /// The frame queue of every peer worker.
+        /// The frame queue of every peer worker this worker was not linked to yet.
         peers: Vec<(u32, Receiver<Vec<u8>>)>,
+        /// What to tell the coordinator once installed.
+        report: ToCoordinator,
     },
     /// Fault injection: close the endpoint at once, as a crash would.
     Crash,
@@ -553,10 +511,14 @@ pub(crate) fn spawn_shell(
 
         while let Some(cmd) = cmds.recv().await {
             match cmd {
-                ShellCmd::Install { sink, peers } => {
-                    let _ = net.sink.set(sink);
+                ShellCmd::Install {
+                    sink,
+                    peers,
+                    report,
+                } => {
+                    net.install(sink);
                     net.set_peers(peers);
-                    let _ = net.ctl.send(ToCoordinator::Ready);
+                    let _ = net.ctl.send(report);
                 }
                 ShellCmd::Crash => {
                     ep.close(
