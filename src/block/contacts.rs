@@ -50,13 +50,27 @@ impl<L: ContactLaw> Block<L> {
             });
         }
         let n_local = self.p.len();
+        let n_owned = self.p.n_owned;
         let s = &mut self.scratch;
-        s.force.clear();
-        s.force.resize(n_local, DVec3::ZERO);
-        if L::ROTATES {
+        // No clearing pass per step: the integration leaves every owned accumulator at +0.0
+        // as it reads it, and the ghosts' entries are never read (they accumulate whatever
+        // since the last resize, which is harmless). The scratch only needs zeroing when it
+        // is (re)sized, which every layout change implies (a rebuild frees it).
+        if s.force.len() != n_local {
+            s.force.clear();
+            s.force.resize(n_local, DVec3::ZERO);
+        }
+        if L::ROTATES && s.torque.len() != n_local {
             s.torque.clear();
             s.torque.resize(n_local, DVec3::ZERO);
         }
+        debug_assert!(
+            s.force[..n_owned]
+                .iter()
+                .chain(&s.torque[..if L::ROTATES { n_owned } else { 0 }])
+                .all(|f| f.to_array().iter().all(|c| c.to_bits() == 0)),
+            "owned force accumulators not cleared by the last integration"
+        );
         let (x, v, w) = (&self.p.x, &self.p.v, &self.p.omega);
         let (r, inv_m, mat, id) = (
             &self.p.radius,
@@ -64,7 +78,6 @@ impl<L: ContactLaw> Block<L> {
             &self.p.material,
             &self.p.id,
         );
-        let n_owned = self.p.n_owned;
         let dt = self.params.dt;
         let law = &self.law;
         let mut summary = ContactSummary::default();

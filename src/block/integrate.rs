@@ -44,7 +44,7 @@ impl<L: ContactLaw> Block<L> {
             radius: Vec::with_capacity(n_owned),
             force: Vec::with_capacity(n_owned),
         });
-        let s = &self.scratch;
+        let s = &mut self.scratch;
         let p = &mut self.p;
         let mut bad: Option<usize> = None;
         let half_skin = 0.5 * params.skin;
@@ -54,6 +54,11 @@ impl<L: ContactLaw> Block<L> {
         for i in 0..n_owned {
             let f = s.force[i];
             let t = if L::ROTATES { s.torque[i] } else { DVec3::ZERO };
+            // Cleared for the next step's forces (see `compute_forces`).
+            s.force[i] = DVec3::ZERO;
+            if L::ROTATES {
+                s.torque[i] = DVec3::ZERO;
+            }
             let ri = p.radius[i];
             let inv_m = p.inv_mass[i];
             let acc = f * inv_m + g;
