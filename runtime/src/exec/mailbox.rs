@@ -80,11 +80,13 @@ impl<M> Mailbox<M> {
         }
         let slot = &mut self.slots[(step % 2) as usize];
         slot.count = 0;
-        let inbox = senders
-            .iter()
-            .zip(slot.messages.iter_mut())
-            .filter_map(|(&id, m)| m.take().map(|m| (id, m)))
-            .collect();
+        let mut inbox = Vec::with_capacity(slot.messages.len());
+        inbox.extend(
+            senders
+                .iter()
+                .zip(slot.messages.iter_mut())
+                .filter_map(|(&id, m)| m.take().map(|m| (id, m))),
+        );
         Some(inbox)
     }
 }

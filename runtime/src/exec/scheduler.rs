@@ -410,21 +410,23 @@ impl<A: Actor> Shared<A> {
                 Vec::new()
             };
 
-            let mut local = Vec::with_capacity(messages.len());
+            // Local messages go straight into the receivers' mailboxes (no intermediate
+            // list: every move of a message is a copy of the whole struct); remote ones are
+            // set aside and handed over after the lock is released.
             let mut remote = Vec::new();
             let neighbours = self.topo.neighbours(i);
+            state = self.lock();
+            let mut woken = 0;
             for ((message, link), &to) in
                 messages.into_iter().zip(self.topo.links(i)).zip(neighbours)
             {
-                match *link {
-                    Link::Local { index, back } => local.push((message, index, back)),
-                    Link::Remote { node } => remote.push((node, to, message)),
-                }
-            }
-
-            state = self.lock();
-            let mut woken = 0;
-            for (message, j, back) in local {
+                let (j, back) = match *link {
+                    Link::Local { index, back } => (index, back),
+                    Link::Remote { node } => {
+                        remote.push((node, to, message));
+                        continue;
+                    }
+                };
                 if let Err(detail) = state.slots[j].mailbox.deliver(next, back, message) {
                     let to = self.topo.id(j);
                     let detail = format!("delivering to {to}: {detail}");

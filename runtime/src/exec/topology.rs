@@ -163,6 +163,11 @@ impl Topology {
     /// returns the messages in neighbour order.
     pub(crate) fn route<M>(&self, i: usize, outbox: Outbox<M>) -> Result<Vec<M>, String> {
         let list = &self.neighbours[i];
+        // Fast path: one message per neighbour, already in neighbour order (what actors
+        // usually produce). The messages are moved within the outbox's own buffer.
+        if outbox.len() == list.len() && outbox.iter().zip(list).all(|((to, _), n)| to == n) {
+            return Ok(outbox.into_iter().map(|(_, m)| m).collect());
+        }
         let mut slots: Vec<Option<M>> = std::iter::repeat_with(|| None).take(list.len()).collect();
         for (dest, msg) in outbox {
             let Ok(k) = list.binary_search(&dest) else {
@@ -183,7 +188,9 @@ impl Topology {
         if !missing.is_empty() {
             return Err(format!("no message to neighbour(s) {missing:?}"));
         }
-        Ok(slots.into_iter().flatten().collect())
+        let mut messages = Vec::with_capacity(list.len());
+        messages.extend(slots.into_iter().flatten());
+        Ok(messages)
     }
 }
 
