@@ -12,6 +12,7 @@
 //! arrival), and kept by the old owner itself as a ghost of its own (`departed`) for that one
 //! step; from step n+2 its new owner includes it in its own ghost sets.
 
+use super::halo::buffers;
 use super::{
     Block, BlockError, GhostPayload, GhostSet, HaloMsg, PairHistory, SendList, WallHistory,
 };
@@ -192,11 +193,17 @@ impl<L: ContactLaw> Block<L> {
 
     fn update_payload(&self, index: &[u32]) -> GhostPayload {
         let p = &self.p;
+        // Recycled arrays (see `buffers`), each filled by one sized extend.
+        let gather = |from: &[glam::DVec3]| {
+            let mut out = buffers::take(index.len());
+            out.extend(index.iter().map(|&i| from[i as usize]));
+            out
+        };
         GhostPayload::Update {
-            x: index.iter().map(|&i| p.x[i as usize]).collect(),
-            v: index.iter().map(|&i| p.v[i as usize]).collect(),
+            x: gather(&p.x),
+            v: gather(&p.v),
             omega: if L::ROTATES {
-                index.iter().map(|&i| p.omega[i as usize]).collect()
+                gather(&p.omega)
             } else {
                 Vec::new()
             },

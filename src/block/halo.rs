@@ -88,3 +88,108 @@ impl<H> HaloMsg<H> {
         !self.arrivals.is_empty() || matches!(self.ghosts, GhostPayload::Full(_))
     }
 }
+
+/// Recycled buffers of ghost updates.
+///
+/// Between exchanges every block sends each neighbour the same number of positions,
+/// velocities and angular velocities every step, and each receiver drops the message once it
+/// copied it in. Instead of a `malloc`/`free` pair per array, message and step, receivers give
+/// the arrays back here and senders take them again. The pool is per thread (no locking); a
+/// thread that receives more than it sends drops the excess (each size class and the whole
+/// pool are bounded), one that sends more allocates. Reuse never changes any value sent.
+pub(crate) mod buffers {
+    use std::cell::RefCell;
+
+    use glam::DVec3;
+
+    /// Size classes: class `k` holds buffers whose capacity is in `2^k .. 2^(k+1)`.
+    const CLASSES: usize = 28;
+    /// At most this many buffers per class.
+    const PER_CLASS: usize = 256;
+    /// At most this many bytes pooled per thread.
+    const MAX_BYTES: usize = 64 << 20;
+
+    struct Pool {
+        classes: [Vec<Vec<DVec3>>; CLASSES],
+        bytes: usize,
+    }
+
+    thread_local! {
+        static POOL: RefCell<Pool> = RefCell::new(Pool {
+            classes: std::array::from_fn(|_| Vec::new()),
+            bytes: 0,
+        });
+    }
+
+    /// An empty buffer with room for at least `n` vectors.
+    pub(crate) fn take(n: usize) -> Vec<DVec3> {
+        if n == 0 {
+            return Vec::new();
+        }
+        let want = n.next_power_of_two();
+        // Every buffer of class log2(want) has room for `want >= n` vectors.
+        let class = want.trailing_zeros() as usize;
+        if class < CLASSES {
+            let reused = POOL
+                .try_with(|pool| {
+                    let mut pool = pool.borrow_mut();
+                    let v = pool.classes[class].pop()?;
+                    pool.bytes -= v.capacity() * std::mem::size_of::<DVec3>();
+                    Some(v)
+                })
+                .ok()
+                .flatten();
+            if let Some(v) = reused {
+                debug_assert!(v.is_empty() && v.capacity() >= n);
+                return v;
+            }
+        }
+        Vec::with_capacity(want)
+    }
+
+    /// Gives a buffer back for reuse (or drops it if the pool is full).
+    pub(crate) fn give(mut v: Vec<DVec3>) {
+        let cap = v.capacity();
+        if cap == 0 {
+            return;
+        }
+        let class = cap.ilog2() as usize;
+        let bytes = cap * std::mem::size_of::<DVec3>();
+        if class >= CLASSES {
+            return;
+        }
+        v.clear();
+        let _ = POOL.try_with(|pool| {
+            let mut pool = pool.borrow_mut();
+            if pool.classes[class].len() < PER_CLASS && pool.bytes + bytes <= MAX_BYTES {
+                pool.bytes += bytes;
+                pool.classes[class].push(v);
+            }
+        });
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn buffers_are_reused_with_enough_room() {
+            let mut a = take(100);
+            assert!(a.capacity() >= 100);
+            a.extend(std::iter::repeat_n(DVec3::ONE, 100));
+            let p = a.as_ptr();
+            give(a);
+            let b = take(70);
+            assert!(b.is_empty() && b.capacity() >= 70);
+            assert_eq!(b.as_ptr(), p, "same size class: reused");
+            give(b);
+            let c = take(300);
+            assert!(c.capacity() >= 300);
+            // An exact-capacity buffer (e.g. decoded from the wire) only serves requests it
+            // can hold.
+            give(Vec::with_capacity(100));
+            assert!(take(120).capacity() >= 120);
+            assert!(take(64).capacity() >= 64);
+        }
+    }
+}

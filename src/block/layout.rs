@@ -9,6 +9,7 @@
 
 use glam::DVec3;
 
+use super::halo::buffers;
 use super::{Block, BlockError, GhostPayload, GhostSection, HaloMsg, PairHistory, WallHistory};
 use crate::physics::ContactLaw;
 
@@ -75,7 +76,7 @@ impl<L: ContactLaw> Block<L> {
             && self.departed.id.is_empty()
             && !own_section
         {
-            return self.apply_updates(step, &inbox);
+            return self.apply_updates(step, inbox);
         }
         self.extract_histories();
         // Take the old ghosts out, append the arrivals to the owned particles, then lay the
@@ -151,6 +152,9 @@ impl<L: ContactLaw> Block<L> {
                     self.p.radius.extend_from_slice(&old_r[s..s + n]);
                     self.p.inv_mass.extend_from_slice(&old_m[s..s + n]);
                     self.p.material.extend_from_slice(&old_mat[s..s + n]);
+                    buffers::give(x);
+                    buffers::give(v);
+                    buffers::give(omega);
                     n
                 }
             };
@@ -188,22 +192,24 @@ impl<L: ContactLaw> Block<L> {
     fn apply_updates(
         &mut self,
         step: u64,
-        inbox: &[(u32, HaloMsg<L::History>)],
+        inbox: Vec<(u32, HaloMsg<L::History>)>,
     ) -> Result<(), BlockError> {
         let base = self.p.n_owned;
-        for (k, (from, msg)) in inbox.iter().enumerate() {
+        let half = 0.5 * self.params.skin;
+        let limit = half * half;
+        for (k, (from, msg)) in inbox.into_iter().enumerate() {
             let section = self.ghost_sections.get(k).copied().unwrap_or_default();
             let block = self.id;
             let bad = |detail: String| BlockError::BadMessage {
                 block,
                 step,
-                from: *from,
+                from,
                 detail,
             };
-            if section.from != *from {
+            if section.from != from {
                 return Err(bad("message from an unexpected sender".into()));
             }
-            let GhostPayload::Update { x, v, omega } = &msg.ghosts else {
+            let GhostPayload::Update { x, v, omega } = msg.ghosts else {
                 return Err(bad("unexpected full set".into()));
             };
             let n = section.len as usize;
@@ -214,18 +220,25 @@ impl<L: ContactLaw> Block<L> {
                 )));
             }
             let s = base + section.start as usize;
-            self.p.x[s..s + n].copy_from_slice(x);
-            if !self.ghost_moved_since_list {
-                let half = 0.5 * self.params.skin;
-                self.ghost_moved_since_list = self.p.x[s..s + n]
-                    .iter()
-                    .zip(&self.p.x_list[s..s + n])
-                    .any(|(x, x0)| (*x - *x0).length_squared() > half * half);
+            let dst = &mut self.p.x[s..s + n];
+            if self.ghost_moved_since_list {
+                dst.copy_from_slice(&x);
+            } else {
+                // Copy and watch the displacement since the list build in one pass.
+                let mut moved = false;
+                for ((d, &xn), &x0) in dst.iter_mut().zip(&x).zip(&self.p.x_list[s..s + n]) {
+                    *d = xn;
+                    moved |= (xn - x0).length_squared() > limit;
+                }
+                self.ghost_moved_since_list = moved;
             }
-            self.p.v[s..s + n].copy_from_slice(v);
+            self.p.v[s..s + n].copy_from_slice(&v);
             if !omega.is_empty() {
-                self.p.omega[s..s + n].copy_from_slice(omega);
+                self.p.omega[s..s + n].copy_from_slice(&omega);
             }
+            buffers::give(x);
+            buffers::give(v);
+            buffers::give(omega);
         }
         Ok(())
     }
