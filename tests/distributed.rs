@@ -398,3 +398,121 @@ fn json_logs_are_one_object_per_line_from_coordinator_and_workers() {
     assert!(stderr.contains("worker joined"), "{stderr}");
     assert!(stderr.contains("joined the run"), "{stderr}");
 }
+
+/// The number in a summary line `load balancing: N block migrations over E …`.
+fn migrations(summary: &str) -> Option<(u64, u64)> {
+    let line = summary
+        .lines()
+        .find(|l| l.starts_with("load balancing: "))?;
+    let mut words = line.split_whitespace();
+    let n = words.nth(2)?.parse().ok()?;
+    let e = words.nth(3)?.parse().ok()?;
+    Some((n, e))
+}
+
+#[test]
+fn blocks_migrating_every_window_give_the_in_process_files() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write_scene(dir.path());
+    let local = dir.path().join("local");
+    run(&scene, &local, &["--threads", "1"]);
+    let reference = files(&local);
+    // `rotate` moves every block to the next worker at every window boundary: all 24
+    // blocks and all their neighbours migrate in the same epochs, 9 times in the run,
+    // while halos, hand-offs and contact histories keep flowing.
+    let history = dir.path().join("lb.jsonl");
+    let history_arg = history.display().to_string();
+    let cases: [(&str, Vec<&str>); 3] = [
+        (
+            "rotate on 2 workers",
+            vec![
+                "--workers",
+                "2",
+                "--balance",
+                "rotate",
+                "--balance-every",
+                "300",
+                "--lb-history",
+                &history_arg,
+            ],
+        ),
+        (
+            "rotate on 3 workers",
+            vec![
+                "--workers",
+                "3",
+                "--balance",
+                "rotate",
+                "--balance-every",
+                "250",
+            ],
+        ),
+        (
+            "refine, one slow worker",
+            vec![
+                "--workers",
+                "2",
+                "--balance",
+                "refine",
+                "--balance-every",
+                "200",
+                "--worker-slowdown",
+                "1:3",
+            ],
+        ),
+    ];
+    for (what, args) in cases {
+        let out = dir.path().join(what.replace([' ', ','], "_"));
+        let mut args = args.clone();
+        args.extend(["--threads", "1"]);
+        let summary = run(&scene, &out, &args);
+        if what.starts_with("rotate") {
+            let (moved, epochs) =
+                migrations(&summary).unwrap_or_else(|| panic!("{what}: {summary}"));
+            assert!(epochs >= 9, "{what}: {epochs} epochs");
+            assert_eq!(
+                moved,
+                24 * epochs,
+                "{what}: every block moves at every boundary"
+            );
+        }
+        let got = files(&out);
+        assert_eq!(got.len(), reference.len(), "{what}: different files");
+        for ((name, bytes), (want_name, want)) in got.iter().zip(&reference) {
+            assert_eq!(name, want_name, "{what}");
+            assert!(
+                bytes == want,
+                "{what}: {name} differs from the in-process run"
+            );
+        }
+    }
+    // The recorded history replays offline and draws.
+    let text = std::fs::read_to_string(&history).expect("history written");
+    assert!(text.lines().count() >= 10, "history: {text}");
+    let sim = grainflow()
+        .args(["lb-sim"])
+        .arg(&history)
+        .args([
+            "--strategy",
+            "refine",
+            "--workers",
+            "8",
+            "--blocks-scale",
+            "2x2x2",
+        ])
+        .output()
+        .expect("lb-sim");
+    check(&sim, "lb-sim on the recorded history");
+    let png = dir.path().join("load.png");
+    let plot = grainflow()
+        .args(["plot", "lb"])
+        .arg(&history)
+        .arg("-o")
+        .arg(&png)
+        .output()
+        .expect("plot");
+    check(&plot, "plot lb on the recorded history");
+    assert!(std::fs::metadata(&png)
+        .map(|m| m.len() > 10_000)
+        .unwrap_or(false));
+}

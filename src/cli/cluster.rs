@@ -81,6 +81,20 @@ pub struct CoordinatorOptions {
     /// Seconds of silence after which a worker is presumed lost.
     #[arg(long, default_value_t = 3.0)]
     pub failure_timeout: f64,
+    /// Dynamic load balancing: migrate blocks between workers with this strategy (runs,
+    /// refine, none; rotate moves every block every window, to exercise migration). Off by
+    /// default: static placement.
+    #[arg(long, value_name = "STRATEGY")]
+    pub balance: Option<String>,
+    /// Steps per load-balancing window.
+    #[arg(long, default_value_t = 500)]
+    pub balance_every: u64,
+    /// Blocks moved per rebalance at most (default: a quarter of the blocks).
+    #[arg(long)]
+    pub max_moves: Option<usize>,
+    /// Record the load-balancing history (JSON lines) for `grainflow lb-sim` and `plot lb`.
+    #[arg(long, value_name = "FILE")]
+    pub lb_history: Option<PathBuf>,
 }
 
 fn seconds(value: f64, flag: &str) -> anyhow::Result<Duration> {
@@ -125,7 +139,36 @@ pub(super) fn dist_setup(
         join_timeout: seconds(opts.join_timeout, "--join-timeout")?,
         failure_timeout: seconds(opts.failure_timeout, "--failure-timeout")?,
         on_listening,
+        balance: balance_setup(opts, blocks)?,
     })
+}
+
+/// The load-balancing setup of `opts` for a run of `blocks` blocks.
+fn balance_setup(
+    opts: &CoordinatorOptions,
+    blocks: usize,
+) -> anyhow::Result<Option<sim::balance::BalanceSetup>> {
+    let Some(strategy) = &opts.balance else {
+        if opts.lb_history.is_some() {
+            bail!("--lb-history records the load balancing: give --balance STRATEGY too");
+        }
+        return Ok(None);
+    };
+    if !sim::balance::BALANCE_STRATEGIES.contains(&strategy.as_str()) {
+        bail!(
+            "--balance {strategy}: unknown strategy; allowed: {}",
+            sim::balance::BALANCE_STRATEGIES.join(", ")
+        );
+    }
+    if opts.balance_every == 0 {
+        bail!("--balance-every 0: a window needs at least 1 step");
+    }
+    Ok(Some(sim::balance::BalanceSetup {
+        strategy: strategy.clone(),
+        every: opts.balance_every,
+        history: opts.lb_history.clone(),
+        max_moves: opts.max_moves.unwrap_or((blocks / 4).max(1)),
+    }))
 }
 
 /// Arguments of `grainflow coordinator`.
@@ -226,6 +269,10 @@ pub struct WorkerArgs {
     /// Scene overrides, as given to the coordinator (with --scene).
     #[arg(long = "set", value_name = "KEY=VALUE", requires = "scene")]
     overrides: Vec<String>,
+    /// Make this worker's compute F times slower (F ≥ 1), to emulate a slower or shared
+    /// node.
+    #[arg(long, default_value_t = 1.0, value_name = "F")]
+    slowdown: f64,
 }
 
 /// Runs `grainflow worker`.
@@ -244,6 +291,12 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         )),
         None => None,
     };
+    if !(args.slowdown.is_finite() && (1.0..=1000.0).contains(&args.slowdown)) {
+        bail!(
+            "--slowdown {}: expected a factor in [1, 1000]",
+            args.slowdown
+        );
+    }
     let listen = args
         .listen
         .unwrap_or(SocketAddr::new(IpAddr::V4(Ipv4Addr::UNSPECIFIED), 0));
@@ -254,6 +307,7 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         credential,
         ca,
         scene_hash,
+        slowdown: args.slowdown,
     })
     .with_context(|| format!("worker of the run at {}", args.join))?;
     Ok(())
@@ -296,6 +350,7 @@ impl Spawner {
         threads: usize,
         log_level: &str,
         log_json: bool,
+        slowdowns: &[(usize, f64)],
     ) -> anyhow::Result<Vec<(usize, Child)>> {
         let exe = std::env::current_exe().context("cannot find this program's executable")?;
         let mut children = Vec::with_capacity(workers);
@@ -304,6 +359,11 @@ impl Spawner {
             if log_json {
                 cmd.arg("--log-json");
             }
+            let slowdown = slowdowns
+                .iter()
+                .rev()
+                .find(|(w, _)| *w == k)
+                .map_or(1.0, |s| s.1);
             let spawned = cmd
                 .arg("--log-level")
                 .arg(log_level)
@@ -316,6 +376,8 @@ impl Spawner {
                 .arg(LOCAL_NAME)
                 .arg("--threads")
                 .arg(threads.to_string())
+                .arg("--slowdown")
+                .arg(slowdown.to_string())
                 .stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .spawn();

@@ -39,6 +39,10 @@ pub struct RunArgs {
     workers: usize,
     #[command(flatten)]
     coordinator: CoordinatorOptions,
+    /// With --workers: make local worker process K's compute F times slower (repeatable),
+    /// e.g. `--worker-slowdown 1:2`.
+    #[arg(long, value_name = "K:F")]
+    worker_slowdown: Vec<String>,
     #[command(flatten)]
     output: OutputArgs,
     /// Print the process's peak resident set size at the end (for `grainflow bench`).
@@ -71,6 +75,7 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             Some(0) | None => cores.checked_div(args.workers).unwrap_or(1).max(1),
             Some(t) => t,
         };
+        let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
         let (mut local, credential, ca) = LocalCluster::new()?;
         let text = std::fs::read_to_string(&args.scene.scene)?;
         let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
@@ -84,7 +89,9 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
         let mut spawner = Some(local.spawner());
         let on_listening: sim::distributed::OnListening = Box::new(move |addr| {
             if let Some(spawner) = spawner.take() {
-                let _ = started_tx.send(spawner.spawn(addr, workers, per_worker, &level, log_json));
+                let spawned =
+                    spawner.spawn(addr, workers, per_worker, &level, log_json, &slowdowns);
+                let _ = started_tx.send(spawned);
             }
         });
         let listen = SocketAddr::from((Ipv4Addr::LOCALHOST, 0));
@@ -121,6 +128,27 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
         }
     }
     Ok(())
+}
+
+/// Parses `--worker-slowdown K:F` options for `workers` local workers.
+fn parse_slowdowns(options: &[String], workers: usize) -> anyhow::Result<Vec<(usize, f64)>> {
+    options
+        .iter()
+        .map(|o| {
+            let bad = || {
+                anyhow::anyhow!(
+                    "--worker-slowdown {o}: expected K:F with K a worker process in 0..{workers} and F in [1, 1000]"
+                )
+            };
+            let (k, f) = o.split_once(':').ok_or_else(bad)?;
+            let k: usize = k.trim().parse().map_err(|_| bad())?;
+            let f: f64 = f.trim().parse().map_err(|_| bad())?;
+            if k >= workers || !(f.is_finite() && (1.0..=1000.0).contains(&f)) {
+                return Err(bad());
+            }
+            Ok((k, f))
+        })
+        .collect()
 }
 
 /// Runs `scene` on `executor` (planning for `threads` compute threads in all) and prints
@@ -175,6 +203,12 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
             d.imbalance,
             d.wall_with_setup.as_secs_f64()
         );
+        if d.epochs > 0 {
+            println!(
+                "load balancing: {} block migrations over {} window boundaries",
+                d.migrations, d.epochs
+            );
+        }
         for w in &d.workers {
             let (c, i) = (w.compute.as_secs_f64(), w.idle.as_secs_f64());
             println!(

@@ -21,6 +21,7 @@ use grainflow_runtime::dist::{
 use grainflow_runtime::net::{CaCertificate, NodeCredential, ANY_SCENE};
 use serde::{Deserialize, Serialize};
 
+use super::balance::{rebalancer, BalanceSetup};
 use super::placement;
 use super::{Plan, SimError, Timing};
 use crate::block::{Block, BlockError, BlockReport};
@@ -62,6 +63,8 @@ pub struct DistSetup {
     pub failure_timeout: Duration,
     /// Called once the coordinator listens, with its address.
     pub on_listening: Option<OnListening>,
+    /// Dynamic load balancing (migrating blocks between windows); `None`: static placement.
+    pub balance: Option<BalanceSetup>,
 }
 
 /// What a distributed run reports beyond an in-process one.
@@ -80,6 +83,10 @@ pub struct DistSummary {
     pub network_per_step: Duration,
     /// Wall time including joining and handing out the blocks.
     pub wall_with_setup: Duration,
+    /// Location-table epochs after the first (one per load-balancing window boundary).
+    pub epochs: u64,
+    /// Blocks migrated between workers.
+    pub migrations: u64,
 }
 
 /// What the coordinator tells every worker: enough to pick the block type.
@@ -140,6 +147,28 @@ pub(super) fn run<L: ContactLaw>(
     };
     let job =
         grainflow_runtime::pack(&job).map_err(|e| SimError::Distributed(DistError::Snapshot(e)))?;
+    let (segment, rebalance, counts) = match &setup.balance {
+        Some(b) => {
+            let (callback, counts) = rebalancer(b, plan.blocks, workers, steps.end)?;
+            (b.every, Some(callback), Some(counts))
+        }
+        None => (0, None, None),
+    };
+    let mut reduce = reduce;
+    // The balancer weighs blocks by their particles and contacts: keep the latest counts.
+    let reduce = move |step: u64, reports: Vec<(u32, BlockReport)>| {
+        if let Some(counts) = &counts {
+            let mut c = counts
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            for (b, r) in &reports {
+                if let (Some(s), Some(slot)) = (r.stats, c.get_mut(*b as usize)) {
+                    *slot = (s.particles, s.contacts);
+                }
+            }
+        }
+        reduce(step, reports)
+    };
     let cfg = CoordinatorConfig {
         listen: setup.listen,
         workers,
@@ -151,8 +180,8 @@ pub(super) fn run<L: ContactLaw>(
         ca: setup.ca,
         join_timeout: setup.join_timeout,
         failure_timeout: setup.failure_timeout,
-        segment: 0,
-        rebalance: None,
+        segment,
+        rebalance,
     };
     let coordinator = Coordinator::bind(cfg)?;
     tracing::info!(addr = %coordinator.local_addr(), workers, "coordinator listening");
@@ -175,6 +204,8 @@ pub(super) fn run<L: ContactLaw>(
             placement,
             imbalance,
             wall_with_setup: stats.wall,
+            epochs: stats.epochs,
+            migrations: stats.migrations,
         }),
     };
     Ok((outcome.actors, timing))
@@ -196,6 +227,8 @@ pub struct WorkerOptions {
     /// The scene's hash, if this worker was given the scene; `None` takes the
     /// coordinator's.
     pub scene_hash: Option<[u8; 32]>,
+    /// Emulated slowdown of this worker's compute (≥ 1; 1 = full speed).
+    pub slowdown: f64,
 }
 
 /// Joins a coordinator and runs this worker's share of the blocks to the end of the run.
@@ -207,6 +240,7 @@ pub fn serve_worker(opts: WorkerOptions) -> Result<(), SimError> {
         credential: opts.credential,
         ca: opts.ca,
         scene_hash: opts.scene_hash.unwrap_or(ANY_SCENE),
+        slowdown: opts.slowdown,
     };
     let (worker, job) = connect_worker(cfg)?;
     let job: Job = match grainflow_runtime::unpack(&job) {

@@ -5,6 +5,7 @@
 //! This is the one code path for the physics; executors only decide where and when blocks
 //! step.
 
+pub mod balance;
 pub mod distributed;
 pub mod placement;
 pub mod plan;
@@ -81,6 +82,9 @@ pub enum SimError {
     /// reported by its worker.
     #[error(transparent)]
     Distributed(#[from] DistError),
+    /// Load balancing cannot be set up.
+    #[error(transparent)]
+    Balance(#[from] balance::BalanceError),
 }
 
 /// How to run (nothing here changes the results).

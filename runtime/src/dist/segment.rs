@@ -60,6 +60,8 @@ pub(crate) struct RunState {
     pub(crate) table: Vec<(ActorId, u32)>,
     /// Frame queues of the peers linked so far (kept until the run ends).
     pub(crate) links: BTreeMap<u32, Sender<Vec<u8>>>,
+    /// The worker's emulated slowdown factor (see `WorkerConfig::slowdown`).
+    pub(crate) slowdown: f64,
 }
 
 impl RunState {
@@ -69,6 +71,7 @@ impl RunState {
             epoch: a.epoch,
             table: a.table.clone(),
             links: BTreeMap::new(),
+            slowdown: 1.0,
         }
     }
 
@@ -160,7 +163,8 @@ where
         Some(inboxes) => Shared::resume(actors, inboxes, topo, steps, horizon)
             .map_err(|detail| DistError::Topology(format!("resuming a segment: {detail}")))?,
     };
-    let shared = Arc::new(if last { shared } else { shared.into_segment() });
+    let shared = if last { shared } else { shared.into_segment() };
+    let shared = Arc::new(shared.with_slowdown(run.slowdown));
     let expected = pairs.iter().map(|(&n, &(p, _))| (n, p)).collect();
     let sink = Arc::new(Inbound {
         shared: shared.clone(),

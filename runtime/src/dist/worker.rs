@@ -54,6 +54,9 @@ pub struct WorkerConfig {
     pub ca: CaCertificate,
     /// Hash of the run's scene; the coordinator refuses a worker with another.
     pub scene_hash: [u8; 32],
+    /// Makes every actor step this many times slower (≥ 1; 1 = full speed) by sleeping
+    /// after it, to emulate a slower or shared node in tests and demonstrations.
+    pub slowdown: f64,
 }
 
 /// A fault to inject into a worker, for tests of failure handling. Each triggers once the
@@ -103,6 +106,7 @@ impl Fault {
 pub struct Worker {
     runtime: Option<tokio::runtime::Runtime>,
     threads: usize,
+    slowdown: f64,
     pub(super) assignment: Assignment,
     pub(super) events: Receiver<NetEvent>,
     ctl: UnboundedSender<ToCoordinator>,
@@ -201,6 +205,11 @@ pub fn connect_worker(cfg: WorkerConfig) -> Result<(Worker, Vec<u8>), DistError>
     let mut worker = Worker {
         runtime: Some(rt),
         threads,
+        slowdown: if cfg.slowdown.is_finite() {
+            cfg.slowdown.max(1.0)
+        } else {
+            1.0
+        },
         assignment: Assignment {
             node: 0,
             steps: 0..0,
@@ -351,6 +360,7 @@ impl Worker {
         }
         actors.sort_by_key(Actor::id);
         let mut run = RunState::new(&a);
+        run.slowdown = self.slowdown;
         let mut totals = Totals::new(&a);
         let mut inboxes = None;
         let mut first = a.steps.start;

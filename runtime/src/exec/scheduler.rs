@@ -181,6 +181,8 @@ pub(crate) struct Shared<A: Actor> {
     /// A segment of a longer run: messages for remote neighbours for `steps.end` are sent,
     /// and accepted from them, so that every actor's inbox for that step completes.
     segment: bool,
+    /// Every actor call is stretched to this many times its duration (emulated slow node).
+    slowdown: f64,
 }
 
 /// Sets `stop` when dropped, so that leaving a thread (normally or by unwinding) never leaves
@@ -319,7 +321,19 @@ impl<A: Actor> Shared<A> {
             topo,
             steps,
             segment: false,
+            slowdown: 1.0,
         }
+    }
+
+    /// Stretches every actor call to `factor` (≥ 1) times its duration by sleeping after it,
+    /// counted as compute: an emulated slower node. Results do not change.
+    pub(crate) fn with_slowdown(mut self, factor: f64) -> Self {
+        self.slowdown = if factor.is_finite() {
+            factor.max(1.0)
+        } else {
+            1.0
+        };
+        self
     }
 
     /// Makes this run a segment of a longer one (before it starts): messages between this
@@ -477,6 +491,9 @@ impl<A: Actor> Shared<A> {
                     actor.step(step, inbox).map(|out| (out.outbox, out.report))
                 }
             }));
+            if self.slowdown > 1.0 {
+                std::thread::sleep(began.elapsed().mul_f64(self.slowdown - 1.0));
+            }
             let spent = began.elapsed();
             stats.compute += spent;
             let routed = match ran {

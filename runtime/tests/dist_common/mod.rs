@@ -328,6 +328,7 @@ pub fn worker_config(ca: &ClusterCa, join: SocketAddr, threads: usize, k: usize)
         credential: credential(ca, &format!("worker-{k}")),
         ca: ca.certificate().clone(),
         scene_hash: SCENE,
+        slowdown: 1.0,
     }
 }
 
