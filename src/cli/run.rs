@@ -203,6 +203,15 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
             d.imbalance,
             d.wall_with_setup.as_secs_f64()
         );
+        let loads: Vec<f64> = d.workers.iter().map(|w| w.compute.as_secs_f64()).collect();
+        let mean = loads.iter().sum::<f64>() / loads.len().max(1) as f64;
+        if mean > 0.0 {
+            let max = loads.iter().copied().fold(0.0, f64::max);
+            println!(
+                "measured imbalance: {:.3} (max / mean compute time of the workers)",
+                max / mean
+            );
+        }
         if d.epochs > 0 {
             println!(
                 "load balancing: {} block migrations over {} window boundaries",

@@ -66,14 +66,14 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     let front = result.pareto_front();
     println!("reference: {}", result.reference.name());
     println!(
-        "{:<40} {:>11} {:>9} {:>11} {:>11}  front",
+        "{:<52} {:>11} {:>9} {:>11} {:>11}  front",
         "run", "dt (s)", "wall (s)", "error", "KE error"
     );
     for (k, p) in result.points.iter().enumerate() {
         let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
         match &p.failure {
             None => println!(
-                "{:<40} {:>11} {:>9.3} {:>11} {:>11}  {}",
+                "{:<52} {:>11} {:>9.3} {:>11} {:>11}  {}",
                 p.label,
                 f(p.dt),
                 p.wall.as_secs_f64(),
@@ -81,7 +81,7 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
                 f(p.kinetic_error),
                 if front.contains(&k) { "*" } else { "" }
             ),
-            Some(why) => println!("{:<40} failed: {why}", p.label),
+            Some(why) => println!("{:<52} failed: {why}", p.label),
         }
     }
     let (png, svg) = (args.out.join("sweep.png"), args.out.join("sweep.svg"));

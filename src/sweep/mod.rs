@@ -27,12 +27,12 @@ pub enum SweepError {
     #[error(transparent)]
     Vary(#[from] VaryError),
     /// A combination does not make a valid scene.
-    #[error("combination {label}: {source}")]
+    #[error("combination {label}: {error}")]
     Scene {
         /// The combination.
         label: String,
-        /// The scene's error.
-        source: Box<SceneError>,
+        /// The scene's error (it names the file).
+        error: Box<SceneError>,
     },
 }
 
@@ -98,7 +98,7 @@ pub fn run_sweep(
         overrides.extend(sets.iter().map(|(key, value)| format!("{key}={value}")));
         let scene = scene::load(scene_path, &overrides).map_err(|source| SweepError::Scene {
             label: label.clone(),
-            source: Box::new(source),
+            error: Box::new(source),
         })?;
         if reference.is_none() {
             reference = Some(Reference::for_scene(&scene));
