@@ -121,3 +121,103 @@ fn velocity_verlet_converges_at_second_order() {
 fn symplectic_euler_converges_at_first_order() {
     assert_order("symplectic_euler", 1.0);
 }
+
+/// A glass sphere (R = 1 mm) on a plane under gravity with the linear law, undamped
+/// (e = 1) and frictionless, starting at half its equilibrium overlap: an undamped linear
+/// spring of stiffness kn on mass m, in permanent contact. Its stability limit for an
+/// explicit symplectic scheme is 2·sqrt(m/kn).
+fn linear_spring() -> (String, f64) {
+    let (r, rho, kn, g) = (1e-3_f64, 2500.0, 2000.0_f64, 9.81);
+    let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let delta_eq = m * g / kn;
+    let z0 = r - 0.5 * delta_eq;
+    let (m0, mz) = (-r, z0 - r);
+    let text = format!(
+        r#"
+[domain]
+min = [-0.005, -0.005, -0.002]
+max = [0.005, 0.005, 0.005]
+gravity = [0.0, 0.0, -{g:?}]
+
+[materials.glass]
+density = {rho:?}
+kn = {kn:?}
+restitution = 1.0
+friction = 0.0
+
+[contact]
+normal = "hooke"
+
+[[walls]]
+type = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+
+[[particles]]
+type = "lattice"
+radius = {r:?}
+min = [{m0:?}, {m0:?}, {mz:?}]
+count = [1, 1, 1]
+max_wall_overlap = 1e-3
+
+[time]
+steps = 100
+
+[output]
+vtk_every = 0
+stats_every = 10
+"#
+    );
+    (text, 2.0 * (m / kn).sqrt())
+}
+
+#[test]
+fn stability_search_finds_the_linear_spring_limit_and_reports_divergence() {
+    let (text, theory) = linear_spring();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("spring.toml");
+    std::fs::write(&scene, text).expect("scene");
+    let limits = grainflow::sweep::stability::search(
+        &scene,
+        &[],
+        &["verlet".to_string(), "symplectic_euler".to_string()],
+        &["hooke".to_string()],
+        2000,
+        0.01,
+        |_, _| {},
+    )
+    .expect("stability search");
+    for l in &limits {
+        let stable = l.stable.expect("a stable step") * l.critical;
+        let unstable = l.unstable.expect("an unstable step") * l.critical;
+        eprintln!(
+            "{}: stable up to {stable:.4e} s, diverges from {unstable:.4e} s; 2 sqrt(m/k) = {theory:.4e} s",
+            l.integrator
+        );
+        if l.integrator == "verlet" {
+            assert!(
+                (stable - theory).abs() <= 0.1 * theory,
+                "{}: limit {stable:e} s, theory {theory:e} s",
+                l.integrator
+            );
+        } else {
+            // Symplectic Euler's linear limit is the same, but just beyond it the sphere
+            // soon leaves the plane and bounces, and its energy then grows slowly: over a
+            // 2000-step probe the detected limit lies somewhat higher (1.15× here). Only
+            // the order of magnitude is asserted.
+            assert!(
+                stable > 0.8 * theory && stable < 1.5 * theory,
+                "{}: limit {stable:e} s, theory {theory:e} s",
+                l.integrator
+            );
+        }
+        // Beyond the limit the run is reported as diverged, with its cause.
+        let beyond = l
+            .probes
+            .iter()
+            .find(|p| Some(p.fraction) == l.unstable)
+            .and_then(|p| p.diverged.clone())
+            .expect("the unstable probe records its divergence");
+        assert!(beyond.contains("diverged"), "{beyond}");
+    }
+}

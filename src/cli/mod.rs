@@ -8,6 +8,7 @@ mod check;
 mod cluster;
 mod lb;
 mod run;
+mod stability;
 mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -51,6 +52,8 @@ pub enum Command {
     Certs(cluster::CertsArgs),
     /// Run a scene over combinations of keys: wall time against error, and the front.
     Sweep(sweep::SweepArgs),
+    /// Find the largest stable time step for each integrator and contact law.
+    Stability(stability::StabilityArgs),
     /// Validate a scene and print what would be run, without running it.
     Check(check::CheckArgs),
     /// Measure the engine's speed and memory (ratios within one run).
@@ -80,6 +83,7 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         Command::Worker(args) => cluster::worker(args),
         Command::Certs(args) => cluster::certs(args),
         Command::Sweep(args) => sweep::sweep(args),
+        Command::Stability(args) => stability::stability(args),
         Command::Check(args) => check::check(args),
         Command::Bench(args) => bench::bench(args),
         Command::LbSim(args) => lb::lb_sim(args),

@@ -9,6 +9,7 @@ pub mod chart;
 pub mod cost;
 pub mod reference;
 pub mod spec;
+pub mod stability;
 
 use std::path::Path;
 use std::time::Duration;
