@@ -93,6 +93,16 @@ pub(super) fn stability(args: StabilityArgs) -> anyhow::Result<()> {
             cause.replace('"', "\"\"")
         )?;
     }
-    println!("wrote {}", csv.display());
+    let png = args.out.join("stability.png");
+    let title = format!(
+        "{}: stability map",
+        args.scene
+            .scene
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+    );
+    grainflow::sweep::chart::write_stability_chart(&limits, &title, &png, (1000, 650))
+        .with_context(|| format!("{}: cannot draw the chart", png.display()))?;
+    println!("wrote {} and {}", csv.display(), png.display());
     Ok(())
 }

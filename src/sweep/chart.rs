@@ -156,3 +156,113 @@ fn shorten(s: &str, n: usize) -> String {
         s.chars().take(n).collect::<String>() + "…"
     }
 }
+
+/// Draws the stability map of `limits` (one bar per integrator and law: the largest stable
+/// fraction of the critical step, a mark where divergence was first seen) to `png`.
+pub fn write_stability_chart(
+    limits: &[super::stability::StabilityLimit],
+    title: &str,
+    png: &Path,
+    size: (u32, u32),
+) -> Result<(), ChartError> {
+    ensure_font()?;
+    let err = |e: &dyn std::fmt::Display| ChartError::from_display(e);
+    let root = BitMapBackend::new(png, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let top = limits
+        .iter()
+        .filter_map(|l| l.unstable.or(l.stable))
+        .fold(1.0f64, f64::max)
+        * 1.25;
+    let n = limits.len().max(1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..n as f64, 0.0..top)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n + 1)
+        .x_label_formatter(&|_| String::new())
+        .x_desc("contact law / integrator")
+        .y_desc("largest stable step (× critical step)")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let blue = RGBColor(30, 90, 180);
+    let red = RGBColor(200, 40, 40);
+    for (k, l) in limits.iter().enumerate() {
+        let x = k as f64;
+        if let Some(s) = l.stable {
+            chart
+                .draw_series([Rectangle::new(
+                    [(x + 0.2, 0.0), (x + 0.8, s)],
+                    blue.filled(),
+                )])
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series([Text::new(
+                    format!("{s:.3}"),
+                    (x + 0.35, s + 0.03 * top),
+                    ("sans-serif", 15).into_font(),
+                )])
+                .map_err(|e| err(&e))?;
+        }
+        // The bar's name, inside it near the bottom (white on blue).
+        for (line, y) in [(&l.law, 0.09), (&l.integrator, 0.04)] {
+            chart
+                .draw_series([Text::new(
+                    line.replace('_', " "),
+                    (x + 0.23, y * top),
+                    ("sans-serif", 14).into_font().color(&WHITE),
+                )])
+                .map_err(|e| err(&e))?;
+        }
+        if l.stable.is_none() {
+            chart
+                .draw_series([Text::new(
+                    "unstable at every probe".to_string(),
+                    (x + 0.2, 0.1 * top),
+                    ("sans-serif", 14).into_font(),
+                )])
+                .map_err(|e| err(&e))?;
+        }
+        if let Some(u) = l.unstable {
+            chart
+                .draw_series([PathElement::new(
+                    [(x + 0.15, u), (x + 0.85, u)],
+                    red.stroke_width(3),
+                )])
+                .map_err(|e| err(&e))?;
+        }
+    }
+    chart
+        .draw_series([PathElement::new(
+            [(0.0, 1.0), (n as f64, 1.0)],
+            BLACK.stroke_width(1),
+        )])
+        .map_err(|e| err(&e))?
+        .label("critical step (computed from the scene)")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    chart
+        .draw_series([PathElement::new(
+            [(0.0, 0.0), (0.0, 0.0)],
+            red.stroke_width(3),
+        )])
+        .map_err(|e| err(&e))?
+        .label("first step found to diverge")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red.stroke_width(3)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
