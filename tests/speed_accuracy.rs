@@ -221,3 +221,31 @@ fn stability_search_finds_the_linear_spring_limit_and_reports_divergence() {
         assert!(beyond.contains("diverged"), "{beyond}");
     }
 }
+
+/// The two-sphere impact converges irregularly: the contact starts and ends between steps,
+/// so the error depends on where those instants fall in a step as much as on the
+/// integrator's order. Reported (run with --nocapture), not asserted beyond being measured.
+#[test]
+fn two_sphere_impact_convergence_is_reported() {
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two_sphere_impact.toml");
+    let vary = [sweep::parse_vary("time.dt=2e-7,1e-7,5e-8").expect("vary")];
+    let opts = RunOptions {
+        threads: Some(1),
+        progress: false,
+        write_output: false,
+    };
+    let s = sweep::run_sweep(&scene, &[], &vary, &opts, |_, _, _| {}).expect("sweep");
+    let errors: Vec<f64> = s
+        .points
+        .iter()
+        .map(|p| p.error.expect("restitution error measured"))
+        .collect();
+    let orders: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!(
+        "two-sphere impact (Hertz): restitution errors {errors:?}, observed orders {orders:?}"
+    );
+    assert!(errors
+        .iter()
+        .all(|e| e.is_finite() && *e >= 0.0 && *e < 0.1));
+}
