@@ -50,24 +50,22 @@ const CA_COMMON_NAME: &str = "grainflow cluster CA";
 #[derive(Debug, thiserror::Error)]
 pub enum TlsError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The underlying error (in the message, not repeated as a source).
+        error: std::io::Error,
     },
     /// A file does not hold the expected PEM item.
-    #[error("{}: not a PEM {what}: {source}", path.display())]
+    #[error("{}: not a PEM {what}: {error}", path.display())]
     Pem {
         /// The file.
         path: PathBuf,
         /// What was expected in it ("certificate", "private key").
         what: &'static str,
-        /// The parser's complaint.
-        #[source]
-        source: rustls_pki_types::pem::Error,
+        /// The parser's complaint (in the message, not repeated as a source).
+        error: rustls_pki_types::pem::Error,
     },
     /// A key or certificate file exists where a new CA would be written.
     #[error("{}: already exists; refusing to overwrite a cluster CA", path.display())]
@@ -117,7 +115,7 @@ impl CaCertificate {
         let der = CertificateDer::from_pem_slice(&bytes).map_err(|source| TlsError::Pem {
             path,
             what: "certificate",
-            source,
+            error: source,
         })?;
         Ok(Self { der })
     }
@@ -187,7 +185,7 @@ impl ClusterCa {
         let ca = Self::ephemeral()?;
         fs::create_dir_all(dir).map_err(|source| TlsError::Io {
             path: dir.to_path_buf(),
-            source,
+            error: source,
         })?;
         let key_path = dir.join(CA_KEY_FILE);
         let cert_path = dir.join(CA_CERT_FILE);
@@ -210,7 +208,7 @@ impl ClusterCa {
         let pem = read(&key_path)?;
         let pem = String::from_utf8(pem).map_err(|_| TlsError::Io {
             path: key_path.clone(),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"),
+            error: std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"),
         })?;
         let key = KeyPair::from_pem(&pem).map_err(cert_error(format!(
             "{}: not a PEM private key",
@@ -240,7 +238,7 @@ impl ClusterCa {
         let (cred, cert_pem, key_pem) = self.sign_node(name)?;
         fs::create_dir_all(dir).map_err(|source| TlsError::Io {
             path: dir.to_path_buf(),
-            source,
+            error: source,
         })?;
         let (cert_path, key_path) = NodeCredential::paths(dir, name);
         write_file(&key_path, key_pem.as_bytes(), Mode::Secret)?;
@@ -333,13 +331,13 @@ impl NodeCredential {
             .map_err(|source| TlsError::Pem {
                 path: cert_path.clone(),
                 what: "certificate",
-                source,
+                error: source,
             })?;
         let key_bytes = read(&key_path)?;
         let key = PrivateKeyDer::from_pem_slice(&key_bytes).map_err(|source| TlsError::Pem {
             path: key_path.clone(),
             what: "private key",
-            source,
+            error: source,
         })?;
         Ok(Self {
             name: name.to_string(),
@@ -404,7 +402,7 @@ fn check_name(name: &str) -> Result<SanType, TlsError> {
 fn read(path: &Path) -> Result<Vec<u8>, TlsError> {
     fs::read(path).map_err(|source| TlsError::Io {
         path: path.to_path_buf(),
-        source,
+        error: source,
     })
 }
 
@@ -423,7 +421,7 @@ enum Mode {
 fn write_file(path: &Path, bytes: &[u8], mode: Mode) -> Result<(), TlsError> {
     let io = |source| TlsError::Io {
         path: path.to_path_buf(),
-        source,
+        error: source,
     };
     let mut options = OpenOptions::new();
     options.write(true);
