@@ -4,13 +4,57 @@
 use grainflow::sim::RunOptions;
 use grainflow::sweep::{self, Sweep};
 
+/// One undamped, frictionless sphere of radius `r` on the plane z = 0 under gravity `g`,
+/// its centre at height `z0` (overlapping the plane by r − z0), with the material keys and
+/// normal law given: the scene of the smooth-problem tests below.
+fn sphere_on_plane(material: &str, law: &str, r: f64, g: f64, z0: f64) -> String {
+    // A one-sphere lattice: its centre is at min + r.
+    let (m0, mz) = (-r, z0 - r);
+    format!(
+        r#"
+[domain]
+min = [-0.005, -0.005, -0.002]
+max = [0.005, 0.005, 0.005]
+gravity = [0.0, 0.0, -{g:?}]
+
+[materials.ball]
+{material}
+restitution = 1.0
+friction = 0.0
+
+[contact]
+normal = "{law}"
+
+[[walls]]
+type = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+
+[[particles]]
+type = "lattice"
+radius = {r:?}
+min = [{m0:?}, {m0:?}, {mz:?}]
+count = [1, 1, 1]
+max_wall_overlap = 1e-3
+
+[time]
+steps = 100
+force = true
+
+[output]
+vtk_every = 0
+stats_every = 10
+"#
+    )
+}
+
 /// Steel-like sphere (R = 1 mm) resting on a plane under gravity, released from above its
 /// equilibrium overlap but still in contact: without damping it oscillates in permanent Hertz
 /// contact, a smooth problem (no contact starts or ends between steps).
 struct Oscillator {
     /// Period of the small oscillations about equilibrium (s).
     period: f64,
-    /// Scene text with `DT` and `STEPS` to fill.
+    /// Scene text (steps and step set by each sweep).
     text: String,
 }
 
@@ -26,45 +70,8 @@ fn oscillator() -> Oscillator {
     // Start at half the equilibrium overlap, at rest: the overlap swings between about
     // 0.5 and 1.4 δ_eq, never losing contact.
     let z0 = r - 0.5 * delta_eq;
-    // A one-sphere lattice: its centre is at min + r.
-    let (m0, mz) = (-r, z0 - r);
-    let text = format!(
-        r#"
-[domain]
-min = [-0.005, -0.005, -0.002]
-max = [0.005, 0.005, 0.005]
-gravity = [0.0, 0.0, -{g:?}]
-
-[materials.steel]
-density = {rho:?}
-young = {young:?}
-poisson = {nu:?}
-restitution = 1.0
-friction = 0.0
-
-[contact]
-normal = "hertz"
-
-[[walls]]
-type = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-
-[[particles]]
-type = "lattice"
-radius = {r:?}
-min = [{m0:?}, {m0:?}, {mz:?}]
-count = [1, 1, 1]
-max_wall_overlap = 1e-3
-
-[time]
-force = true
-
-[output]
-vtk_every = 0
-stats_every = 0
-"#
-    );
+    let material = format!("density = {rho:?}\nyoung = {young:?}\npoisson = {nu:?}");
+    let text = sphere_on_plane(&material, "hertz", r, g, z0);
     Oscillator { period, text }
 }
 
@@ -131,42 +138,12 @@ fn linear_spring() -> (String, f64) {
     let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let delta_eq = m * g / kn;
     let z0 = r - 0.5 * delta_eq;
-    let (m0, mz) = (-r, z0 - r);
-    let text = format!(
-        r#"
-[domain]
-min = [-0.005, -0.005, -0.002]
-max = [0.005, 0.005, 0.005]
-gravity = [0.0, 0.0, -{g:?}]
-
-[materials.glass]
-density = {rho:?}
-kn = {kn:?}
-restitution = 1.0
-friction = 0.0
-
-[contact]
-normal = "hooke"
-
-[[walls]]
-type = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-
-[[particles]]
-type = "lattice"
-radius = {r:?}
-min = [{m0:?}, {m0:?}, {mz:?}]
-count = [1, 1, 1]
-max_wall_overlap = 1e-3
-
-[time]
-steps = 100
-
-[output]
-vtk_every = 0
-stats_every = 10
-"#
+    let text = sphere_on_plane(
+        &format!("density = {rho:?}\nkn = {kn:?}"),
+        "hooke",
+        r,
+        g,
+        z0,
     );
     (text, 2.0 * (m / kn).sqrt())
 }
