@@ -414,7 +414,16 @@ async fn worker_reader(
         let event = match message {
             ToCoordinator::Heartbeat => continue,
             ToCoordinator::Ready => CoordEvent::Ready(worker),
-            ToCoordinator::Steps(report) => CoordEvent::Steps(worker, report),
+            ToCoordinator::Steps(reports) => {
+                let mut gone = false;
+                for report in reports {
+                    gone |= events.send(CoordEvent::Steps(worker, report)).is_err();
+                }
+                if gone {
+                    return;
+                }
+                continue;
+            }
             ToCoordinator::Failed(failure) => CoordEvent::Failed(worker, failure),
             ToCoordinator::SegmentDone(done) => CoordEvent::SegmentDone(worker, done),
             ToCoordinator::Migrant(migrant) => CoordEvent::Migrant(worker, migrant),

@@ -128,6 +128,9 @@ pub struct Migrant {
     pub inbox: Vec<u8>,
 }
 
+/// Most steps a worker gathers into one `Steps` message.
+pub const STEPS_PER_MESSAGE: usize = 8;
+
 /// One step completed by every actor of a worker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepReport {
@@ -227,8 +230,10 @@ pub enum ToCoordinator {
     },
     /// Actors unpacked, ready to start.
     Ready,
-    /// One step done by all its actors (bulk).
-    Steps(StepReport),
+    /// Consecutive steps done by all its actors, in order (bulk). A worker gathers the
+    /// steps without reports (up to [`STEPS_PER_MESSAGE`]) into one message, so the
+    /// control stream carries far fewer messages than steps.
+    Steps(Vec<StepReport>),
     /// All steps done; final snapshots follow (bulk).
     Final(FinalReport),
     /// One final actor snapshot, packed (bulk).

@@ -30,7 +30,9 @@ use crate::net::{CaCertificate, NodeCredential};
 use super::error::DistError;
 use super::halo::Batcher;
 use super::progress::Progress;
-use super::protocol::{Assignment, Failure, FinalReport, StepReport, ToCoordinator};
+use super::protocol::{
+    Assignment, Failure, FinalReport, StepReport, ToCoordinator, STEPS_PER_MESSAGE,
+};
 use super::segment::{build_segment, segment_end, RunState};
 use super::shell::{runtime, LINGER};
 use super::stats::WorkerStats;
@@ -507,8 +509,20 @@ impl Worker {
         A: Actor,
         A::Report: Serialize,
     {
+        // Steps done but not yet reported: sent together (see `STEPS_PER_MESSAGE`), and
+        // always before waiting, so the coordinator never waits on a buffered step.
+        let mut pending: Vec<StepReport> = Vec::new();
         while !progress.is_done() {
-            let Ok(Event::Completed(batch)) = events.recv() else {
+            let received = match events.try_recv() {
+                Ok(event) => Ok(event),
+                Err(_) => {
+                    if !pending.is_empty() {
+                        self.send(ToCoordinator::Steps(std::mem::take(&mut pending)))?;
+                    }
+                    events.recv()
+                }
+            };
+            let Ok(Event::Completed(batch)) = received else {
                 // A failure was recorded, or every compute thread is gone.
                 return Ok(());
             };
@@ -527,7 +541,13 @@ impl Worker {
                     .map_err(|detail| DistError::Shell(format!("bookkeeping: {detail}")))?;
             }
             while let Some((step, reports)) = progress.poll_complete() {
-                self.send(ToCoordinator::Steps(StepReport { step, reports }))?;
+                let due = !reports.is_empty()
+                    || progress.is_done()
+                    || self.faults.iter().any(|f| f.after() == Some(step));
+                pending.push(StepReport { step, reports });
+                if due || pending.len() >= STEPS_PER_MESSAGE {
+                    self.send(ToCoordinator::Steps(std::mem::take(&mut pending)))?;
+                }
                 for fault in self.faults.iter().filter(|f| f.after() == Some(step)) {
                     self.inject(fault, batcher);
                     if matches!(fault, Fault::Crash { .. }) {
