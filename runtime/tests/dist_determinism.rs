@@ -3,46 +3,14 @@
 
 mod dist_common;
 
-use dist_common::{grid, local_reference, reports_at, run_cluster, Cell, Ran, Rng, Setup};
+use dist_common::{
+    assert_same_as_local, bits, grid, local_reference, reports_at, run_cluster, Rng, Setup,
+};
 use grainflow_runtime::ActorId;
 
 const W: usize = 7;
 const H: usize = 5;
 const STEPS: u64 = 40;
-
-fn bits(cells: &[Cell]) -> Vec<(ActorId, u64, u64, u64)> {
-    cells
-        .iter()
-        .map(|c| (c.id, c.value.to_bits(), c.received.to_bits(), c.steps_done))
-        .collect()
-}
-
-/// Runs the grid on `setup` and checks it against the local executor, bit for bit.
-fn assert_same_as_local(setup: Setup, what: &str) -> Ran {
-    let (want_cells, want_sums) = local_reference(grid(W, H), 0..STEPS);
-    let ran = run_cluster(grid(W, H), setup);
-    let outcome = match &ran.outcome {
-        Ok(outcome) => outcome,
-        Err(err) => panic!("{what}: the run failed: {err}; workers: {:?}", ran.workers),
-    };
-    assert_eq!(
-        bits(&outcome.actors),
-        bits(&want_cells),
-        "{what}: final states differ"
-    );
-    assert_eq!(outcome.actors, want_cells, "{what}: final states differ");
-    assert!(
-        outcome.actors.iter().all(|c| c.anomalies == 0),
-        "{what}: inbox anomalies"
-    );
-    let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
-    let want: Vec<u64> = want_sums.iter().map(|s| s.to_bits()).collect();
-    assert_eq!(sums, want, "{what}: reduced sums differ");
-    for result in &ran.workers {
-        assert!(result.is_ok(), "{what}: a worker failed: {result:?}");
-    }
-    ran
-}
 
 /// Placement of the `W × H` cells (ascending ids) by worker of each cell's row-major index.
 fn placement(f: impl FnMut(usize) -> u32) -> Vec<u32> {
@@ -51,7 +19,13 @@ fn placement(f: impl FnMut(usize) -> u32) -> Vec<u32> {
 
 #[test]
 fn one_worker_matches_local() {
-    let ran = assert_same_as_local(Setup::new(1, 2, vec![0; W * H], STEPS), "1 worker");
+    let ran = assert_same_as_local(
+        W,
+        H,
+        Setup::new(1, 2, vec![0; W * H], STEPS),
+        STEPS,
+        "1 worker",
+    );
     let stats = &ran.outcome.as_ref().expect("ok").stats;
     assert_eq!(stats.workers.len(), 1);
     assert!(
@@ -64,7 +38,7 @@ fn one_worker_matches_local() {
 fn two_workers_uneven_placement_match_local() {
     // 7 actors (the first row) on worker 0, 28 on worker 1.
     let setup = Setup::new(2, 1, placement(|k| u32::from(k >= W)), STEPS);
-    let ran = assert_same_as_local(setup, "2 workers, 7 + 28");
+    let ran = assert_same_as_local(W, H, setup, STEPS, "2 workers, 7 + 28");
     let stats = &ran.outcome.as_ref().expect("ok").stats;
     assert_eq!(stats.steps, STEPS);
     assert_eq!(stats.halo_bytes.len(), STEPS as usize);
@@ -89,7 +63,7 @@ fn two_workers_uneven_placement_match_local() {
 fn three_workers_random_placement_two_threads_match_local() {
     let mut rng = Rng(0x5eed);
     let setup = Setup::new(3, 2, placement(|_| (rng.next_u64() % 3) as u32), STEPS);
-    assert_same_as_local(setup, "3 workers, random placement, 2 threads");
+    assert_same_as_local(W, H, setup, STEPS, "3 workers, random placement, 2 threads");
 }
 
 #[test]

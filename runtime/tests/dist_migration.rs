@@ -7,50 +7,13 @@ mod dist_common;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use dist_common::{grid, local_reference, run_cluster, Cell, Ran, Rng, Setup};
+use dist_common::{assert_same_as_local, grid, run_cluster, Ran, Rng, Setup};
 use grainflow_runtime::dist::{CoordFault, DistError, Fault, SegmentLoads};
 use grainflow_runtime::{Actor, ActorId};
 
 const W: usize = 7;
 const H: usize = 5;
 const N: usize = W * H;
-
-fn bits(cells: &[Cell]) -> Vec<(ActorId, u64, u64, u64)> {
-    cells
-        .iter()
-        .map(|c| (c.id, c.value.to_bits(), c.received.to_bits(), c.steps_done))
-        .collect()
-}
-
-/// Runs the grid on `setup` over `0..steps` and checks it against an uncut local run,
-/// bit for bit (final states and every reducer output).
-fn assert_same_as_local(setup: Setup, steps: u64, what: &str) -> Ran {
-    let (want_cells, want_sums) = local_reference(grid(W, H), 0..steps);
-    let ran = run_cluster(grid(W, H), setup);
-    let outcome = match &ran.outcome {
-        Ok(outcome) => outcome,
-        Err(err) => panic!("{what}: the run failed: {err}; workers: {:?}", ran.workers),
-    };
-    assert_eq!(
-        bits(&outcome.actors),
-        bits(&want_cells),
-        "{what}: final states differ"
-    );
-    assert_eq!(outcome.actors, want_cells, "{what}: final states differ");
-    assert!(
-        outcome.actors.iter().all(|c| c.anomalies == 0),
-        "{what}: inbox anomalies"
-    );
-    let steps_reduced: Vec<u64> = ran.reduced.iter().map(|(s, _, _)| *s).collect();
-    assert_eq!(steps_reduced, (0..steps).collect::<Vec<_>>(), "{what}");
-    let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
-    let want: Vec<u64> = want_sums.iter().map(|s| s.to_bits()).collect();
-    assert_eq!(sums, want, "{what}: reduced sums differ");
-    for result in &ran.workers {
-        assert!(result.is_ok(), "{what}: a worker failed: {result:?}");
-    }
-    ran
-}
 
 /// Rows 0–1 on worker 0, the rest on worker 1.
 fn halves() -> Vec<u32> {
@@ -140,7 +103,7 @@ fn assert_heavy_migration(ran: &Ran, history: &History, what: &str) {
 fn segments_without_rebalancing_match_local() {
     let mut setup = Setup::new(2, 2, halves(), 40);
     setup.segment = 7;
-    let ran = assert_same_as_local(setup, 40, "2 workers, segments of 7");
+    let ran = assert_same_as_local(W, H, setup, 40, "2 workers, segments of 7");
     let stats = &ran.outcome.as_ref().expect("ok").stats;
     // Boundaries at 7, 14, 21, 28 and 35; the last segment is 35..40.
     assert_eq!((stats.epochs, stats.migrations), (5, 0));
@@ -165,7 +128,7 @@ fn rotating_placements_match_local_on_2_and_3_workers() {
         setup.segment = 7;
         setup.rebalance = Some(rebalance);
         let what = format!("{workers} workers, rotating every 7 steps");
-        let ran = assert_same_as_local(setup, 40, &what);
+        let ran = assert_same_as_local(W, H, setup, 40, &what);
         assert_heavy_migration(&ran, &history, &what);
         // Rotation moves every actor at every boundary.
         let stats = &ran.outcome.as_ref().expect("ok").stats;
@@ -187,7 +150,7 @@ fn random_placements_match_local_on_2_and_3_workers() {
         setup.segment = 4;
         setup.rebalance = Some(rebalance);
         let what = format!("{workers} workers, random placements every 4 steps");
-        let ran = assert_same_as_local(setup, 50, &what);
+        let ran = assert_same_as_local(W, H, setup, 50, &what);
         assert_heavy_migration(&ran, &history, &what);
     }
 }
@@ -218,7 +181,7 @@ fn a_worker_left_empty_for_a_segment_is_refilled() {
     let mut setup = Setup::new(3, 2, initial, 30);
     setup.segment = 6;
     setup.rebalance = Some(rebalance);
-    let ran = assert_same_as_local(setup, 30, "3 workers, one left empty then refilled");
+    let ran = assert_same_as_local(W, H, setup, 30, "3 workers, one left empty then refilled");
     let empties = empties.lock().expect("empties").clone();
     assert_eq!(
         empties[1],

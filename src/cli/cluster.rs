@@ -104,14 +104,11 @@ fn seconds(value: f64, flag: &str) -> anyhow::Result<Duration> {
     Ok(Duration::from_secs_f64(value))
 }
 
-/// The coordinator's setup for `workers` workers; `blocks` is the run's block count (to check
-/// a placement file).
-#[allow(clippy::too_many_arguments)]
+/// The coordinator's setup for `workers` workers.
 pub(super) fn dist_setup(
     opts: &CoordinatorOptions,
     listen: SocketAddr,
     workers: usize,
-    blocks: usize,
     credential: NodeCredential,
     ca: CaCertificate,
     scene_hash: [u8; 32],
@@ -120,34 +117,22 @@ pub(super) fn dist_setup(
     if workers == 0 {
         bail!("--workers 0: a distributed run needs at least 1 worker");
     }
-    let worker_count = u32::try_from(workers).context("--workers: too many")?;
-    let placement = match &opts.placement {
-        Some(path) => Some(sim::placement::read_placement_file(
-            path,
-            blocks,
-            worker_count,
-        )?),
-        None => None,
-    };
     Ok(DistSetup {
         listen,
         workers,
-        placement,
+        placement_file: opts.placement.clone(),
         credential,
         ca,
         scene_hash,
         join_timeout: seconds(opts.join_timeout, "--join-timeout")?,
         failure_timeout: seconds(opts.failure_timeout, "--failure-timeout")?,
         on_listening,
-        balance: balance_setup(opts, blocks)?,
+        balance: balance_setup(opts)?,
     })
 }
 
-/// The load-balancing setup of `opts` for a run of `blocks` blocks.
-fn balance_setup(
-    opts: &CoordinatorOptions,
-    blocks: usize,
-) -> anyhow::Result<Option<sim::balance::BalanceSetup>> {
+/// The load-balancing setup of `opts`.
+fn balance_setup(opts: &CoordinatorOptions) -> anyhow::Result<Option<sim::balance::BalanceSetup>> {
     let Some(strategy) = &opts.balance else {
         if opts.lb_history.is_some() {
             bail!("--lb-history records the load balancing: give --balance STRATEGY too");
@@ -167,7 +152,7 @@ fn balance_setup(
         strategy: strategy.clone(),
         every: opts.balance_every,
         history: opts.lb_history.clone(),
-        max_moves: opts.max_moves.unwrap_or((blocks / 4).max(1)),
+        max_moves: opts.max_moves,
     }))
 }
 
@@ -210,7 +195,6 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     let text = read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
     let scene = super::run::load_scene(&args.scene, &args.output)?;
-    let blocks = block_count(&scene, args.workers)?;
     let listen = args.listen;
     let announce: sim::distributed::OnListening = Box::new(move |addr| {
         eprintln!("coordinator listening on {addr} (asked for {listen}): start the workers with `grainflow worker --join {addr}`");
@@ -219,7 +203,6 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
         &args.coordinator,
         args.listen,
         args.workers,
-        blocks,
         credential,
         ca,
         hash,
@@ -234,13 +217,7 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     )
 }
 
-/// The number of blocks a run of `scene` on `workers` single-threaded workers uses.
-fn block_count(scene: &grainflow::scene::Scene, threads: usize) -> anyhow::Result<usize> {
-    let plan = sim::plan(scene, threads.max(1))?;
-    Ok(plan.blocks.iter().map(|&b| b as usize).product())
-}
-
-fn read_scene_text(path: &Path) -> anyhow::Result<String> {
+pub(super) fn read_scene_text(path: &Path) -> anyhow::Result<String> {
     std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
 }
 

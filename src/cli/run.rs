@@ -77,11 +77,9 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
         };
         let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
         let (mut local, credential, ca) = LocalCluster::new()?;
-        let text = std::fs::read_to_string(&args.scene.scene)?;
+        let text = cluster::read_scene_text(&args.scene.scene)?;
         let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
         let total_threads = args.workers * per_worker;
-        let plan = sim::plan(&scene, total_threads)?;
-        let blocks = plan.blocks.iter().map(|&b| b as usize).product();
         // The workers start once the coordinator listens; their handles come back here.
         let (started_tx, started_rx) = std::sync::mpsc::channel();
         let workers = args.workers;
@@ -99,7 +97,6 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             &args.coordinator,
             listen,
             args.workers,
-            blocks,
             credential,
             ca,
             hash,

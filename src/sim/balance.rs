@@ -30,8 +30,8 @@ pub struct BalanceSetup {
     pub every: u64,
     /// Record the history (JSON lines) to this file.
     pub history: Option<PathBuf>,
-    /// At most this many blocks move per rebalance.
-    pub max_moves: usize,
+    /// At most this many blocks move per rebalance (`None`: a quarter of the blocks).
+    pub max_moves: Option<usize>,
 }
 
 /// Strategy names `--balance` accepts.
@@ -124,7 +124,7 @@ pub(super) fn rebalancer(
     let mut model = LoadModel::new(blocks, workers, DEFAULT_HISTORY);
     let neighbours = grid_neighbours(dims);
     let order = hilbert_order(dims);
-    let max_moves = setup.max_moves.max(1);
+    let max_moves = setup.max_moves.unwrap_or(blocks / 4).max(1);
     let shared = counts.clone();
     let callback = move |loads: &SegmentLoads| -> Option<Vec<u32>> {
         let window = loads.steps.end.saturating_sub(loads.steps.start).max(1);

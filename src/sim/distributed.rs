@@ -13,6 +13,7 @@
 
 use std::net::SocketAddr;
 use std::ops::Range;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use grainflow_runtime::dist::{
@@ -49,8 +50,9 @@ pub struct DistSetup {
     pub listen: SocketAddr,
     /// Number of workers.
     pub workers: usize,
-    /// Worker of each block, by block id; `None` places blocks along a Hilbert curve.
-    pub placement: Option<Vec<u32>>,
+    /// A placement file (lines `block worker`, see [`placement::read_placement_file`]);
+    /// `None` places blocks along a Hilbert curve.
+    pub placement_file: Option<PathBuf>,
     /// The coordinator's credential.
     pub credential: NodeCredential,
     /// The cluster CA.
@@ -136,8 +138,8 @@ pub(super) fn run<L: ContactLaw>(
     let worker_count = u32::try_from(workers)
         .map_err(|_| SimError::Distributed(DistError::Config("too many workers".into())))?;
     let loads = initial_loads(&blocks);
-    let placement = match setup.placement {
-        Some(p) => p,
+    let placement = match &setup.placement_file {
+        Some(path) => placement::read_placement_file(path, blocks.len(), worker_count)?,
         None => placement::hilbert_placement(plan.blocks, &loads, worker_count),
     };
     let imbalance = placement::imbalance(&loads, &placement, worker_count);
@@ -157,7 +159,8 @@ pub(super) fn run<L: ContactLaw>(
     let mut reduce = reduce;
     // The balancer weighs blocks by their particles and contacts: keep the latest counts.
     let reduce = move |step: u64, reports: Vec<(u32, BlockReport)>| {
-        if let Some(counts) = &counts {
+        let has_stats = reports.iter().any(|(_, r)| r.stats.is_some());
+        if let Some(counts) = counts.as_ref().filter(|_| has_stats) {
             let mut c = counts
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);

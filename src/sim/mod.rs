@@ -85,6 +85,9 @@ pub enum SimError {
     /// Load balancing cannot be set up.
     #[error(transparent)]
     Balance(#[from] balance::BalanceError),
+    /// The placement file is unusable.
+    #[error(transparent)]
+    Placement(#[from] placement::PlacementError),
 }
 
 /// How to run (nothing here changes the results).
@@ -127,8 +130,6 @@ pub struct RunSummary {
     pub first_stats: Option<StatsRow>,
     /// Last statistics row.
     pub last_stats: Option<StatsRow>,
-    /// Every statistics row (every `output.stats_every` steps and the last step).
-    pub stats_history: Vec<StatsRow>,
     /// Output directory, when output was written.
     pub output_dir: Option<PathBuf>,
 }
@@ -336,7 +337,6 @@ fn make_reducer(
         energy_growth: scene.divergence.energy_growth,
         last_row: None,
         first_row: None,
-        history: Vec::new(),
         io_error: None,
     })
 }
@@ -418,7 +418,6 @@ fn run_with_law<L: ContactLaw>(
         handoffs,
         first_stats: reducer.first_row,
         last_stats: reducer.last_row,
-        stats_history: std::mem::take(&mut reducer.history),
         output_dir: opts.write_output.then_some(out_dir),
     })
 }

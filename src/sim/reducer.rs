@@ -24,8 +24,6 @@ pub(crate) struct Reducer {
     pub(crate) energy_growth: f64,
     pub(crate) last_row: Option<StatsRow>,
     pub(crate) first_row: Option<StatsRow>,
-    /// Every statistics row of the run, in step order.
-    pub(crate) history: Vec<StatsRow>,
     pub(crate) io_error: Option<String>,
 }
 
@@ -69,7 +67,6 @@ impl Reducer {
                 self.first_row = Some(row);
             }
             self.last_row = Some(row);
-            self.history.push(row);
             if let Some(bar) = &self.progress {
                 bar.set_message(format!(
                     "KE {:.3e} J, {} contacts",

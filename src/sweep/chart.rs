@@ -106,14 +106,7 @@ fn draw<DB: DrawingBackend>(
                 )
         }))
         .map_err(|e| err(&e))?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart)?;
     // Runs without a measured error (failed, or the reference itself), listed at the bottom.
     let unmeasured: Vec<String> = sweep
         .points
@@ -137,6 +130,22 @@ fn draw<DB: DrawingBackend>(
         .map_err(|e| err(&e))?;
     }
     Ok(())
+}
+
+/// The series legend, boxed in the upper right corner.
+fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>) -> Result<(), ChartError>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| ChartError::from_display(&e))
 }
 
 /// A tick label: two significant digits, plain or in exponent form.
@@ -256,13 +265,6 @@ pub fn write_stability_chart(
         .map_err(|e| err(&e))?
         .label("first step found to diverge")
         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red.stroke_width(3)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart)?;
     root.present().map_err(|e| err(&e))
 }

@@ -423,3 +423,41 @@ impl Rng {
         z ^ (z >> 31)
     }
 }
+
+/// Each cell's id and state bits.
+pub fn bits(cells: &[Cell]) -> Vec<(ActorId, u64, u64, u64)> {
+    cells
+        .iter()
+        .map(|c| (c.id, c.value.to_bits(), c.received.to_bits(), c.steps_done))
+        .collect()
+}
+
+/// Runs a `w × h` grid on `setup` over `0..steps` and checks it against an uncut local
+/// run, bit for bit (final states, every step reduced once in order, every reducer output).
+pub fn assert_same_as_local(w: usize, h: usize, setup: Setup, steps: u64, what: &str) -> Ran {
+    let (want_cells, want_sums) = local_reference(grid(w, h), 0..steps);
+    let ran = run_cluster(grid(w, h), setup);
+    let outcome = match &ran.outcome {
+        Ok(outcome) => outcome,
+        Err(err) => panic!("{what}: the run failed: {err}; workers: {:?}", ran.workers),
+    };
+    assert_eq!(
+        bits(&outcome.actors),
+        bits(&want_cells),
+        "{what}: final states differ"
+    );
+    assert_eq!(outcome.actors, want_cells, "{what}: final states differ");
+    assert!(
+        outcome.actors.iter().all(|c| c.anomalies == 0),
+        "{what}: inbox anomalies"
+    );
+    let steps_reduced: Vec<u64> = ran.reduced.iter().map(|(s, _, _)| *s).collect();
+    assert_eq!(steps_reduced, (0..steps).collect::<Vec<_>>(), "{what}");
+    let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
+    let want: Vec<u64> = want_sums.iter().map(|s| s.to_bits()).collect();
+    assert_eq!(sums, want, "{what}: reduced sums differ");
+    for result in &ran.workers {
+        assert!(result.is_ok(), "{what}: a worker failed: {result:?}");
+    }
+    ran
+}
