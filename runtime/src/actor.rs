@@ -34,6 +34,23 @@ pub struct StepOutput<M, R> {
     /// An optional report for the step that was just completed (statistics, output frames).
     /// The executor hands all actors' reports for one step to the reducer in actor-id order.
     pub report: Option<R>,
+    /// This step ends the run before the executor's last step: the actor runs no further
+    /// step and its outbox is dropped. Every actor must end at the same step (a decision
+    /// all of them reach from the same data, such as an adaptive time step reaching the
+    /// end time); the executor reports any disagreement as a protocol error. Supported by
+    /// [`crate::LocalExecutor::run`]; segmented and distributed runs treat it as an error.
+    pub finished: bool,
+}
+
+impl<M, R> StepOutput<M, R> {
+    /// The output of a step that does not end the run.
+    pub fn new(outbox: Outbox<M>, report: Option<R>) -> Self {
+        StepOutput {
+            outbox,
+            report,
+            finished: false,
+        }
+    }
 }
 
 /// A unit of over-decomposed work: a block of a simulation, placed, run and migrated by the

@@ -250,3 +250,33 @@ fn error_type_displays_and_chains() {
     let source = std::error::Error::source(&e).map(ToString::to_string);
     assert_eq!(source.as_deref(), Some("cell 4 diverged at step 9"));
 }
+
+#[test]
+fn actors_that_all_end_early_stop_the_run_there() {
+    let end = 20;
+    let mut cells = grid(W, H);
+    for c in &mut cells {
+        c.fault = Some(common::Fault::EndAt(end));
+    }
+    for threads in [1, 3] {
+        let cells = cells.clone();
+        let (out, sums) = within_timeout(move || run(threads, cells, 0..1_000));
+        let (want_values, want_sums) = reference(W, H, end + 1);
+        let values: Vec<u64> = out.actors.iter().map(|c| c.value.to_bits()).collect();
+        let want: Vec<u64> = want_values.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(
+            values, want,
+            "{threads} threads: values after the early end"
+        );
+        assert_eq!(
+            sums.len() as u64,
+            end + 1,
+            "the reducer saw steps 0..={end} only"
+        );
+        let sums: Vec<u64> = sums.iter().map(|v| v.to_bits()).collect();
+        let want_sums: Vec<u64> = want_sums.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(sums, want_sums);
+        assert!(out.actors.iter().all(|c| c.steps_done == end + 1));
+        assert_eq!(out.stats.steps, end + 1);
+    }
+}

@@ -228,3 +228,36 @@ fn reducer_panic_propagates_without_hanging() {
         "a panicking reducer should panic the run's caller"
     );
 }
+
+#[test]
+fn actors_disagreeing_on_an_early_end_are_a_protocol_error_not_a_hang() {
+    for threads in [1, 2] {
+        // One cell ends the run at step 7 while its neighbours go on.
+        let err = run_faulty(threads, with_fault(4, 3, 1, Fault::EndAt(7)), 50);
+        match err {
+            ExecError::Protocol { step, detail, .. } => {
+                assert!(step >= 7, "{step}: {detail}");
+                assert!(detail.contains("ended the run"), "{detail}");
+            }
+            other => panic!("expected a protocol error, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn segments_refuse_an_early_end() {
+    let mut cells = grid(3, 3);
+    for c in &mut cells {
+        c.fault = Some(Fault::EndAt(4));
+    }
+    let err = within_timeout(move || {
+        match LocalExecutor::new(2).run_frozen(cells, 0..10, |_, _| Ok(())) {
+            Ok(_) => panic!("a segment cannot end early"),
+            Err(e) => e,
+        }
+    });
+    assert!(
+        matches!(&err, ExecError::Protocol { step: 4, detail, .. } if detail.contains("only whole in-process runs")),
+        "{err:?}"
+    );
+}

@@ -530,6 +530,7 @@ impl Worker {
                 step,
                 actor,
                 report,
+                ..
             } in batch
             {
                 let report = match report {

@@ -144,7 +144,9 @@ impl LocalExecutor {
     /// its inbox is sorted by sender id, and messages for steps at or past `steps.end` are
     /// dropped. `reduce(step, reports)` is called on the calling thread for every step in
     /// increasing order, exactly once, when all actors have completed it, with that step's
-    /// reports sorted by actor id (possibly none).
+    /// reports sorted by actor id (possibly none). The actors may end the run earlier, all
+    /// at the same step ([`crate::StepOutput::finished`]); the reducer then stops with that
+    /// step and [`ExecStats::steps`] counts the steps run.
     ///
     /// The topology is validated first ([`ExecError::Topology`]), even for an empty range,
     /// which then returns at once without calling `start`. With no actors every step is
@@ -167,7 +169,7 @@ impl LocalExecutor {
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
     {
-        let (frozen, stats) = self.execute(actors, None, steps, reduce)?;
+        let (frozen, stats) = self.execute(actors, None, steps, true, reduce)?;
         let actors = frozen.into_iter().map(|(a, _)| a).collect();
         Ok(RunOutcome { actors, stats })
     }
@@ -196,7 +198,7 @@ impl LocalExecutor {
             ));
         }
         let end = steps.end;
-        let (frozen, stats) = self.execute(actors, None, steps, reduce)?;
+        let (frozen, stats) = self.execute(actors, None, steps, false, reduce)?;
         Ok(Segment {
             frozen: freeze(frozen, end)?,
             stats,
@@ -239,20 +241,22 @@ impl LocalExecutor {
         frozen.sort_by_key(|f| f.actor.id());
         let (actors, inboxes) = frozen.into_iter().map(|f| (f.actor, f.inbox)).unzip();
         let end = steps.end;
-        let (out, stats) = self.execute(actors, Some(inboxes), steps, reduce)?;
+        let (out, stats) = self.execute(actors, Some(inboxes), steps, false, reduce)?;
         Ok(Segment {
             frozen: freeze(out, end)?,
             stats,
         })
     }
 
-    /// The common part of a run: validates, starts (or resumes from `inboxes`), steps,
-    /// reduces and returns the actors by ascending id with their inboxes for `steps.end`.
+    /// The common part of a run: validates, starts (or resumes from `inboxes`), steps
+    /// (letting the actors end it early if `early_end`), reduces and returns the actors by
+    /// ascending id with their inboxes for `steps.end`.
     fn execute<A, F>(
         &self,
         actors: Vec<A>,
         inboxes: Option<Vec<Inbox<A::Message>>>,
         steps: Range<u64>,
+        early_end: bool,
         mut reduce: F,
     ) -> Result<(FrozenActors<A>, ExecStats), ExecError<A::Error>>
     where
@@ -291,6 +295,11 @@ impl LocalExecutor {
             Some(inboxes) => Shared::resume(actors, inboxes, topo, steps.clone(), horizon)
                 .map_err(ExecError::Topology)?,
         };
+        let shared = if early_end {
+            shared.allowing_early_end()
+        } else {
+            shared
+        };
         tracing::debug!(
             actors = actor_count,
             threads,
@@ -298,7 +307,7 @@ impl LocalExecutor {
             end = steps.end,
             "local run"
         );
-        let ((), totals, used) = run_pool(&shared, threads, &NoRemote, |received| {
+        let (reduced_to, totals, used) = run_pool(&shared, threads, &NoRemote, |received| {
             drive_reducer(
                 &shared,
                 received,
@@ -306,7 +315,7 @@ impl LocalExecutor {
                 actor_count,
                 self.reducer_lag,
                 &mut reduce,
-            );
+            )
         });
         let (frozen, actor_compute) = shared.finish_frozen()?;
         let stats = ExecStats {
@@ -314,7 +323,7 @@ impl LocalExecutor {
             compute: totals.compute,
             idle: totals.idle,
             threads: used,
-            steps: steps.end - steps.start,
+            steps: reduced_to - steps.start,
             actor_compute,
         };
         tracing::debug!(
@@ -345,7 +354,8 @@ fn freeze<A: Actor>(
 
 /// The calling thread's part of a run: gathers completions per step and reduces each step
 /// once all `actors` completed it, in order, advancing the compute horizon as it goes.
-/// Returns when every step is reduced or the run stopped.
+/// Returns the end of the steps reduced (`steps.end`, or the step after the one the actors
+/// ended the run with) when every step is reduced or the run stopped.
 fn drive_reducer<A, F>(
     shared: &Shared<A>,
     received: &Receiver<Event<A::Report>>,
@@ -353,24 +363,30 @@ fn drive_reducer<A, F>(
     actors: usize,
     lag: u64,
     reduce: &mut F,
-) where
+) -> u64
+where
     A: Actor,
     F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
 {
     // `pending[k]`: actors yet to complete step `base + k`, and the reports so far.
     let mut pending: VecDeque<(usize, Reports<A::Report>)> = VecDeque::new();
     let mut base = steps.start;
-    while base < steps.end {
+    let mut end = steps.end;
+    while base < end {
         let Ok(Event::Completed(batch)) = received.recv() else {
             // A failure was recorded, or every compute thread is gone.
-            return;
+            return base;
         };
         for Completion {
             step,
             actor,
             report,
+            last,
         } in batch
         {
+            if last {
+                end = end.min(step + 1);
+            }
             // Each actor completes each step once, so an unreduced step is never behind
             // `base`, and the horizon keeps it within `lag` steps of it.
             let Some(offset) = step.checked_sub(base).and_then(|k| usize::try_from(k).ok()) else {
@@ -394,7 +410,7 @@ fn drive_reducer<A, F>(
             if let Err(source) = reduce(base, reports) {
                 let error = ExecError::Reducer { step: base, source };
                 shared.fail((base, u64::MAX), error);
-                return;
+                return base;
             }
             base += 1;
             advanced = true;
@@ -403,4 +419,5 @@ fn drive_reducer<A, F>(
             shared.advance_horizon(base.saturating_add(lag));
         }
     }
+    base
 }

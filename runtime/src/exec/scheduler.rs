@@ -64,6 +64,8 @@ pub(crate) struct Completion<R> {
     pub(crate) actor: ActorId,
     /// The actor's report for that step, if any.
     pub(crate) report: Option<R>,
+    /// The actor ended the run with this step ([`crate::StepOutput::finished`]).
+    pub(crate) last: bool,
 }
 
 /// What compute threads tell the calling thread.
@@ -130,6 +132,10 @@ struct State<A: Actor> {
     horizon: u64,
     /// Actors that ran their last step.
     finished: usize,
+    /// The step at which actors ended the run early, once one did.
+    ended: Option<u64>,
+    /// The highest step some actor completed without ending the run.
+    ran_on: Option<u64>,
     stop: bool,
     /// Set by [`Shared::halt`], a failure or [`Shared::finish_frozen`]: remote messages are
     /// ignored from then on. (`stop` alone also comes from the compute pool ending, after
@@ -183,6 +189,8 @@ pub(crate) struct Shared<A: Actor> {
     segment: bool,
     /// Every actor call is stretched to this many times its duration (emulated slow node).
     slowdown: f64,
+    /// Actors may end the run before `steps.end`.
+    may_end_early: bool,
 }
 
 /// Sets `stop` when dropped, so that leaving a thread (normally or by unwinding) never leaves
@@ -284,6 +292,8 @@ impl<A: Actor> Shared<A> {
             parked: Vec::new(),
             horizon,
             finished: 0,
+            ended: None,
+            ran_on: None,
             stop: false,
             closed: false,
             failure: None,
@@ -322,7 +332,15 @@ impl<A: Actor> Shared<A> {
             steps,
             segment: false,
             slowdown: 1.0,
+            may_end_early: false,
         }
+    }
+
+    /// Lets actors end the run before `steps.end` ([`crate::StepOutput::finished`]); without
+    /// it, an early end is a protocol error (segments and distributed runs need every step).
+    pub(crate) fn allowing_early_end(mut self) -> Self {
+        self.may_end_early = true;
+        self
     }
 
     /// Stretches every actor call to `factor` (≥ 1) times its duration by sleeping after it,
@@ -436,6 +454,39 @@ impl<A: Actor> Shared<A> {
         Ok(())
     }
 
+    /// Checks that an actor completing `step` (ending the run with it if `last`) agrees with
+    /// the others: all end at the same step, and none runs past it.
+    fn check_end(&self, state: &mut State<A>, step: u64, last: bool) -> Result<(), String> {
+        if last {
+            if !self.may_end_early {
+                return Err(format!(
+                    "the actor ended the run at step {step}, before its end ({}): only \
+                     whole in-process runs can end early",
+                    self.steps.end
+                ));
+            }
+            if let Some(e) = state.ended.filter(|&e| e != step) {
+                return Err(format!(
+                    "the actor ended the run at step {step}, others at step {e}"
+                ));
+            }
+            if let Some(r) = state.ran_on.filter(|&r| r >= step) {
+                return Err(format!(
+                    "the actor ended the run at step {step}, but another ran step {r}"
+                ));
+            }
+            state.ended = Some(step);
+        } else {
+            if let Some(e) = state.ended.filter(|&e| step >= e) {
+                return Err(format!(
+                    "the actor ran step {step}, but others ended the run at step {e}"
+                ));
+            }
+            state.ran_on = Some(state.ran_on.map_or(step, |r| r.max(step)));
+        }
+        Ok(())
+    }
+
     /// The compute threads' loop: runs ready tasks until every actor is done or the run stops.
     /// Messages for remote neighbours go to `outlet`.
     pub(crate) fn work(
@@ -486,9 +537,11 @@ impl<A: Actor> Shared<A> {
             let began = Instant::now();
             let ran = catch_unwind(AssertUnwindSafe(|| {
                 if kind == START {
-                    actor.start().map(|outbox| (outbox, None))
+                    actor.start().map(|outbox| (outbox, None, false))
                 } else {
-                    actor.step(step, inbox).map(|out| (out.outbox, out.report))
+                    actor
+                        .step(step, inbox)
+                        .map(|out| (out.outbox, out.report, out.finished))
                 }
             }));
             if self.slowdown > 1.0 {
@@ -497,8 +550,8 @@ impl<A: Actor> Shared<A> {
             let spent = began.elapsed();
             stats.compute += spent;
             let routed = match ran {
-                Ok(Ok((outbox, report))) => match self.topo.route(i, outbox) {
-                    Ok(messages) => Ok((messages, report)),
+                Ok(Ok((outbox, report, last))) => match self.topo.route(i, outbox) {
+                    Ok(messages) => Ok((messages, report, last)),
                     Err(detail) => Err(ExecError::Protocol {
                         actor: id,
                         step,
@@ -527,7 +580,7 @@ impl<A: Actor> Shared<A> {
                     continue;
                 }
             };
-            let (messages, report) = match routed {
+            let (messages, report, last) = match routed {
                 Ok(done) => done,
                 Err(error) => {
                     self.fail(rank, error);
@@ -547,6 +600,20 @@ impl<A: Actor> Shared<A> {
             let mut remote = Vec::new();
             let neighbours = self.topo.neighbours(i);
             state = self.lock();
+            if kind == STEP {
+                if let Err(detail) = self.check_end(&mut state, step, last) {
+                    state.record(
+                        rank,
+                        ExecError::Protocol {
+                            actor: id,
+                            step,
+                            detail,
+                        },
+                    );
+                }
+            }
+            // An actor that ended the run sends nothing more.
+            let messages = if last { Vec::new() } else { messages };
             let mut woken = 0;
             for ((message, link), &to) in
                 messages.into_iter().zip(self.topo.links(i)).zip(neighbours)
@@ -584,7 +651,7 @@ impl<A: Actor> Shared<A> {
             slot.compute += spent;
             slot.next = next;
             slot.phase = Phase::Waiting;
-            if next >= end {
+            if next >= end || last {
                 slot.phase = Phase::Done;
                 state.finished += 1;
                 if state.finished == self.topo.len() {
@@ -609,6 +676,7 @@ impl<A: Actor> Shared<A> {
                     step,
                     actor: id,
                     report,
+                    last,
                 });
                 if done.len() >= COMPLETION_BATCH {
                     flush(&mut done);

@@ -221,10 +221,7 @@ mod tests {
             Ok(Vec::new())
         }
         fn step(&mut self, _: u64, _: Inbox<()>) -> Result<StepOutput<(), ()>, Never> {
-            Ok(StepOutput {
-                outbox: Vec::new(),
-                report: None,
-            })
+            Ok(StepOutput::new(Vec::new(), None))
         }
         fn load(&self) -> f64 {
             0.0

@@ -26,6 +26,8 @@ pub enum Fault {
     Stray(u64),
     /// `step` at this step sends twice to its first neighbour.
     Duplicate(u64),
+    /// `step` at this step ends the run (`StepOutput::finished`).
+    EndAt(u64),
     /// `start` omits the message to its first neighbour.
     StartMissing,
     /// `start` returns an error.
@@ -272,7 +274,9 @@ impl Actor for Cell {
             _ => {}
         }
         let report = reports_at(self.id, step).then_some((step, self.value));
-        Ok(StepOutput { outbox, report })
+        let mut out = StepOutput::new(outbox, report);
+        out.finished = self.fault == Some(Fault::EndAt(step));
+        Ok(out)
     }
 
     fn load(&self) -> f64 {

@@ -217,10 +217,7 @@ impl Actor for Cell {
         }
         self.steps_done += 1;
         let report = reports_at(self.id, step).then_some((step, self.value));
-        Ok(StepOutput {
-            outbox: self.send(step + 1),
-            report,
-        })
+        Ok(StepOutput::new(self.send(step + 1), report))
     }
 
     fn load(&self) -> f64 {
