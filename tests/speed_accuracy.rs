@@ -129,6 +129,11 @@ fn symplectic_euler_converges_at_first_order() {
     assert_order("symplectic_euler", 1.0);
 }
 
+#[test]
+fn forest_ruth_converges_at_fourth_order() {
+    assert_order("forest_ruth", 4.0);
+}
+
 /// A glass sphere (R = 1 mm) on a plane under gravity with the linear law, undamped
 /// (e = 1) and frictionless, starting at half its equilibrium overlap: an undamped linear
 /// spring of stiffness kn on mass m, in permanent contact. Its stability limit for an

@@ -78,7 +78,8 @@ impl<L: ContactLaw> Block<L> {
             &self.p.material,
             &self.p.id,
         );
-        let dt = self.params.dt;
+        // Contact displacement increments span the step that led to x(n).
+        let dt = self.clock.dt_prev();
         let law = &self.law;
         let mut summary = ContactSummary::default();
         let mut worst = (0.0f64, 0usize);
@@ -171,8 +172,8 @@ impl<L: ContactLaw> Block<L> {
     fn compute_wall_forces(&mut self, step: u64) -> Result<ContactSummary, BlockError> {
         let n = self.wall_list.particle.len();
         let s = &mut self.scratch;
-        let t = self.params.time(step);
-        let dt = self.params.dt;
+        let t = self.clock.time(&self.params, step);
+        let dt = self.clock.dt_prev();
         let mut summary = ContactSummary::default();
         let mut worst = (0.0f64, 0usize);
         for k in 0..n {

@@ -12,6 +12,7 @@
 //! arrival), and kept by the old owner itself as a ghost of its own (`departed`) for that one
 //! step; from step n+2 its new owner includes it in its own ghost sets.
 
+use super::clock::Probe;
 use super::halo::buffers;
 use super::{
     Block, BlockError, GhostPayload, GhostSet, HaloMsg, PairHistory, SendList, WallHistory,
@@ -63,6 +64,7 @@ impl<L: ContactLaw> Block<L> {
                 arrivals: Vec::new(),
                 pair_history: Vec::new(),
                 wall_history: Vec::new(),
+                probe: Probe::default(),
                 ghosts: GhostPayload::Full(self.ghost_set(index)),
             })
             .collect();
@@ -237,6 +239,7 @@ impl<L: ContactLaw> Block<L> {
                         arrivals: Vec::new(),
                         pair_history: Vec::new(),
                         wall_history: Vec::new(),
+                        probe: Probe::default(),
                         ghosts,
                     },
                 ));
@@ -258,6 +261,7 @@ impl<L: ContactLaw> Block<L> {
                         arrivals: Vec::new(),
                         pair_history: Vec::new(),
                         wall_history: Vec::new(),
+                        probe: Probe::default(),
                         ghosts: self.update_payload(&s.index),
                     },
                 )
@@ -276,6 +280,7 @@ impl<L: ContactLaw> Block<L> {
                         arrivals: Vec::new(),
                         pair_history: Vec::new(),
                         wall_history: Vec::new(),
+                        probe: Probe::default(),
                         ghosts: GhostPayload::Update {
                             x: Vec::new(),
                             v: Vec::new(),

@@ -9,6 +9,7 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use super::clock::Probe;
 use crate::particles::ParticleState;
 
 /// Contact history of one particle pair, keyed by the ordered global ids (lower first).
@@ -79,6 +80,8 @@ pub struct HaloMsg<H> {
     pub wall_history: Vec<WallHistory<H>>,
     /// Ghosts for the receiver.
     pub ghosts: GhostPayload,
+    /// The sender's spreading state probe, for adaptive steps (see [`super::clock`]).
+    pub probe: Probe,
 }
 
 impl<H> HaloMsg<H> {

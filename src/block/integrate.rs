@@ -1,12 +1,15 @@
-//! Velocity-Verlet integration of the owned particles.
+//! Integration of the owned particles: velocity Verlet (also the substeps of Forest–Ruth,
+//! see [`super::clock`]) or symplectic Euler.
 //!
 //! Each particle's contact force was summed by [`super::contacts`] (pairs in ascending
-//! partner-id order, then walls in face order); gravity is added here as an acceleration. The half-kick that
-//! completes v(n) is followed by the half-kick and drift of step n+1 (as in LAMMPS, the
-//! forces of a step use the positions x(n) and the velocities v(n−½)).
+//! partner-id order, then walls in face order); gravity is added here as an acceleration.
+//! The half-kick that completes v(n) (over the previous step's size) is followed by the
+//! half-kick and drift of step n+1 (as in LAMMPS, the forces of a step use the positions
+//! x(n) and the velocities v(n−½)).
 
 use glam::DVec3;
 
+use super::clock::{Probe, StepRule};
 use super::contacts::ContactSummary;
 use super::report::Observation;
 use super::{Block, BlockError, BlockFrame, BlockStats};
@@ -23,7 +26,9 @@ impl<L: ContactLaw> Block<L> {
         contact: ContactSummary,
     ) -> Result<Option<Observation>, BlockError> {
         match self.params.integrator {
-            Integrator::VelocityVerlet => self.integrate_with::<true>(step, contact),
+            Integrator::VelocityVerlet | Integrator::ForestRuth => {
+                self.integrate_with::<true>(step, contact)
+            }
             Integrator::SymplecticEuler => self.integrate_with::<false>(step, contact),
         }
     }
@@ -39,11 +44,16 @@ impl<L: ContactLaw> Block<L> {
         contact: ContactSummary,
     ) -> Result<Option<Observation>, BlockError> {
         let params = &self.params;
-        let want_stats = params.wants_stats(step);
-        let want_frame = params.wants_frame(step);
-        let last = step == params.last_step;
+        let clock = &self.clock;
+        let last = clock.is_last(params, step);
+        let whole = clock.whole_step(params, step);
+        let want_stats = whole.is_some_and(|n| params.wants_stats(n, last));
+        let want_frame = whole.is_some_and(|n| params.wants_frame(n, last));
+        let time = clock.time(params, step);
+        let adaptive = matches!(params.step_rule, StepRule::Adaptive(_));
         let first = self.first;
-        let dt = params.dt;
+        let dt = clock.dt(params, step);
+        let half_prev = 0.5 * clock.dt_prev();
         let half = 0.5 * dt;
         let g = params.gravity;
         let origin = params.potential_origin;
@@ -70,6 +80,7 @@ impl<L: ContactLaw> Block<L> {
         let limit = half_skin * half_skin;
         let mut moved_list = false;
         let mut moved_exch = false;
+        let mut fastest2 = 0.0f64;
         for i in 0..n_owned {
             let f = s.force[i];
             let t = if L::ROTATES { s.torque[i] } else { DVec3::ZERO };
@@ -83,7 +94,7 @@ impl<L: ContactLaw> Block<L> {
             let acc = f * inv_m + g;
             let mut v = p.v[i];
             if VERLET && !first {
-                v += acc * half;
+                v += acc * half_prev;
             }
             let mut w = p.omega[i];
             let alpha = if L::ROTATES {
@@ -92,7 +103,7 @@ impl<L: ContactLaw> Block<L> {
                 DVec3::ZERO
             };
             if VERLET && L::ROTATES && !first {
-                w += alpha * half;
+                w += alpha * half_prev;
             }
             if want_stats {
                 let m = 1.0 / inv_m;
@@ -120,6 +131,9 @@ impl<L: ContactLaw> Block<L> {
                 if L::ROTATES {
                     w += alpha * kick;
                 }
+                if adaptive {
+                    fastest2 = fastest2.max(v.dot(v));
+                }
                 let x = p.x[i] + v * dt;
                 if !(x.x + x.y + x.z + v.x + v.y + v.z).is_finite() && bad.is_none() {
                     bad = Some(i);
@@ -142,6 +156,13 @@ impl<L: ContactLaw> Block<L> {
             });
         }
         self.first = false;
+        if adaptive {
+            self.clock.observe(Probe {
+                speed: fastest2.sqrt(),
+                overlap_ratio: contact.max_overlap_ratio,
+            });
+        }
+        self.clock.end_step(&self.params, step, dt);
         self.owned_moved_since_list |= moved_list;
         self.owned_moved_since_exchange |= moved_exch;
         stats.fastest.1 = stats.fastest.1.sqrt();
@@ -151,6 +172,8 @@ impl<L: ContactLaw> Block<L> {
         Ok(Some(Observation {
             stats: want_stats.then_some(stats),
             frame,
+            time_step: whole.unwrap_or(0),
+            time,
         }))
     }
 }

@@ -58,6 +58,9 @@ impl<L: ContactLaw> Block<L> {
             from,
             detail,
         };
+        for (_, m) in &inbox {
+            self.clock.receive(m.probe);
+        }
         if inbox.len() != self.neighbours.len() {
             return Err(bad(
                 u32::MAX,

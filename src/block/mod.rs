@@ -15,6 +15,7 @@
 //!
 //! Nothing here reads a clock or knows which thread or process runs it.
 
+pub mod clock;
 pub mod contacts;
 pub mod error;
 pub mod exchange;
@@ -39,6 +40,7 @@ use crate::particles::{ParticleState, Particles};
 use crate::physics::ContactLaw;
 use crate::walls::WallFace;
 
+pub use clock::{AdaptiveRule, Clock, Probe, StepRule};
 pub use error::BlockError;
 pub use grid::{BlockGrid, Region};
 pub use halo::{GhostPayload, GhostSet, HaloMsg, PairHistory, WallHistory};
@@ -50,8 +52,10 @@ pub use report::{BlockFrame, BlockReport, BlockStats};
 pub struct BlockParams {
     /// The block grid.
     pub grid: BlockGrid,
-    /// Time step (s).
+    /// Time step (s); an adaptive run's first step.
     pub dt: f64,
+    /// Fixed or adaptive steps.
+    pub step_rule: StepRule,
     /// Time integration scheme.
     pub integrator: crate::scene::Integrator,
     /// Critical time step (s), for messages.
@@ -64,11 +68,13 @@ pub struct BlockParams {
     pub max_radius: f64,
     /// Halo width: 2 × largest radius + skin (m).
     pub halo: f64,
-    /// Index of the last step: it only completes v(N), without drifting.
+    /// Index of the last actor step (fixed steps; an upper bound with adaptive ones): it
+    /// only completes v(N), without drifting.
     pub last_step: u64,
-    /// Report statistics every this many steps (0 = never; the last step always reports).
+    /// Report statistics every this many time steps (0 = never; the last step always
+    /// reports).
     pub stats_every: u64,
-    /// Write a VTK piece every this many steps, and at the last step (0 = never).
+    /// Write a VTK piece every this many time steps, and at the last step (0 = never).
     pub frame_every: u64,
     /// Output directory the pieces go to (`frames/` inside it); `None` writes none.
     pub frame_dir: Option<PathBuf>,
@@ -84,19 +90,14 @@ pub struct BlockParams {
 }
 
 impl BlockParams {
-    /// Time (s) at step `n`.
-    pub fn time(&self, n: u64) -> f64 {
-        n as f64 * self.dt
+    /// Whether time step `n` reports statistics (`last`: it is the run's last).
+    fn wants_stats(&self, n: u64, last: bool) -> bool {
+        last || (self.stats_every > 0 && n % self.stats_every == 0)
     }
 
-    fn wants_stats(&self, n: u64) -> bool {
-        n == self.last_step || (self.stats_every > 0 && n % self.stats_every == 0)
-    }
-
-    fn wants_frame(&self, n: u64) -> bool {
-        self.frame_every > 0
-            && self.frame_dir.is_some()
-            && (n % self.frame_every == 0 || n == self.last_step)
+    /// Whether time step `n` writes a VTK piece.
+    fn wants_frame(&self, n: u64, last: bool) -> bool {
+        self.frame_every > 0 && self.frame_dir.is_some() && (n % self.frame_every == 0 || last)
     }
 }
 
@@ -179,6 +180,8 @@ pub struct Block<L: ContactLaw> {
     p: Particles,
     /// No step has run yet: `v` holds v(0), not v(−½).
     first: bool,
+    /// Step sizes and time.
+    clock: Clock,
     ghost_sections: Vec<GhostSection>,
     send: Vec<SendList>,
     /// The owned set changed since the send lists were computed.
@@ -201,8 +204,8 @@ pub struct Block<L: ContactLaw> {
     scratch: ForceScratch,
     /// Steps run so far.
     steps_done: u64,
-    /// Value of `steps_done` at the last list build.
-    list_step: u64,
+    /// Time (s) of the last list build.
+    list_time: f64,
     rebuilds: u64,
     handoffs: u64,
     /// Particle count (owned + ghosts) the current lists index into.
@@ -224,6 +227,7 @@ impl<L: ContactLaw> Block<L> {
         let grid = params.grid;
         let neighbours = grid.neighbours(id);
         let neighbour_regions = neighbours.iter().map(|&n| grid.region(n)).collect();
+        let clock = Clock::new(&params);
         Block {
             id,
             region: grid.region(id),
@@ -233,6 +237,7 @@ impl<L: ContactLaw> Block<L> {
             law,
             p,
             first: true,
+            clock,
             ghost_sections: Vec::new(),
             send: Vec::new(),
             owned_changed: true,
@@ -246,7 +251,7 @@ impl<L: ContactLaw> Block<L> {
             wall_history: Vec::new(),
             scratch: ForceScratch::default(),
             steps_done: 0,
-            list_step: 0,
+            list_time: 0.0,
             rebuilds: 0,
             handoffs: 0,
             lists_built_for: usize::MAX,
@@ -271,6 +276,12 @@ impl<L: ContactLaw> Block<L> {
         (0..self.p.n_owned).map(|i| self.p.state(i)).collect()
     }
 
+    /// Actor steps run so far (time steps × the integrator's substeps, the last one
+    /// included).
+    pub fn steps_run(&self) -> u64 {
+        self.steps_done
+    }
+
     /// Number of neighbour-list rebuilds so far.
     pub fn rebuilds(&self) -> u64 {
         self.rebuilds
@@ -291,11 +302,17 @@ impl<L: ContactLaw> Block<L> {
         &self.params
     }
 
+    /// The block's clock.
+    pub fn clock(&self) -> &Clock {
+        &self.clock
+    }
+
     /// Writes the frame of an observation, if any, and turns it into the step's report.
-    fn file_observation(&self, step: u64, seen: Observation) -> Result<BlockReport, BlockError> {
+    fn file_observation(&self, seen: Observation) -> Result<BlockReport, BlockError> {
+        let n = seen.time_step;
         let wrote_piece = match (&seen.frame, &self.params.frame_dir) {
             (Some(frame), Some(dir)) => {
-                let path = dir.join(crate::output::vtk::piece_file(step, self.id));
+                let path = dir.join(crate::output::vtk::piece_file(n, self.id));
                 // On another host than the coordinator, the directory may not exist yet.
                 let written = path
                     .parent()
@@ -303,7 +320,7 @@ impl<L: ContactLaw> Block<L> {
                     .and_then(|()| crate::output::vtk::write_piece(&path, self.id, frame));
                 written.map_err(|e| BlockError::Output {
                     block: self.id,
-                    step,
+                    step: n,
                     path: path.display().to_string(),
                     message: e.to_string(),
                 })?;
@@ -314,6 +331,8 @@ impl<L: ContactLaw> Block<L> {
         Ok(BlockReport {
             stats: seen.stats,
             wrote_piece,
+            time_step: n,
+            time: seen.time,
         })
     }
 }
@@ -347,7 +366,8 @@ impl<L: ContactLaw> Actor for Block<L> {
             let _phase = tracing::trace_span!("apply_inbox").entered();
             self.apply_inbox(step, inbox)?;
         }
-        if !self.needs_rebuild && self.moved_beyond_half_skin() {
+        self.clock.begin_step(&self.params, step)?;
+        if !self.needs_rebuild && self.moved_beyond_half_skin(step) {
             self.needs_rebuild = true;
         }
         if self.needs_rebuild {
@@ -361,18 +381,27 @@ impl<L: ContactLaw> Actor for Block<L> {
             let _phase = tracing::trace_span!("forces_and_integrate").entered();
             kernel::forces_and_integrate(self, step)?
         };
-        let report = report
-            .map(|seen| self.file_observation(step, seen))
-            .transpose()?;
+        let report = report.map(|seen| self.file_observation(seen)).transpose()?;
         self.steps_done += 1;
         let _phase = tracing::trace_span!("exchange").entered();
-        let outbox = if step == self.params.last_step {
+        let last = self.clock.is_last(&self.params, step);
+        let mut outbox = if last {
             self.produce_empty_messages()
         } else {
             let leavers = self.exchange_if_needed(step)?;
             self.produce_messages(leavers)
         };
-        Ok(StepOutput { outbox, report })
+        let probe = self.clock.spreading();
+        for (_, m) in &mut outbox {
+            m.probe = probe;
+        }
+        // A fixed-step run ends with the executor's range; an adaptive one tells it.
+        let finished = last && matches!(self.params.step_rule, StepRule::Adaptive(_));
+        Ok(StepOutput {
+            outbox,
+            report,
+            finished,
+        })
     }
 
     fn load(&self) -> f64 {

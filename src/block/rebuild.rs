@@ -13,12 +13,12 @@ impl<L: ContactLaw> Block<L> {
     /// Whether any particle (owned or ghost) or moving wall has moved more than skin/2 since
     /// the last list build. The particles' part was recorded by the drift and the ghost
     /// updates as they wrote the positions.
-    pub(crate) fn moved_beyond_half_skin(&self) -> bool {
+    pub(crate) fn moved_beyond_half_skin(&self, step: u64) -> bool {
         if self.owned_moved_since_list || self.ghost_moved_since_list {
             return true;
         }
         let half = 0.5 * self.params.skin;
-        let elapsed = self.params.dt * (self.steps_done - self.list_step) as f64;
+        let elapsed = (self.clock.time(&self.params, step) - self.list_time).abs();
         self.params
             .walls
             .iter()
@@ -71,7 +71,7 @@ impl<L: ContactLaw> Block<L> {
         }
         self.pair_history.shrink_to_fit();
 
-        let t = self.params.time(step);
+        let t = self.clock.time(&self.params, step);
         let mut wl = WallList {
             particle: Vec::new(),
             face: Vec::new(),
@@ -107,7 +107,7 @@ impl<L: ContactLaw> Block<L> {
         self.ghost_moved_since_list = false;
         self.carried_valid = false;
         self.needs_rebuild = false;
-        self.list_step = self.steps_done;
+        self.list_time = self.clock.time(&self.params, step);
         self.rebuilds += 1;
         self.lists_built_for = self.p.len();
     }
@@ -128,7 +128,7 @@ impl<L: ContactLaw> Block<L> {
                 });
             }
         }
-        let t = self.params.time(step);
+        let t = self.clock.time(&self.params, step);
         for i in 0..p.n_owned {
             let range = self.wall_list.offsets[i] as usize..self.wall_list.offsets[i + 1] as usize;
             for (f, face) in self.params.walls.iter().enumerate() {

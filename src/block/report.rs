@@ -50,6 +50,10 @@ pub struct BlockReport {
     pub stats: Option<BlockStats>,
     /// The block wrote its VTK piece of this step (see `crate::output::vtk::piece_file`).
     pub wrote_piece: bool,
+    /// The time step this report is for (actor steps differ with multi-stage integrators).
+    pub time_step: u64,
+    /// Simulated time (s).
+    pub time: f64,
 }
 
 /// What the integration observed at one step: statistics and the output frame, when due.
@@ -57,4 +61,8 @@ pub struct BlockReport {
 pub(crate) struct Observation {
     pub(crate) stats: Option<BlockStats>,
     pub(crate) frame: Option<BlockFrame>,
+    /// The time step observed.
+    pub(crate) time_step: u64,
+    /// Simulated time (s).
+    pub(crate) time: f64,
 }

@@ -65,6 +65,7 @@ fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
         last_step,
         stats_every: 0,
         frame_every: 0,
+        step_rule: StepRule::Fixed,
         integrator: crate::scene::Integrator::VelocityVerlet,
         frame_dir: None,
         max_overlap_ratio: 0.5,

@@ -14,6 +14,7 @@
 use glam::DVec3;
 use serde::{de::DeserializeOwned, Serialize};
 
+use super::clock::Probe;
 use super::{GhostPayload, GhostSet, HaloMsg, PairHistory, WallHistory};
 use crate::particles::ParticleState;
 
@@ -136,6 +137,7 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
         put(out, v);
         put_u32(out, omega.len());
         put(out, omega);
+        put(out, &[self.probe.speed, self.probe.overlap_ratio]);
     }
 
     /// Decodes a message written by [`HaloMsg::encode`]; malformed bytes give an error.
@@ -178,6 +180,11 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
             return Err(WireError::BadOmega { n, omega: m });
         }
         let omega = r.array::<DVec3>(m)?;
+        let probe = r.array::<f64>(2)?;
+        let probe = Probe {
+            speed: probe[0],
+            overlap_ratio: probe[1],
+        };
         if r.at != bytes.len() {
             return Err(WireError::Trailing(bytes.len() - r.at));
         }
@@ -203,6 +210,7 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
             pair_history,
             wall_history,
             ghosts,
+            probe,
         })
     }
 }
@@ -280,6 +288,10 @@ mod tests {
                         .collect(),
                     wall_history: Vec::new(),
                     ghosts,
+                    probe: Probe {
+                        speed: n as f64 * 0.25,
+                        overlap_ratio: 1e-3,
+                    },
                 }
             })
     }

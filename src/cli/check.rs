@@ -49,13 +49,27 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     println!("walls      {}", scene.walls.len());
     println!("model      {}", describe(&scene.model));
     println!("critical   {}", plan.critical);
-    println!(
-        "time step  {:.4e} s ({:.3} × critical), {} steps, {:.4e} s simulated",
-        plan.dt,
-        plan.dt / plan.critical.dt,
-        plan.steps,
-        plan.dt * plan.steps as f64
-    );
+    match &plan.adaptive {
+        Some(a) => println!(
+            "time step  adaptive: {} × the stable step of the current state, at most the critical \
+             step, updated every {} steps; {:.4e} s ({:.3} × critical) for the first {} steps; \
+             {} steps at that step would reach {:.4e} s",
+            a.fraction,
+            a.every,
+            plan.dt,
+            plan.dt / plan.critical.dt,
+            2 * a.every,
+            plan.steps,
+            plan.end.unwrap_or(0.0)
+        ),
+        None => println!(
+            "time step  {:.4e} s ({:.3} × critical), {} steps, {:.4e} s simulated",
+            plan.dt,
+            plan.dt / plan.critical.dt,
+            plan.steps,
+            plan.dt * plan.steps as f64
+        ),
+    }
     println!(
         "blocks     {} × {} × {} = {} on {} thread(s), halo {:.4e} m",
         plan.blocks[0],

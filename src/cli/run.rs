@@ -174,12 +174,20 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
         Some(d) => format!("{} worker(s)", d.workers.len()),
         None => format!("{} thread(s)", s.plan.threads),
     };
+    let steps = match (&s.plan.adaptive, s.plan.end) {
+        (Some(_), Some(end)) => format!(
+            "{} adaptive steps of {:.4e} s on average ({} at the fixed-fraction step {:.4e} s)",
+            s.steps,
+            end / s.steps.max(1) as f64,
+            s.plan.steps,
+            s.plan.dt
+        ),
+        _ => format!("{} steps of {:.4e} s", s.steps, s.plan.dt),
+    };
     println!(
-        "{}: {} particles, {} steps of {:.4e} s ({}), blocks {:?} on {place}",
+        "{}: {} particles, {steps} ({}), blocks {:?} on {place}",
         args.scene.display(),
         s.particles,
-        s.plan.steps,
-        s.plan.dt,
         s.model,
         s.plan.blocks,
     );

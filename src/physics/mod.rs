@@ -9,7 +9,9 @@
 //!   per sub-model; [`mixing`] holds the pair mixing rules;
 //! - [`table`]: per-material-pair coefficients; [`composed`]: the [`Composed`] law;
 //! - [`mod@dispatch`]: spec → monomorphised law, once per run ([`dispatch()`], [`LawVisitor`]);
-//! - [`timestep`]: the critical time step ([`critical_time_step`]).
+//! - [`timestep`]: the critical time step ([`critical_time_step`]); [`adaptive`]: the
+//!   state-dependent stable step of the adaptive time step ([`StepModel`]).
+pub mod adaptive;
 pub mod composed;
 pub mod damping;
 pub mod dispatch;
@@ -26,6 +28,7 @@ pub mod timestep;
 #[cfg(test)]
 mod tests;
 
+pub use adaptive::{ContactMode, StepModel};
 pub use composed::{Composed, ComposedHistory};
 pub use dispatch::{describe, dispatch, terms, LawTerms, LawVisitor};
 pub use law::{ContactForce, ContactKinematics, ContactLaw};

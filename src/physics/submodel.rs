@@ -15,7 +15,7 @@
 use std::fmt::Debug;
 
 use glam::DVec3;
-use serde::{de::DeserializeOwned, Serialize};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 use super::law::ContactKinematics;
 use super::spec::MaterialProps;
@@ -81,6 +81,34 @@ pub trait Normal: Send + Sync + 'static {
     fn linear_stiffness(c: &Self::Coeffs) -> Option<f64>;
     /// This sub-model's bound on the time step for one material pair, if it has one.
     fn time_step_bound(c: &Self::Coeffs, pair: &PairBound<'_>) -> Option<CriticalStep>;
+    /// The elastic force as a power law F = coefficient · δ^exponent of the overlap, for
+    /// a pair of effective radius `r_eff` (m): what the adaptive time step needs to predict
+    /// how deep an impact goes and how stiff the contact then is.
+    fn force_law(c: &Self::Coeffs, r_eff: f64) -> PowerLaw;
+}
+
+/// A power law `coefficient · δ^exponent` of the normal overlap δ (m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PowerLaw {
+    /// Coefficient (units such that the law gives N or N/m).
+    pub coefficient: f64,
+    /// Exponent of the overlap.
+    pub exponent: f64,
+}
+
+impl PowerLaw {
+    /// The law's value at overlap `delta` (m); δ⁰ = 1 even at δ = 0.
+    pub fn at(&self, delta: f64) -> f64 {
+        self.coefficient * delta.max(0.0).powf(self.exponent)
+    }
+
+    /// The derivative law d/dδ (for a force law: the tangent stiffness).
+    pub fn derivative(&self) -> PowerLaw {
+        PowerLaw {
+            coefficient: self.coefficient * self.exponent,
+            exponent: self.exponent - 1.0,
+        }
+    }
 }
 
 /// Normal damping sub-model (slot 2): F_d = −c vn.

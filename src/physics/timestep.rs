@@ -136,7 +136,6 @@ pub fn critical_time_step_for<N: Normal, D: Damping, T: Tangential, R: Rolling>(
     materials: &[MaterialProps],
     extents: &[Option<ParticleExtent>],
 ) -> CriticalStep {
-    let extent = |m: usize| extents.get(m).copied().flatten();
     let mut best = CriticalStep {
         dt: f64::INFINITY,
         reason: "no particle material, no bound".to_string(),
@@ -151,55 +150,68 @@ pub fn critical_time_step_for<N: Normal, D: Damping, T: Tangential, R: Rolling>(
             }
         }
     };
+    for_each_config(materials, extents, |a, b, pair, what| {
+        let pc = table.get(a as u16, b as u16);
+        let pair = PairBound {
+            zeta: D::damping_ratio(&pc.damping),
+            kn_linear: N::linear_stiffness(&pc.normal),
+            ..*pair
+        };
+        consider(N::time_step_bound(&pc.normal, &pair), what);
+        consider(T::time_step_bound(&pc.tangential, &pair), what);
+        consider(R::time_step_bound(&pc.rolling, &pair), what);
+    });
+    best
+}
+
+/// Calls `visit(a, b, pair, what)` for every configuration a bound must cover: for each
+/// particle material `a` (one whose `extents` entry is set), its smallest particles against
+/// a wall of every material `b` (`what` = `particle–wall`), and against the smallest
+/// particles of every particle material `b ≥ a` (`particle–particle`). `pair.zeta` and
+/// `pair.kn_linear` are left at 0 and `None` for the caller to fill from the pair's
+/// coefficients.
+pub fn for_each_config<'a>(
+    materials: &'a [MaterialProps],
+    extents: &[Option<ParticleExtent>],
+    mut visit: impl FnMut(usize, usize, &PairBound<'a>, &str),
+) {
+    let extent = |m: usize| extents.get(m).copied().flatten();
     for (a, pa) in materials.iter().enumerate() {
         let Some(ea) = extent(a) else { continue };
+        let side_a = Side {
+            props: pa,
+            extent: ea,
+        };
         for (b, pb) in materials.iter().enumerate() {
-            let pc = table.get(a as u16, b as u16);
-            let zeta = D::damping_ratio(&pc.damping);
-            let kn_linear = N::linear_stiffness(&pc.normal);
-            let side_a = Side {
-                props: pa,
-                extent: ea,
+            let wall = PairBound {
+                materials: (a, b),
+                sides: [Some(side_a), None],
+                m_eff: ea.min_mass,
+                r_eff: ea.min_radius,
+                inertia_eff: ea.min_inertia(),
+                zeta: 0.0,
+                kn_linear: None,
             };
-            let mut configs = vec![(
-                PairBound {
-                    materials: (a, b),
-                    sides: [Some(side_a), None],
-                    m_eff: ea.min_mass,
-                    r_eff: ea.min_radius,
-                    inertia_eff: ea.min_inertia(),
-                    zeta,
-                    kn_linear,
-                },
-                "particle–wall",
-            )];
+            visit(a, b, &wall, "particle–wall");
             if let Some(eb) = extent(b).filter(|_| a <= b) {
                 let (ia, ib) = (ea.min_inertia(), eb.min_inertia());
-                configs.push((
-                    PairBound {
-                        materials: (a, b),
-                        sides: [
-                            Some(side_a),
-                            Some(Side {
-                                props: pb,
-                                extent: eb,
-                            }),
-                        ],
-                        m_eff: ea.min_mass * eb.min_mass / (ea.min_mass + eb.min_mass),
-                        r_eff: ea.min_radius * eb.min_radius / (ea.min_radius + eb.min_radius),
-                        inertia_eff: ia * ib / (ia + ib),
-                        zeta,
-                        kn_linear,
-                    },
-                    "particle–particle",
-                ));
-            }
-            for (pair, what) in &configs {
-                consider(N::time_step_bound(&pc.normal, pair), what);
-                consider(T::time_step_bound(&pc.tangential, pair), what);
-                consider(R::time_step_bound(&pc.rolling, pair), what);
+                let pair = PairBound {
+                    materials: (a, b),
+                    sides: [
+                        Some(side_a),
+                        Some(Side {
+                            props: pb,
+                            extent: eb,
+                        }),
+                    ],
+                    m_eff: ea.min_mass * eb.min_mass / (ea.min_mass + eb.min_mass),
+                    r_eff: ea.min_radius * eb.min_radius / (ea.min_radius + eb.min_radius),
+                    inertia_eff: ia * ib / (ia + ib),
+                    zeta: 0.0,
+                    kn_linear: None,
+                };
+                visit(a, b, &pair, "particle–particle");
             }
         }
     }
-    best
 }

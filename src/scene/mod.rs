@@ -76,6 +76,7 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
     let r_max = particles.max_radius();
     let neighbour = settings::neighbour(&top, r_max)?;
     settings::check_blocks(&top, &run, (domain_min, domain_max), r_max, neighbour.skin)?;
+    settings::check_adaptive_window(&top, &run, &time)?;
     let output = settings::output(&top, source, time.steps)?;
     let divergence = settings::divergence(&top)?;
 

@@ -58,6 +58,14 @@ pub enum TimeStepSpec {
     Fixed(f64),
     /// A fraction of the critical step computed from the scene.
     FractionOfCritical(f64),
+    /// `dt = "adaptive"`: the step follows the state, `fraction` (`time.dt_fraction`) of
+    /// the stable step, recomputed every `every` (`time.adapt_every`) steps.
+    Adaptive {
+        /// Safety fraction of the stable step.
+        fraction: f64,
+        /// Window length in time steps.
+        every: u64,
+    },
 }
 
 /// Time integration settings.
@@ -87,6 +95,9 @@ pub enum Integrator {
     /// Symplectic (semi-implicit) Euler (`"symplectic_euler"`): v += a dt, then x += v dt;
     /// symplectic, first order.
     SymplecticEuler,
+    /// Forest–Ruth (`"forest_ruth"`): three velocity-Verlet substeps composed to fourth
+    /// order on smooth problems, for three force evaluations per step.
+    ForestRuth,
 }
 
 impl TimeSpec {

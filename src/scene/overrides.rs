@@ -93,7 +93,13 @@ fn set(node: &mut Node, segs: &[String], value: Node, done: &str) -> Result<(), 
                     (sec.is_empty() || done == *sec) && (head == a || head == b)
                 }) {
                     let other = if head == a { b } else { a };
-                    entries.retain(|(k, _)| k != other);
+                    // `dt = "adaptive"` takes `dt_fraction` as its safety fraction.
+                    let adaptive = |v: &Node| matches!(&v.val, Val::Str(s) if s == "adaptive");
+                    let keeps = *other == "dt_fraction" && adaptive(&value)
+                        || *other == "dt" && entries.iter().any(|(k, v)| k == "dt" && adaptive(v));
+                    if !keeps {
+                        entries.retain(|(k, _)| k != other);
+                    }
                 }
                 let pos = entries.iter().position(|(k, _)| k == head);
                 match pos {

@@ -204,7 +204,15 @@ const SECTION_KEYS: &[(&str, &[&str])] = &[
     ("contact", &["normal", "tangential", "rolling"]),
     (
         "time",
-        &["dt", "dt_fraction", "steps", "end", "force", "integrator"],
+        &[
+            "dt",
+            "dt_fraction",
+            "steps",
+            "end",
+            "force",
+            "integrator",
+            "adapt_every",
+        ],
     ),
     ("neighbour", &["skin", "check"]),
     (

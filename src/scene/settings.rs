@@ -11,7 +11,7 @@ use super::model::{
     BlocksSpec, DivergenceSpec, Integrator, NeighbourSpec, OutputSpec, RunSpec, TimeSpec,
     TimeStepSpec,
 };
-use super::raw::Tab;
+use super::raw::{Field, Tab};
 use super::validate::{axis_name, section};
 use super::SceneError;
 
@@ -23,20 +23,66 @@ pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
             ": add [time] with steps = N (or end = seconds); the step defaults to 0.2 of the critical step",
         )?
         .table()?;
-    t.check_keys(&["dt", "dt_fraction", "steps", "end", "force", "integrator"])?;
-    let dt = match (t.get("dt"), t.get("dt_fraction")) {
-        (Some(_), Some(_)) => {
-            return Err(t.rule("give dt (seconds) or dt_fraction (of the critical step), not both"))
-        }
-        (Some(f), None) => TimeStepSpec::Fixed(f.f64_where(|v| v > 0.0, "must be > 0 (s)")?),
-        (None, Some(f)) => TimeStepSpec::FractionOfCritical(f.f64_where(
+    t.check_keys(&[
+        "dt",
+        "dt_fraction",
+        "steps",
+        "end",
+        "force",
+        "integrator",
+        "adapt_every",
+    ])?;
+    let fraction = |f: &Field<'_>| {
+        f.f64_where(
             |v| v > 0.0 && v <= 1.0,
             "must be in (0, 1] (fraction of the critical step)",
-        )?),
-        (None, None) => TimeStepSpec::FractionOfCritical(0.2),
+        )
+    };
+    let adaptive = t
+        .get("dt")
+        .is_some_and(|f| matches!(f.str(), Ok(s) if s == "adaptive"));
+    let dt = if adaptive {
+        let every = match t.get("adapt_every") {
+            None => 25,
+            Some(f) => {
+                let n = f.u64()?;
+                if n == 0 {
+                    return Err(f.invalid("must be ≥ 1 (time steps between step-size updates)"));
+                }
+                n
+            }
+        };
+        TimeStepSpec::Adaptive {
+            fraction: t.get("dt_fraction").map_or(Ok(0.2), |f| fraction(&f))?,
+            every,
+        }
+    } else {
+        if let Some(f) = t.get("adapt_every") {
+            return Err(f.invalid("applies only with dt = \"adaptive\""));
+        }
+        match (t.get("dt"), t.get("dt_fraction")) {
+            (Some(_), Some(_)) => {
+                return Err(t.rule(
+                    "give dt (seconds, or \"adaptive\") or dt_fraction (of the critical step), not both",
+                ))
+            }
+            (Some(f), None) => {
+                if f.str().is_ok() {
+                    f.choice(&["adaptive"])?;
+                }
+                TimeStepSpec::Fixed(f.f64_where(|v| v > 0.0, "must be > 0 (s), or \"adaptive\"")?)
+            }
+            (None, Some(f)) => TimeStepSpec::FractionOfCritical(fraction(&f)?),
+            (None, None) => TimeStepSpec::FractionOfCritical(0.2),
+        }
     };
     let (steps, end) = match (t.get("steps"), t.get("end")) {
         (Some(_), Some(_)) => return Err(t.rule("give steps or end, not both")),
+        (Some(f), None) if adaptive => {
+            return Err(f.invalid(
+                "an adaptive run's step count is not known in advance: give end (seconds)",
+            ))
+        }
         (Some(f), None) => {
             let n = f.u64()?;
             if n == 0 {
@@ -48,7 +94,7 @@ pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
             let end = f.f64_where(|v| v > 0.0, "must be > 0 (s)")?;
             let steps = match dt {
                 TimeStepSpec::Fixed(dt) => Some(TimeSpec::steps_for(end, dt)),
-                TimeStepSpec::FractionOfCritical(_) => None,
+                TimeStepSpec::FractionOfCritical(_) | TimeStepSpec::Adaptive { .. } => None,
             };
             (steps, Some(end))
         }
@@ -61,8 +107,9 @@ pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
     };
     let integrator = match t.get("integrator") {
         None => Integrator::VelocityVerlet,
-        Some(f) => match f.choice(&["verlet", "symplectic_euler"])? {
+        Some(f) => match f.choice(&["verlet", "symplectic_euler", "forest_ruth"])? {
             "symplectic_euler" => Integrator::SymplecticEuler,
+            "forest_ruth" => Integrator::ForestRuth,
             _ => Integrator::VelocityVerlet,
         },
     };
@@ -213,6 +260,33 @@ pub(crate) fn check_blocks(
         }
     }
     Ok(())
+}
+
+/// With explicit blocks and adaptive steps, the window must be at least the block grid's
+/// diameter (see [`crate::block::clock`]). With `blocks = "auto"` the run checks it once it
+/// has chosen the grid.
+pub(crate) fn check_adaptive_window(
+    root: &Tab<'_>,
+    run: &RunSpec,
+    time: &TimeSpec,
+) -> Result<(), SceneError> {
+    let (BlocksSpec::Grid(b), TimeStepSpec::Adaptive { every, .. }) = (run.blocks, time.dt) else {
+        return Ok(());
+    };
+    let diameter = u64::from(b.iter().copied().max().unwrap_or(1)) - 1;
+    if every >= diameter {
+        return Ok(());
+    }
+    let reason = format!(
+        "is shorter than the block grid's diameter {diameter} \
+         (run.blocks = {b:?}): the state could not reach every block within a window; raise \
+         time.adapt_every to at least {diameter} or use fewer blocks"
+    );
+    let f = section(root, "time")?.and_then(|t| t.get("adapt_every"));
+    Err(match f {
+        Some(f) => f.invalid(reason),
+        None => root.rule(reason),
+    })
 }
 
 /// `[divergence]`.

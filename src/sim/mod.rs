@@ -17,7 +17,9 @@ use std::time::Duration;
 use grainflow_runtime::dist::DistError;
 use grainflow_runtime::exec::{ExecError, LocalExecutor};
 
-use crate::block::{Block, BlockError, BlockGrid, BlockParams, BlockReport};
+use crate::block::{
+    AdaptiveRule, Block, BlockError, BlockGrid, BlockParams, BlockReport, StepRule,
+};
 use crate::output::{FinalState, StatsRow, StatsWriter, VtkSeries};
 use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
@@ -47,6 +49,22 @@ pub enum SimError {
     /// Neither steps nor end were given.
     #[error("the scene gives neither time.steps nor time.end")]
     NoDuration,
+    /// Adaptive steps spread the state across the block grid within one window.
+    #[error("time.adapt_every = {every} is shorter than the block grid's diameter {diameter} (run.blocks = {blocks:?}): the state could not reach every block within a window; raise time.adapt_every to at least {diameter} or use fewer blocks")]
+    AdaptiveWindowTooShort {
+        /// `time.adapt_every`.
+        every: u64,
+        /// Largest block count along an axis, minus one.
+        diameter: u64,
+        /// The decomposition.
+        blocks: [u32; 3],
+    },
+    /// Adaptive steps on an executor that needs the step count in advance.
+    #[error("time.dt = \"adaptive\" runs in one process only for now (its run ends when the blocks reach the end time, which {executor} cannot do yet): run without --workers, or give a fixed time.dt or time.dt_fraction")]
+    AdaptiveUnsupported {
+        /// The executor that was asked for.
+        executor: &'static str,
+    },
     /// Blocks narrower than the halo.
     #[error("run.blocks = {blocks:?} makes blocks {width:.3e} m wide along {axis}, narrower than the halo width {halo:.3e} m (2 × largest radius + skin): use at most {max} blocks along {axis}")]
     BlocksTooNarrow {
@@ -120,6 +138,8 @@ pub struct RunSummary {
     pub idle: Duration,
     /// Workers, placement and traffic, for a distributed run.
     pub distributed: Option<DistSummary>,
+    /// Time steps run (the plan's count, or an adaptive run's own).
+    pub steps: u64,
     /// Particle-steps per second of wall time.
     pub particle_steps_per_second: f64,
     /// Neighbour-list rebuilds summed over blocks.
@@ -250,13 +270,14 @@ fn prepare<L: ContactLaw>(
     let params = BlockParams {
         grid,
         dt: plan.dt,
+        step_rule: step_rule(scene, plan, &faces),
         integrator: scene.time.integrator,
         dt_critical: plan.critical.dt,
         gravity: scene.gravity,
         skin: scene.neighbour.skin,
         max_radius: plan.max_radius,
         halo: plan.halo,
-        last_step: plan.steps,
+        last_step: last_actor_step(scene, plan),
         stats_every: plan.stats_every,
         frame_every: if opts.write_output { plan.vtk_every } else { 0 },
         frame_dir: opts.write_output.then(|| scene.output.dir.clone()),
@@ -299,6 +320,44 @@ fn prepare<L: ContactLaw>(
     }
 }
 
+/// How the run sizes its steps: fixed, or adaptive with the scene's contact modes, particle
+/// sizes, gravity and wall speeds.
+fn step_rule(scene: &Scene, plan: &Plan, faces: &[WallFace]) -> StepRule {
+    let Some(a) = &plan.adaptive else {
+        return StepRule::Fixed;
+    };
+    StepRule::Adaptive(AdaptiveRule {
+        fraction: a.fraction,
+        window: a.every,
+        dt_max: plan.critical.dt,
+        dt_min: plan.dt * ADAPTIVE_FLOOR,
+        end: plan.end.unwrap_or(0.0),
+        model: a.model.clone(),
+        r_min: a.min_radius,
+        r_max: plan.max_radius,
+        gravity: scene.gravity.length(),
+        wall_speed: faces
+            .iter()
+            .map(|f| f.velocity.length())
+            .fold(0.0, f64::max),
+    })
+}
+
+/// The adaptive step's floor, as a fraction of the fixed-fraction step: below it the run
+/// stops as diverged (and the executor's step budget follows from it).
+const ADAPTIVE_FLOOR: f64 = 1e-3;
+
+/// The last actor step of a run: the time steps times the integrator's substeps; with
+/// adaptive steps, the budget the floor allows (the blocks end the run at the end time).
+fn last_actor_step(scene: &Scene, plan: &Plan) -> u64 {
+    let k = crate::block::clock::substeps(scene.time.integrator);
+    let steps = match (&plan.adaptive, plan.end) {
+        (Some(_), Some(end)) => crate::scene::TimeSpec::steps_for(end, plan.dt * ADAPTIVE_FLOOR),
+        _ => plan.steps,
+    };
+    steps.saturating_mul(k)
+}
+
 /// Sets up the reducer: statistics file, VTK series, progress bar, energy watch.
 fn make_reducer(
     scene: &Scene,
@@ -327,7 +386,7 @@ fn make_reducer(
         (None, None)
     };
     Ok(Reducer {
-        dt: plan.dt,
+        substeps: crate::block::clock::substeps(scene.time.integrator),
         stats,
         stats_path,
         vtk,
@@ -365,7 +424,17 @@ fn run_with_law<L: ContactLaw>(
         moving_walls,
     } = prepare(scene, particles, opts, &plan, faces, &law);
     let mut reducer = make_reducer(scene, opts, &plan, budget, moving_walls)?;
-    let steps = 0..plan.steps + 1;
+    let steps = 0..last_actor_step(scene, &plan) + 1;
+    if plan.adaptive.is_some() {
+        let executor = match executor {
+            Executor::Local => None,
+            Executor::LocalSegments(_) => Some("a run cut into segments"),
+            Executor::Distributed(_) => Some("a distributed run"),
+        };
+        if let Some(executor) = executor {
+            return Err(SimError::AdaptiveUnsupported { executor });
+        }
+    }
     let reduce = |step, reports| reducer.reduce(step, reports);
     let result = match executor {
         Executor::Local => run_local(blocks, steps, plan.threads, reduce),
@@ -387,6 +456,10 @@ fn run_with_law<L: ContactLaw>(
             source: std::io::Error::other(e),
         });
     }
+    let substeps = crate::block::clock::substeps(scene.time.integrator);
+    let steps_run = actors
+        .first()
+        .map_or(plan.steps, |b| b.steps_run().saturating_sub(1) / substeps);
     let rebuilds = actors.iter().map(|b| b.rebuilds()).sum();
     let handoffs = actors.iter().map(|b| b.handoffs()).sum();
     // Gather the final state block by block, freeing each block as it is read.
@@ -404,7 +477,8 @@ fn run_with_law<L: ContactLaw>(
     }
     let particles = final_state.len();
     Ok(RunSummary {
-        particle_steps_per_second: particles as f64 * plan.steps as f64
+        steps: steps_run,
+        particle_steps_per_second: particles as f64 * steps_run as f64
             / timing.wall.as_secs_f64().max(1e-9),
         plan,
         model,

@@ -4,19 +4,39 @@
 use glam::DVec3;
 
 use crate::physics::timestep::{critical_time_step, CriticalStep, ParticleExtent};
+use crate::physics::StepModel;
 use crate::scene::{BlocksSpec, Scene, TimeStepSpec};
 
 use super::SimError;
 
+/// How an adaptive run sizes its steps (the scene part; the run adds the particles' and
+/// walls' figures).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdaptivePlan {
+    /// Safety fraction of the stable step.
+    pub fraction: f64,
+    /// Window length (time steps).
+    pub every: u64,
+    /// The scene's contact modes.
+    pub model: StepModel,
+    /// Smallest particle radius (m).
+    pub min_radius: f64,
+}
+
 /// Everything about a run that follows from the scene and the thread count.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
-    /// Time step (s).
+    /// Time step (s); with adaptive steps, that of the first two windows.
     pub dt: f64,
     /// The critical step and its reason.
     pub critical: CriticalStep,
-    /// Number of time steps.
+    /// Number of time steps; with adaptive steps, the count at the fixed-fraction step (an
+    /// estimate: the run ends at the end time, see [`crate::sim::RunSummary::steps`]).
     pub steps: u64,
+    /// Adaptive steps, if asked for.
+    pub adaptive: Option<AdaptivePlan>,
+    /// End time (s), when the scene gives one.
+    pub end: Option<f64>,
     /// Blocks along x, y, z.
     pub blocks: [u32; 3],
     /// Compute threads.
@@ -95,15 +115,30 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
         threads
     };
     let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
-    let critical = critical_time_step(&scene.model, &props, &extents(scene));
+    let extents = extents(scene);
+    let critical = critical_time_step(&scene.model, &props, &extents);
     let dt = match scene.time.dt {
         TimeStepSpec::Fixed(dt) => dt,
-        TimeStepSpec::FractionOfCritical(f) => {
+        TimeStepSpec::FractionOfCritical(f) | TimeStepSpec::Adaptive { fraction: f, .. } => {
             if !critical.dt.is_finite() {
                 return Err(SimError::NoCriticalStep);
             }
             f * critical.dt
         }
+    };
+    let adaptive = match scene.time.dt {
+        TimeStepSpec::Adaptive { fraction, every } => Some(AdaptivePlan {
+            fraction,
+            every,
+            model: StepModel::new(&scene.model, &props, &extents),
+            min_radius: scene
+                .particles
+                .radius
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+        }),
+        _ => None,
     };
     if dt > critical.dt && !scene.time.force {
         return Err(SimError::TimeStepTooLarge {
@@ -136,6 +171,16 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
             });
         }
     }
+    if let Some(a) = &adaptive {
+        let diameter = u64::from(blocks.iter().copied().max().unwrap_or(1)) - 1;
+        if a.every < diameter {
+            return Err(SimError::AdaptiveWindowTooShort {
+                every: a.every,
+                diameter,
+                blocks,
+            });
+        }
+    }
     let mut output = scene.output.clone();
     output.fill_defaults(steps);
     let vtk_every = output.vtk_every.unwrap_or(0);
@@ -144,6 +189,8 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
         dt,
         critical,
         steps,
+        adaptive,
+        end: scene.time.end,
         blocks,
         threads,
         max_radius,

@@ -12,7 +12,8 @@ use crate::output::{StatsRow, StatsWriter, VtkSeries};
 /// State of the reducer during a run.
 #[derive(Debug)]
 pub(crate) struct Reducer {
-    pub(crate) dt: f64,
+    /// Actor steps per time step (the integrator's substeps).
+    pub(crate) substeps: u64,
     pub(crate) stats: Option<StatsWriter>,
     pub(crate) stats_path: PathBuf,
     pub(crate) vtk: Option<VtkSeries>,
@@ -48,13 +49,14 @@ impl Reducer {
     ) -> Result<(), BlockError> {
         if let Some(bar) = &self.progress {
             if step % 16 == 0 {
-                bar.set_position(step);
+                bar.set_position(step / self.substeps);
             }
         }
-        if reports.is_empty() {
+        let Some((_, first)) = reports.first() else {
             return Ok(());
-        }
-        let time = step as f64 * self.dt;
+        };
+        // Every block reports the same time step and time (the clock is global).
+        let (step, time) = (first.time_step, first.time);
         if reports.iter().any(|(_, r)| r.stats.is_some()) {
             let row = StatsRow::combine(step, time, reports.iter().filter_map(|(_, r)| r.stats));
             if let Some(w) = self.stats.as_mut() {

@@ -126,7 +126,11 @@ pub fn run_sweep(
                 point.wall = s.wall;
                 point.rate = s.particle_steps_per_second;
                 point.kinetic = s.last_stats.map(|r| r.kinetic());
-                let t_end = s.plan.steps as f64 * s.plan.dt;
+                point.steps = s.steps;
+                let t_end = match (&s.plan.adaptive, s.plan.end) {
+                    (Some(_), Some(end)) => end,
+                    _ => s.steps as f64 * s.plan.dt,
+                };
                 point.error = reference
                     .as_ref()
                     .and_then(|r| r.analytic_error(&s.final_state, t_end, &radii));

@@ -14,7 +14,7 @@
 use crate::physics::law::ContactKinematics;
 use crate::physics::mixing::effective_young;
 use crate::physics::spec::MaterialProps;
-use crate::physics::submodel::{Normal, NormalState};
+use crate::physics::submodel::{Normal, NormalState, PowerLaw};
 use crate::physics::timestep::{rayleigh_step, CriticalStep, PairBound};
 
 /// Hertz normal spring F_el = 4/3 E* sqrt(R* δ) δ.
@@ -53,6 +53,13 @@ impl Normal for Hertz {
 
     fn linear_stiffness(_: &HertzCoeffs) -> Option<f64> {
         None
+    }
+
+    fn force_law(c: &HertzCoeffs, r_eff: f64) -> PowerLaw {
+        PowerLaw {
+            coefficient: 4.0 / 3.0 * c.e_star * r_eff.sqrt(),
+            exponent: 1.5,
+        }
     }
 
     /// The smaller Rayleigh step of the pair's particle sides.

@@ -8,7 +8,7 @@
 use crate::physics::law::ContactKinematics;
 use crate::physics::mixing::harmonic_mean;
 use crate::physics::spec::MaterialProps;
-use crate::physics::submodel::{Normal, NormalState};
+use crate::physics::submodel::{Normal, NormalState, PowerLaw};
 use crate::physics::timestep::{damped_verlet_bound, CriticalStep, PairBound};
 
 /// Linear normal spring F_el = kn δ (LAMMPS `gran/hooke`, `hooke` normal sub-model).
@@ -44,6 +44,13 @@ impl Normal for Hooke {
 
     fn linear_stiffness(c: &HookeCoeffs) -> Option<f64> {
         Some(c.kn)
+    }
+
+    fn force_law(c: &HookeCoeffs, _r_eff: f64) -> PowerLaw {
+        PowerLaw {
+            coefficient: c.kn,
+            exponent: 1.0,
+        }
     }
 
     /// ω0 = sqrt(kn/m*), dt = (2/ω0)(sqrt(1+ζ²) − ζ) for the pair's lightest particles.
