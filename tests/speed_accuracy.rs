@@ -162,7 +162,11 @@ fn stability_search_finds_the_linear_spring_limit_and_reports_divergence() {
     let limits = grainflow::sweep::stability::search(
         &scene,
         &[],
-        &["verlet".to_string(), "symplectic_euler".to_string()],
+        &[
+            "verlet".to_string(),
+            "symplectic_euler".to_string(),
+            "forest_ruth".to_string(),
+        ],
         &["hooke".to_string()],
         2000,
         0.01,
@@ -180,6 +184,21 @@ fn stability_search_finds_the_linear_spring_limit_and_reports_divergence() {
             assert!(
                 (stable - theory).abs() <= 0.1 * theory,
                 "{}: limit {stable:e} s, theory {theory:e} s",
+                l.integrator
+            );
+        } else if l.integrator == "forest_ruth" {
+            // The composed map of the harmonic oscillator, V(w1 h) V(w0 h) V(w1 h), has
+            // |trace| ≤ 2 up to hω = 1.5735 (computed from the 2×2 matrices): 0.787 of
+            // Verlet's limit, for three force evaluations per step. Past it the
+            // oscillation grows until the sphere just leaves the plane at each swing, and
+            // there it stays, bounded, without the energy growth or overlap the detector
+            // looks for, until about 1.4× the linear limit (1.3e-4 s: an overlap swinging
+            // 0 to 2.2 δ_eq instead of 0.5 to 1.5 δ_eq, energy constant). So the detected
+            // limit is asserted to lie between the linear one and 1.5× it.
+            let want = 0.786_75 * theory;
+            assert!(
+                stable > 0.95 * want && stable < 1.5 * want,
+                "{}: limit {stable:e} s, linear theory {want:e} s",
                 l.integrator
             );
         } else {

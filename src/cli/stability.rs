@@ -16,7 +16,11 @@ pub struct StabilityArgs {
     #[command(flatten)]
     scene: SceneArgs,
     /// Integrators to search (comma-separated).
-    #[arg(long, default_value = "verlet,symplectic_euler", value_delimiter = ',')]
+    #[arg(
+        long,
+        default_value = "verlet,symplectic_euler,forest_ruth",
+        value_delimiter = ','
+    )]
     integrators: Vec<String>,
     /// Normal contact laws to search (comma-separated).
     #[arg(long, default_value = "hooke,hertz", value_delimiter = ',')]
