@@ -272,3 +272,105 @@ impl Clock {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::submodel::PowerLaw;
+    use crate::physics::ContactMode;
+
+    fn adaptive(end: f64, window: u64) -> AdaptiveRule {
+        AdaptiveRule {
+            fraction: 0.2,
+            window,
+            dt_max: 1e-4,
+            dt_min: 1e-9,
+            end,
+            model: StepModel {
+                modes: vec![ContactMode {
+                    m_eff: 1e-6,
+                    zeta: 0.0,
+                    // Hertz-like: F = c δ^1.5.
+                    force: PowerLaw {
+                        coefficient: 1e6,
+                        exponent: 1.5,
+                    },
+                }],
+                fixed_bound: f64::INFINITY,
+            },
+            r_min: 1e-3,
+            r_max: 1e-3,
+            gravity: 0.0,
+            wall_speed: 0.0,
+        }
+    }
+
+    #[test]
+    fn forest_ruth_substeps_make_one_step() {
+        let (w, c) = FOREST_RUTH;
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert_eq!(c[1], w[0]);
+        assert!((c[2] + w[2] - 1.0).abs() < 1e-15);
+        let mut p = super::super::tests::params([1, 1, 1], 30);
+        p.integrator = Integrator::ForestRuth;
+        let clock = Clock::new(&p);
+        assert_eq!(clock.time(&p, 9), 3.0 * p.dt);
+        assert_eq!(clock.whole_step(&p, 9), Some(3));
+        assert_eq!(clock.whole_step(&p, 10), None);
+        assert!(clock.dt(&p, 4) < 0.0, "the middle substep runs backwards");
+    }
+
+    #[test]
+    fn the_step_follows_the_speed_and_stays_within_the_critical_step() {
+        let rule = adaptive(1.0, 5);
+        let at_rest = rule.step_for(Probe::default());
+        assert_eq!(at_rest, rule.dt_max);
+        let slow = rule.step_for(Probe {
+            speed: 0.1,
+            overlap_ratio: 0.0,
+        });
+        let fast = rule.step_for(Probe {
+            speed: 10.0,
+            overlap_ratio: 0.0,
+        });
+        assert!(fast < slow && slow <= rule.dt_max, "{fast} {slow}");
+        // A deep overlap stiffens the contact even at rest.
+        let pressed = rule.step_for(Probe {
+            speed: 0.0,
+            overlap_ratio: 0.05,
+        });
+        assert!(pressed < at_rest);
+    }
+
+    #[test]
+    fn an_adaptive_run_lands_on_its_end_time() {
+        let mut p = super::super::tests::params([1, 1, 1], u64::MAX);
+        let end = 1e-3;
+        p.dt = 3e-6;
+        p.step_rule = StepRule::Adaptive(adaptive(end, 4));
+        let mut clock = Clock::new(&p);
+        let mut step = 0;
+        loop {
+            clock.begin_step(&p, step).expect("no floor reached");
+            if clock.is_last(&p, step) {
+                break;
+            }
+            // A slow, steady state: the step grows after two windows.
+            clock.observe(Probe {
+                speed: 0.01,
+                overlap_ratio: 0.0,
+            });
+            clock.receive(clock.spreading());
+            let dt = clock.dt(&p, step);
+            clock.end_step(&p, step, dt);
+            step += 1;
+            assert!(step < 10_000, "never ended");
+        }
+        let t = clock.time(&p, step);
+        assert!((t - end).abs() < 1e-15, "ended at {t}, not {end}");
+        assert!(
+            step < (end / 3e-6) as u64,
+            "{step} steps: the step never grew"
+        );
+    }
+}

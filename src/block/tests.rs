@@ -52,7 +52,7 @@ impl ContactLaw for TestLaw {
     }
 }
 
-fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
+pub(super) fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
     let grid = BlockGrid::new(DVec3::ZERO, DVec3::new(0.012, 0.012, 0.012), dims);
     BlockParams {
         grid,

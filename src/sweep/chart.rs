@@ -222,7 +222,13 @@ pub fn write_stability_chart(
                 .map_err(|e| err(&e))?;
         }
         // The bar's name, inside it near the bottom (white on blue).
-        for (line, y) in [(&l.law, 0.09), (&l.integrator, 0.04)] {
+        // Short forms that fit a bar of the six a default search draws.
+        let integrator = match l.integrator.as_str() {
+            "symplectic_euler" => "sympl. Euler".to_string(),
+            "forest_ruth" => "Forest–Ruth".to_string(),
+            other => other.replace('_', " "),
+        };
+        for (line, y) in [(&l.law, 0.09), (&integrator, 0.04)] {
             chart
                 .draw_series([Text::new(
                     line.replace('_', " "),
