@@ -143,6 +143,36 @@ fn workers_write_the_same_files_as_an_in_process_run() {
     }
 }
 
+#[test]
+fn adaptive_steps_on_workers_write_the_in_process_files() {
+    // The blocks end the run themselves when they reach the end time; the step sizes
+    // travel in the halos, across workers too.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut text = common::pour_scene("hertz", "none");
+    text.push_str("blocks = [2, 2, 2]\n\n[output]\nvtk_every = 2000\nstats_every = 100\n");
+    let scene = dir.path().join("pour.toml");
+    std::fs::write(&scene, text).expect("write scene");
+    let sets = ["--set", "time.dt=\"adaptive\"", "--set", "time.end=0.04"];
+    let local = dir.path().join("local");
+    let summary = run(&scene, &local, &[&sets[..], &["--threads", "2"]].concat());
+    assert!(summary.contains("adaptive steps"), "{summary}");
+    let reference = files(&local);
+    assert!(reference.iter().any(|(n, _)| n == "final_state.csv"));
+    let out = dir.path().join("workers");
+    let args = [&sets[..], &["--workers", "2", "--threads", "1"]].concat();
+    let distributed = run(&scene, &out, &args);
+    assert_eq!(blocks_per_worker(&distributed).len(), 2, "{distributed}");
+    let got = files(&out);
+    assert_eq!(
+        got.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+        reference.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+        "different files"
+    );
+    for ((name, bytes), (_, want)) in got.iter().zip(&reference) {
+        assert!(bytes == want, "{name} differs from the in-process run");
+    }
+}
+
 /// Waits for the coordinator's "listening on ADDR" line on its stderr; returns ADDR and
 /// the reader (kept alive so the coordinator's stderr pipe stays open).
 fn listening_addr(

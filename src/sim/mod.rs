@@ -60,7 +60,7 @@ pub enum SimError {
         blocks: [u32; 3],
     },
     /// Adaptive steps on an executor that needs the step count in advance.
-    #[error("time.dt = \"adaptive\" runs in one process only for now (its run ends when the blocks reach the end time, which {executor} cannot do yet): run without --workers, or give a fixed time.dt or time.dt_fraction")]
+    #[error("time.dt = \"adaptive\" cannot run as {executor} yet: its blocks end the run when they reach the end time, and {executor} is cut into segments planned in steps; drop that option, or give a fixed time.dt or time.dt_fraction")]
     AdaptiveUnsupported {
         /// The executor that was asked for.
         executor: &'static str,
@@ -426,10 +426,13 @@ fn run_with_law<L: ContactLaw>(
     let mut reducer = make_reducer(scene, opts, &plan, budget, moving_walls)?;
     let steps = 0..last_actor_step(scene, &plan) + 1;
     if plan.adaptive.is_some() {
-        let executor = match executor {
+        let executor = match &executor {
             Executor::Local => None,
             Executor::LocalSegments(_) => Some("a run cut into segments"),
-            Executor::Distributed(_) => Some("a distributed run"),
+            Executor::Distributed(setup) if setup.balance.is_some() => {
+                Some("a balanced distributed run (--balance)")
+            }
+            Executor::Distributed(_) => None,
         };
         if let Some(executor) = executor {
             return Err(SimError::AdaptiveUnsupported { executor });

@@ -240,6 +240,8 @@ impl Coordinator {
         let mut finals: Vec<Option<(WorkerStats, Vec<A>)>> = (0..workers).map(|_| None).collect();
         let mut horizon = steps.start.saturating_add(lag);
         let mut started: Option<Instant> = None;
+        // Where the actors ended the run, if before `steps.end`.
+        let mut run_end: Option<u64> = None;
         let mut stepping = Duration::ZERO;
         if total == 0 {
             // Every step is trivially complete, as in a local run.
@@ -306,11 +308,21 @@ impl Coordinator {
                     if let Err(detail) = handled {
                         break self.candidate(protocol(w, detail), 0);
                     }
+                    if report.ends_run {
+                        // The actors ended the run early (all at the same step).
+                        let end = report.step + 1;
+                        if let Some(e) = run_end.filter(|&e| e != end) {
+                            let detail = format!("run ended at step {end}, others at {e}");
+                            break self.candidate(protocol(w, detail), 0);
+                        }
+                        run_end = Some(end);
+                        progress.end_at(end);
+                    }
                     next[k] += 1;
                     let mut failed = None;
                     while let Some((step, reports)) = progress.poll_complete() {
                         let reduced = reduce(step, reports);
-                        if step + 1 == steps.end {
+                        if step + 1 == progress.end() {
                             stepping = started.map_or(Duration::ZERO, |t| t.elapsed());
                         }
                         if let Err(source) = reduced {
@@ -390,7 +402,8 @@ impl Coordinator {
                     let k = w as usize;
                     let count = epochs.count(w);
                     let last = epochs.is_running() && epochs.current().end >= steps.end;
-                    let complete = last && (next[k] >= steps.end || count == 0);
+                    let end = run_end.unwrap_or(steps.end);
+                    let complete = last && (next[k] >= end || count == 0);
                     if !complete || bytes.len() != count || finals[k].is_some() {
                         let detail = format!("final report with {} actors", bytes.len());
                         break self.candidate(protocol(w, detail), 0);
@@ -413,7 +426,8 @@ impl Coordinator {
                     finals[k] = Some((report.stats, unpacked));
                     if finals.iter().all(Option::is_some) {
                         let moved = (epochs.epoch(), epochs.migrations());
-                        return self.finish(finals, steps, stepping, moved);
+                        let run = steps.start..run_end.unwrap_or(steps.end);
+                        return self.finish(finals, run, stepping, moved);
                     }
                 }
                 other => match self.classify(other, progress.base(), 0) {

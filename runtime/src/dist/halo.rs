@@ -59,6 +59,8 @@ struct Open {
 /// The outlet of a worker's scheduler: batches remote messages per peer and step.
 pub(crate) struct Batcher<M> {
     first: u64,
+    /// Steps of the run (the most `Open::bytes` counts).
+    steps: u64,
     peers: Vec<PeerOut>,
     index: HashMap<u32, usize>,
     open: Mutex<Open>,
@@ -73,10 +75,12 @@ impl<M> Batcher<M> {
         let index = peers.iter().enumerate().map(|(k, p)| (p.node, k)).collect();
         let open = Open {
             batches: peers.iter().map(|_| BTreeMap::new()).collect(),
-            bytes: vec![0; usize::try_from(steps).unwrap_or(0)],
+            // Grown as steps complete: a run its actors end early may be planned far longer.
+            bytes: Vec::new(),
         };
         Self {
             first,
+            steps,
             peers,
             index,
             open: Mutex::new(open),
@@ -136,9 +140,14 @@ impl<M: WireMessage> Outlet<M> for Batcher<M> {
                             .iter()
                             .map(|(_, _, b)| ENTRY_HEADER_BYTES + b.len())
                             .sum();
-                        let slot = usize::try_from(step - self.first).ok();
-                        if let Some(total) = slot.and_then(|s| open.bytes.get_mut(s)) {
-                            *total += (HALO_HEADER_BYTES + size) as u64;
+                        let offset = step - self.first;
+                        if let Some(s) =
+                            usize::try_from(offset).ok().filter(|_| offset < self.steps)
+                        {
+                            if open.bytes.len() <= s {
+                                open.bytes.resize(s + 1, 0);
+                            }
+                            open.bytes[s] += (HALO_HEADER_BYTES + size) as u64;
                         }
                         complete.push((k, batch));
                     }

@@ -49,6 +49,16 @@ impl<R> Progress<R> {
         self.base >= self.end
     }
 
+    /// The end of the steps tracked.
+    pub(crate) fn end(&self) -> u64 {
+        self.end
+    }
+
+    /// The actors ended the run early: no step at or past `end` will complete.
+    pub(crate) fn end_at(&mut self, end: u64) {
+        self.end = self.end.min(end.max(self.base));
+    }
+
     /// Records that `count` actors completed `step`, with their reports.
     pub(crate) fn handle_completed(
         &mut self,

@@ -138,6 +138,8 @@ pub struct StepReport {
     pub step: u64,
     /// The reports of the actors that made one, packed with [`crate::pack`], by id.
     pub reports: Vec<(ActorId, Vec<u8>)>,
+    /// The actors ended the run with this step ([`crate::StepOutput::finished`]).
+    pub ends_run: bool,
 }
 
 /// A worker's last word after its actors completed the run.

@@ -163,7 +163,12 @@ where
         Some(inboxes) => Shared::resume(actors, inboxes, topo, steps, horizon)
             .map_err(|detail| DistError::Topology(format!("resuming a segment: {detail}")))?,
     };
-    let shared = if last { shared } else { shared.into_segment() };
+    // Actors may end the run early only in its last segment (a segment ends frozen).
+    let shared = if last {
+        shared.allowing_early_end()
+    } else {
+        shared.into_segment()
+    };
     let shared = Arc::new(shared.with_slowdown(run.slowdown));
     let expected = pairs.iter().map(|(&n, &(p, _))| (n, p)).collect();
     let sink = Arc::new(Inbound {

@@ -132,13 +132,13 @@ struct Totals {
 
 impl Totals {
     fn new(a: &Assignment) -> Self {
-        let span = a.steps.end.saturating_sub(a.steps.start);
         Self {
             compute: Duration::ZERO,
             idle: Duration::ZERO,
             threads: 0,
             batching: Duration::ZERO,
-            halo_bytes: vec![0; usize::try_from(span).unwrap_or(0)],
+            // Grown as segments end (the actors may end the run early).
+            halo_bytes: Vec::new(),
             actor_compute: BTreeMap::new(),
             first: a.steps.start,
         }
@@ -148,11 +148,14 @@ impl Totals {
     fn add_halo_bytes<M>(&mut self, first: u64, batcher: &Batcher<M>) {
         let (bytes, batching) = batcher.totals();
         self.batching += batching;
-        let offset = usize::try_from(first - self.first).unwrap_or(usize::MAX);
+        let Ok(offset) = usize::try_from(first - self.first) else {
+            return;
+        };
+        if self.halo_bytes.len() < offset + bytes.len() {
+            self.halo_bytes.resize(offset + bytes.len(), 0);
+        }
         for (k, b) in bytes.into_iter().enumerate() {
-            if let Some(total) = self.halo_bytes.get_mut(offset.saturating_add(k)) {
-                *total += b;
-            }
+            self.halo_bytes[offset + k] += b;
         }
     }
 
@@ -443,7 +446,8 @@ impl Worker {
                 return Err(err);
             }
         } else {
-            while progress.poll_complete().is_some() {}
+            // Nothing runs here: no step to report (the coordinator expects none).
+            return Ok(());
         }
         if let Some(failure) = shared.take_failure() {
             return Err(exec_error(failure));
@@ -512,6 +516,7 @@ impl Worker {
         // Steps done but not yet reported: sent together (see `STEPS_PER_MESSAGE`), and
         // always before waiting, so the coordinator never waits on a buffered step.
         let mut pending: Vec<StepReport> = Vec::new();
+        let original_end = progress.end();
         while !progress.is_done() {
             let received = match events.try_recv() {
                 Ok(event) => Ok(event),
@@ -530,9 +535,13 @@ impl Worker {
                 step,
                 actor,
                 report,
-                ..
+                last,
             } in batch
             {
+                if last {
+                    // Every actor ends with the same step (the scheduler checks it).
+                    progress.end_at(step + 1);
+                }
                 let report = match report {
                     Some(r) => vec![(actor, crate::pack(&r)?)],
                     None => Vec::new(),
@@ -545,7 +554,12 @@ impl Worker {
                 let due = !reports.is_empty()
                     || progress.is_done()
                     || self.faults.iter().any(|f| f.after() == Some(step));
-                pending.push(StepReport { step, reports });
+                let ends_run = progress.is_done() && progress.end() < original_end;
+                pending.push(StepReport {
+                    step,
+                    reports,
+                    ends_run,
+                });
                 if due || pending.len() >= STEPS_PER_MESSAGE {
                     self.send(ToCoordinator::Steps(std::mem::take(&mut pending)))?;
                 }
