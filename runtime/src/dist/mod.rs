@@ -57,6 +57,7 @@ pub mod wire;
 mod worker;
 mod worker_peers;
 mod worker_shell;
+mod worker_totals;
 
 pub use coordinator::{run_coordinator, Coordinator, CoordinatorConfig, FAILURE_GRACE};
 pub use epochs::{ActorLoad, CoordFault, Rebalance, SegmentLoads};

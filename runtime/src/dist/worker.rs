@@ -13,7 +13,6 @@
 //! actors on other workers are batched per peer and step (see `halo`). The network thread
 //! (see `worker_shell`) never runs actor code.
 
-use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::ops::Range;
 use std::sync::mpsc::{self, Receiver};
@@ -23,7 +22,7 @@ use std::time::Duration;
 use serde::Serialize;
 use tokio::sync::mpsc::UnboundedSender;
 
-use crate::actor::{Actor, ActorId};
+use crate::actor::Actor;
 use crate::exec::{run_pool, Completion, Event, ExecError, Shared, DEFAULT_REDUCER_LAG};
 use crate::net::{CaCertificate, NodeCredential};
 
@@ -38,6 +37,7 @@ use super::shell::{runtime, LINGER};
 use super::stats::WorkerStats;
 use super::wire::WireMessage;
 use super::worker_shell::{spawn_shell, NetEvent, ShellCmd, ShellConfig, WorkerNet};
+use super::worker_totals::Totals;
 
 /// How a worker joins a run.
 #[derive(Debug, Clone)]
@@ -115,55 +115,6 @@ pub struct Worker {
     pub(super) cmds: UnboundedSender<ShellCmd>,
     pub(super) net: Arc<WorkerNet>,
     pub(super) faults: Vec<Fault>,
-}
-
-/// A worker's figures, summed over the segments of its run.
-struct Totals {
-    compute: Duration,
-    idle: Duration,
-    threads: usize,
-    batching: Duration,
-    /// Halo bytes per step of the run.
-    halo_bytes: Vec<u64>,
-    /// Compute time of every actor it ran, over the segments it ran it.
-    actor_compute: BTreeMap<ActorId, Duration>,
-    first: u64,
-}
-
-impl Totals {
-    fn new(a: &Assignment) -> Self {
-        Self {
-            compute: Duration::ZERO,
-            idle: Duration::ZERO,
-            threads: 0,
-            batching: Duration::ZERO,
-            // Grown as segments end (the actors may end the run early).
-            halo_bytes: Vec::new(),
-            actor_compute: BTreeMap::new(),
-            first: a.steps.start,
-        }
-    }
-
-    /// Adds the halo bytes and batching time of a segment starting at `first`.
-    fn add_halo_bytes<M>(&mut self, first: u64, batcher: &Batcher<M>) {
-        let (bytes, batching) = batcher.totals();
-        self.batching += batching;
-        let Ok(offset) = usize::try_from(first - self.first) else {
-            return;
-        };
-        if self.halo_bytes.len() < offset + bytes.len() {
-            self.halo_bytes.resize(offset + bytes.len(), 0);
-        }
-        for (k, b) in bytes.into_iter().enumerate() {
-            self.halo_bytes[offset + k] += b;
-        }
-    }
-
-    fn add_compute(&mut self, times: Vec<(ActorId, Duration)>) {
-        for (id, t) in times {
-            *self.actor_compute.entry(id).or_default() += t;
-        }
-    }
 }
 
 impl std::fmt::Debug for Worker {

@@ -27,7 +27,9 @@ use std::sync::mpsc::Sender;
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
+mod early_end;
 mod freeze;
+mod setup;
 
 use super::error::ExecError;
 use super::mailbox::Mailbox;
@@ -216,153 +218,6 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 impl<A: Actor> Shared<A> {
-    /// Sets up a run of `actors` (sorted by id, validated as `topo`) over `steps` (not empty),
-    /// with every `start` queued and steps below `horizon` allowed.
-    pub(crate) fn new(actors: Vec<A>, topo: Topology, steps: Range<u64>, horizon: u64) -> Self {
-        Self::with_inboxes(actors, None, topo, steps, horizon)
-    }
-
-    /// Sets up a run that resumes frozen actors: `inboxes[i]` is actor `i`'s complete inbox
-    /// for `steps.start` (checked: one message from each neighbour), so no `start` runs.
-    pub(crate) fn resume(
-        actors: Vec<A>,
-        inboxes: Vec<Inbox<A::Message>>,
-        topo: Topology,
-        steps: Range<u64>,
-        horizon: u64,
-    ) -> Result<Self, String> {
-        if inboxes.len() != actors.len() {
-            return Err(format!(
-                "{} inboxes for {} actors",
-                inboxes.len(),
-                actors.len()
-            ));
-        }
-        let shared = Self::with_inboxes(actors, Some(inboxes), topo, steps, horizon);
-        let mut state = shared.lock();
-        if let Some(f) = state.failure.take() {
-            return Err(match f.error {
-                ExecError::Topology(detail) => detail,
-                other => other.to_string(),
-            });
-        }
-        drop(state);
-        Ok(shared)
-    }
-
-    fn with_inboxes(
-        actors: Vec<A>,
-        inboxes: Option<Vec<Inbox<A::Message>>>,
-        topo: Topology,
-        steps: Range<u64>,
-        horizon: u64,
-    ) -> Self {
-        let interior: Vec<u8> = (0..actors.len())
-            .map(|i| {
-                let remote = topo
-                    .links(i)
-                    .iter()
-                    .any(|l| matches!(l, Link::Remote { .. }));
-                u8::from(!remote)
-            })
-            .collect();
-        let slots = actors
-            .into_iter()
-            .enumerate()
-            .map(|(i, actor)| Slot {
-                actor: Some(actor),
-                next: steps.start,
-                phase: Phase::Queued,
-                mailbox: Mailbox::new(topo.neighbours(i).len()),
-                compute: Duration::ZERO,
-            })
-            .collect::<Vec<_>>();
-        let resuming = inboxes.is_some();
-        let ready = if resuming {
-            BinaryHeap::new()
-        } else {
-            (0..slots.len())
-                .map(|i| Reverse((steps.start, START, interior[i], i)))
-                .collect()
-        };
-        let mut state = State {
-            slots,
-            interior,
-            ready,
-            parked: Vec::new(),
-            horizon,
-            finished: 0,
-            ended: None,
-            ran_on: None,
-            stop: false,
-            closed: false,
-            failure: None,
-        };
-        for (i, inbox) in inboxes.into_iter().flatten().enumerate() {
-            let senders = topo.neighbours(i);
-            let id = topo.id(i);
-            let slot = &mut state.slots[i];
-            slot.phase = Phase::Waiting;
-            for (from, message) in inbox {
-                let delivered = senders
-                    .binary_search(&from)
-                    .map_err(|_| format!("not a neighbour of {id}"))
-                    .and_then(|k| slot.mailbox.deliver(steps.start, k, message));
-                if let Err(detail) = delivered {
-                    let detail = format!("inbox of actor {id}: message from {from}: {detail}");
-                    state.record((0, 0), ExecError::Topology(detail));
-                    break;
-                }
-            }
-            if !state.stop && !state.slots[i].mailbox.is_complete(steps.start) {
-                let detail = format!(
-                    "inbox of actor {id} for step {} lacks a neighbour's message",
-                    steps.start
-                );
-                state.record((0, 0), ExecError::Topology(detail));
-            }
-            if !state.stop {
-                state.make_ready(i, steps.end);
-            }
-        }
-        Self {
-            state: Mutex::new(state),
-            work: Condvar::new(),
-            topo,
-            steps,
-            segment: false,
-            slowdown: 1.0,
-            may_end_early: false,
-        }
-    }
-
-    /// Lets actors end the run before `steps.end` ([`crate::StepOutput::finished`]); without
-    /// it, an early end is a protocol error (segments and distributed runs need every step).
-    pub(crate) fn allowing_early_end(mut self) -> Self {
-        self.may_end_early = true;
-        self
-    }
-
-    /// Stretches every actor call to `factor` (≥ 1) times its duration by sleeping after it,
-    /// counted as compute: an emulated slower node. Results do not change.
-    pub(crate) fn with_slowdown(mut self, factor: f64) -> Self {
-        self.slowdown = if factor.is_finite() {
-            factor.max(1.0)
-        } else {
-            1.0
-        };
-        self
-    }
-
-    /// Makes this run a segment of a longer one (before it starts): messages between this
-    /// node and others for the step after the run are exchanged too (see
-    /// [`Shared::wait_next_inboxes`]), so that [`Shared::finish_frozen`] finds every inbox
-    /// for that step complete.
-    pub(crate) fn into_segment(mut self) -> Self {
-        self.segment = true;
-        self
-    }
-
     /// Locks the state. A poisoned lock is recovered: actor code never runs under it, so a
     /// panic while it is held is a runtime bug that propagates on its own (through the
     /// thread's join), and recovering lets the other threads see `stop` and exit.
@@ -450,39 +305,6 @@ impl<A: Actor> Shared<A> {
             // Someone may wait for the inboxes of the next segment.
             drop(state);
             self.work.notify_all();
-        }
-        Ok(())
-    }
-
-    /// Checks that an actor completing `step` (ending the run with it if `last`) agrees with
-    /// the others: all end at the same step, and none runs past it.
-    fn check_end(&self, state: &mut State<A>, step: u64, last: bool) -> Result<(), String> {
-        if last {
-            if !self.may_end_early {
-                return Err(format!(
-                    "the actor ended the run at step {step}, before its end ({}): only \
-                     whole in-process runs can end early",
-                    self.steps.end
-                ));
-            }
-            if let Some(e) = state.ended.filter(|&e| e != step) {
-                return Err(format!(
-                    "the actor ended the run at step {step}, others at step {e}"
-                ));
-            }
-            if let Some(r) = state.ran_on.filter(|&r| r >= step) {
-                return Err(format!(
-                    "the actor ended the run at step {step}, but another ran step {r}"
-                ));
-            }
-            state.ended = Some(step);
-        } else {
-            if let Some(e) = state.ended.filter(|&e| step >= e) {
-                return Err(format!(
-                    "the actor ran step {step}, but others ended the run at step {e}"
-                ));
-            }
-            state.ran_on = Some(state.ran_on.map_or(step, |r| r.max(step)));
         }
         Ok(())
     }

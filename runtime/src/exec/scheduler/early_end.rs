@@ -1,0 +1,53 @@
+//! Runs the actors end early: every actor ends with the same step
+//! ([`crate::StepOutput::finished`]), which the scheduler checks as completions come in, so
+//! that a disagreement is an error rather than a neighbour waiting forever.
+
+use super::{Shared, State};
+use crate::actor::Actor;
+
+impl<A: Actor> Shared<A> {
+    /// Lets actors end the run before `steps.end` ([`crate::StepOutput::finished`]); without
+    /// it, an early end is a protocol error (segments and distributed runs need every step).
+    pub(crate) fn allowing_early_end(mut self) -> Self {
+        self.may_end_early = true;
+        self
+    }
+
+    /// Checks that an actor completing `step` (ending the run with it if `last`) agrees with
+    /// the others: all end at the same step, and none runs past it.
+    pub(super) fn check_end(
+        &self,
+        state: &mut State<A>,
+        step: u64,
+        last: bool,
+    ) -> Result<(), String> {
+        if last {
+            if !self.may_end_early {
+                return Err(format!(
+                    "the actor ended the run at step {step}, before its end ({}): only \
+                     whole in-process runs can end early",
+                    self.steps.end
+                ));
+            }
+            if let Some(e) = state.ended.filter(|&e| e != step) {
+                return Err(format!(
+                    "the actor ended the run at step {step}, others at step {e}"
+                ));
+            }
+            if let Some(r) = state.ran_on.filter(|&r| r >= step) {
+                return Err(format!(
+                    "the actor ended the run at step {step}, but another ran step {r}"
+                ));
+            }
+            state.ended = Some(step);
+        } else {
+            if let Some(e) = state.ended.filter(|&e| step >= e) {
+                return Err(format!(
+                    "the actor ran step {step}, but others ended the run at step {e}"
+                ));
+            }
+            state.ran_on = Some(state.ran_on.map_or(step, |r| r.max(step)));
+        }
+        Ok(())
+    }
+}
