@@ -195,10 +195,14 @@ impl<L: ContactLaw> Block<L> {
 
     fn update_payload(&self, index: &[u32]) -> GhostPayload {
         let p = &self.p;
-        // Recycled arrays (see `buffers`), each filled by one sized extend.
+        // The list is ascending, mostly runs of consecutive particles (the rows of a layer
+        // along a face): copied run by run into recycled arrays (see `buffers`).
+        let runs = runs_of(index);
         let gather = |from: &[glam::DVec3]| {
             let mut out = buffers::take(index.len());
-            out.extend(index.iter().map(|&i| from[i as usize]));
+            for &(start, end) in &runs {
+                out.extend_from_slice(&from[start as usize..end as usize]);
+            }
             out
         };
         GhostPayload::Update {
@@ -291,4 +295,16 @@ impl<L: ContactLaw> Block<L> {
             })
             .collect()
     }
+}
+
+/// The maximal runs `start..end` of consecutive values in ascending `index`.
+fn runs_of(index: &[u32]) -> Vec<(u32, u32)> {
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    for &i in index {
+        match runs.last_mut() {
+            Some(last) if last.1 == i => last.1 = i + 1,
+            _ => runs.push((i, i + 1)),
+        }
+    }
+    runs
 }
