@@ -4,8 +4,7 @@
 
 mod common;
 
-use common::pour_scene;
-use grainflow::output::FinalState;
+use common::{bits, pour_scene};
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions, RunSummary};
 use grainflow::sweep::reference::rms_position_error;
@@ -25,20 +24,6 @@ fn run(sets: &[String], threads: usize) -> RunSummary {
 
 fn sets(extra: &[&str]) -> Vec<String> {
     extra.iter().map(|s| s.to_string()).collect()
-}
-
-fn bits(s: &FinalState) -> Vec<(u64, [u64; 9])> {
-    (0..s.len())
-        .map(|k| {
-            let mut b = [0u64; 9];
-            for (j, v) in [s.x[k], s.v[k], s.omega[k]].iter().enumerate() {
-                for c in 0..3 {
-                    b[3 * j + c] = v[c].to_bits();
-                }
-            }
-            (s.id[k], b)
-        })
-        .collect()
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::pour_scene as scene_text;
+use common::{bits, pour_scene as scene_text};
 use grainflow::output::FinalState;
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions};
@@ -21,20 +21,6 @@ fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64) {
     };
     let s = sim::run(&scene, &opts).expect("run");
     (s.final_state, s.handoffs)
-}
-
-fn bits(s: &FinalState) -> Vec<(u64, [u64; 9])> {
-    (0..s.len())
-        .map(|k| {
-            let mut b = [0u64; 9];
-            for (j, v) in [s.x[k], s.v[k], s.omega[k]].iter().enumerate() {
-                for c in 0..3 {
-                    b[3 * j + c] = v[c].to_bits();
-                }
-            }
-            (s.id[k], b)
-        })
-        .collect()
 }
 
 fn assert_all_equal(text: &str) {

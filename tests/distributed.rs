@@ -59,6 +59,21 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     out
 }
 
+/// Asserts that a run (`what`) wrote the same files, byte for byte, as the in-process run.
+fn assert_same_files(got: &[(String, Vec<u8>)], reference: &[(String, Vec<u8>)], what: &str) {
+    assert_eq!(
+        got.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+        reference.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+        "{what}: different files"
+    );
+    for ((name, bytes), (_, want)) in got.iter().zip(reference) {
+        assert!(
+            bytes == want,
+            "{what}: {name} differs from the in-process run"
+        );
+    }
+}
+
 fn run(scene: &Path, out: &Path, extra: &[&str]) -> String {
     let o = grainflow()
         .arg("run")
@@ -128,18 +143,7 @@ fn workers_write_the_same_files_as_an_in_process_run() {
         if what.starts_with('3') {
             assert_eq!(counts.len(), 3, "{what}: {summary}");
         }
-        let got = files(&out);
-        assert_eq!(
-            got.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-            reference.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-            "{what}: different files"
-        );
-        for ((name, bytes), (_, want)) in got.iter().zip(&reference) {
-            assert!(
-                bytes == want,
-                "{what}: {name} differs from the in-process run"
-            );
-        }
+        assert_same_files(&files(&out), &reference, what);
     }
 }
 
@@ -162,15 +166,7 @@ fn adaptive_steps_on_workers_write_the_in_process_files() {
     let args = [&sets[..], &["--workers", "2", "--threads", "1"]].concat();
     let distributed = run(&scene, &out, &args);
     assert_eq!(blocks_per_worker(&distributed).len(), 2, "{distributed}");
-    let got = files(&out);
-    assert_eq!(
-        got.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-        reference.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-        "different files"
-    );
-    for ((name, bytes), (_, want)) in got.iter().zip(&reference) {
-        assert!(bytes == want, "{name} differs from the in-process run");
-    }
+    assert_same_files(&files(&out), &reference, "2 workers");
 }
 
 /// Waits for the coordinator's "listening on ADDR" line on its stderr; returns ADDR and
@@ -506,15 +502,7 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
                 "{what}: every block moves at every boundary"
             );
         }
-        let got = files(&out);
-        assert_eq!(got.len(), reference.len(), "{what}: different files");
-        for ((name, bytes), (want_name, want)) in got.iter().zip(&reference) {
-            assert_eq!(name, want_name, "{what}");
-            assert!(
-                bytes == want,
-                "{what}: {name} differs from the in-process run"
-            );
-        }
+        assert_same_files(&files(&out), &reference, what);
     }
     // The recorded history replays offline and draws.
     let text = std::fs::read_to_string(&history).expect("history written");

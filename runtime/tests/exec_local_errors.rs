@@ -257,7 +257,7 @@ fn segments_refuse_an_early_end() {
         }
     });
     assert!(
-        matches!(&err, ExecError::Protocol { step: 4, detail, .. } if detail.contains("only whole in-process runs")),
+        matches!(&err, ExecError::Protocol { step: 4, detail, .. } if detail.contains("cannot end early")),
         "{err:?}"
     );
 }

@@ -198,22 +198,22 @@ fn first_line(m: &str) -> String {
     s
 }
 
+/// The keys of `[time]`.
+pub(crate) const TIME_KEYS: &[&str] = &[
+    "dt",
+    "dt_fraction",
+    "steps",
+    "end",
+    "force",
+    "integrator",
+    "adapt_every",
+];
+
 /// Keys of the fixed sections, to say "`dt` belongs in [time]" when a key is misplaced.
 const SECTION_KEYS: &[(&str, &[&str])] = &[
     ("domain", &["min", "max", "gravity"]),
     ("contact", &["normal", "tangential", "rolling"]),
-    (
-        "time",
-        &[
-            "dt",
-            "dt_fraction",
-            "steps",
-            "end",
-            "force",
-            "integrator",
-            "adapt_every",
-        ],
-    ),
+    ("time", TIME_KEYS),
     ("neighbour", &["skin", "check"]),
     (
         "output",

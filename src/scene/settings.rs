@@ -11,7 +11,7 @@ use super::model::{
     BlocksSpec, DivergenceSpec, Integrator, NeighbourSpec, OutputSpec, RunSpec, TimeSpec,
     TimeStepSpec,
 };
-use super::raw::{Field, Tab};
+use super::raw::{Field, Tab, TIME_KEYS};
 use super::validate::{axis_name, section};
 use super::SceneError;
 
@@ -23,15 +23,7 @@ pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
             ": add [time] with steps = N (or end = seconds); the step defaults to 0.2 of the critical step",
         )?
         .table()?;
-    t.check_keys(&[
-        "dt",
-        "dt_fraction",
-        "steps",
-        "end",
-        "force",
-        "integrator",
-        "adapt_every",
-    ])?;
+    t.check_keys(TIME_KEYS)?;
     let fraction = |f: &Field<'_>| {
         f.f64_where(
             |v| v > 0.0 && v <= 1.0,

@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use glam::DVec3;
+use grainflow::output::FinalState;
 use grainflow::scene::Scene;
 use grainflow::sim::{self, RunOptions, RunSummary};
 
@@ -89,4 +90,20 @@ check = false
 seed = 11
 "#
     )
+}
+
+/// Every bit of each particle's position, velocity and angular velocity, by id (for the
+/// bitwise comparisons of the determinism contract).
+pub fn bits(s: &FinalState) -> Vec<(u64, [u64; 9])> {
+    (0..s.len())
+        .map(|k| {
+            let mut b = [0u64; 9];
+            for (j, v) in [s.x[k], s.v[k], s.omega[k]].iter().enumerate() {
+                for c in 0..3 {
+                    b[3 * j + c] = v[c].to_bits();
+                }
+            }
+            (s.id[k], b)
+        })
+        .collect()
 }

@@ -423,16 +423,7 @@ impl<A: Actor> Shared<A> {
             let neighbours = self.topo.neighbours(i);
             state = self.lock();
             if kind == STEP {
-                if let Err(detail) = self.check_end(&mut state, step, last) {
-                    state.record(
-                        rank,
-                        ExecError::Protocol {
-                            actor: id,
-                            step,
-                            detail,
-                        },
-                    );
-                }
+                self.check_end(&mut state, (rank, id), step, last);
             }
             // An actor that ended the run sends nothing more.
             let messages = if last { Vec::new() } else { messages };
