@@ -167,6 +167,26 @@ fn adaptive_steps_on_workers_write_the_in_process_files() {
     let distributed = run(&scene, &out, &args);
     assert_eq!(blocks_per_worker(&distributed).len(), 2, "{distributed}");
     assert_same_files(&files(&out), &reference, "2 workers");
+    // Every block moving at every window boundary, the run ending inside a window, and
+    // with 9 workers for 8 blocks one of them holding none in each window.
+    for workers in ["2", "9"] {
+        let out = dir.path().join(format!("balanced_{workers}"));
+        let balance = ["--balance", "rotate", "--balance-every", "300"];
+        let args = [
+            &sets[..],
+            &["--workers", workers, "--threads", "1"],
+            &balance,
+        ]
+        .concat();
+        let summary = run(&scene, &out, &args);
+        let (moved, epochs) = migrations(&summary).unwrap_or_else(|| panic!("{summary}"));
+        assert!(epochs >= 5 && moved >= 8 * epochs, "{summary}");
+        assert_same_files(
+            &files(&out),
+            &reference,
+            &format!("{workers} workers, rotating"),
+        );
+    }
 }
 
 /// Waits for the coordinator's "listening on ADDR" line on its stderr; returns ADDR and

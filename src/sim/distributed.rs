@@ -151,7 +151,13 @@ pub(super) fn run<L: ContactLaw>(
         grainflow_runtime::pack(&job).map_err(|e| SimError::Distributed(DistError::Snapshot(e)))?;
     let (segment, rebalance, counts) = match &setup.balance {
         Some(b) => {
-            let (callback, counts) = rebalancer(b, plan.blocks, workers, steps.end)?;
+            // An adaptive run's steps are a budget: weigh moves against the steps it would
+            // take at the fixed-fraction step instead (more than it will take).
+            let expected_end = match plan.adaptive {
+                Some(_) => plan.steps * crate::block::clock::substeps(scene.time.integrator) + 1,
+                None => steps.end,
+            };
+            let (callback, counts) = rebalancer(b, plan.blocks, workers, expected_end)?;
             (b.every, Some(callback), Some(counts))
         }
         None => (0, None, None),

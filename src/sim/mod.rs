@@ -60,7 +60,7 @@ pub enum SimError {
         blocks: [u32; 3],
     },
     /// Adaptive steps on an executor that needs the step count in advance.
-    #[error("time.dt = \"adaptive\" cannot run as {executor} yet: its blocks end the run when they reach the end time, and {executor} is cut into segments planned in steps; drop that option, or give a fixed time.dt or time.dt_fraction")]
+    #[error("time.dt = \"adaptive\" cannot run as {executor}: its blocks end the run when they reach the end time, and such a run must reach the end of each segment; give a fixed time.dt or time.dt_fraction")]
     AdaptiveUnsupported {
         /// The executor that was asked for.
         executor: &'static str,
@@ -425,18 +425,11 @@ fn run_with_law<L: ContactLaw>(
     } = prepare(scene, particles, opts, &plan, faces, &law);
     let mut reducer = make_reducer(scene, opts, &plan, budget, moving_walls)?;
     let steps = 0..last_actor_step(scene, &plan) + 1;
-    if plan.adaptive.is_some() {
-        let executor = match &executor {
-            Executor::Local => None,
-            Executor::LocalSegments(_) => Some("a run cut into segments"),
-            Executor::Distributed(setup) if setup.balance.is_some() => {
-                Some("a balanced distributed run (--balance)")
-            }
-            Executor::Distributed(_) => None,
-        };
-        if let Some(executor) = executor {
-            return Err(SimError::AdaptiveUnsupported { executor });
-        }
+    if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
+        // In-process segments are frozen at their ends (the packing test executor).
+        return Err(SimError::AdaptiveUnsupported {
+            executor: "a run cut into frozen segments",
+        });
     }
     let reduce = |step, reports| reducer.reduce(step, reports);
     let result = match executor {

@@ -44,7 +44,7 @@ pub struct SweepPoint {
     pub label: String,
     /// The varied keys and values.
     pub sets: Vec<(String, String)>,
-    /// Time step (s), when the run was planned.
+    /// Time step (s), when the run was planned; an adaptive run's mean step once it ran.
     pub dt: Option<f64>,
     /// Steps run.
     pub steps: u64,
@@ -128,7 +128,11 @@ pub fn run_sweep(
                 point.kinetic = s.last_stats.map(|r| r.kinetic());
                 point.steps = s.steps;
                 let t_end = match (&s.plan.adaptive, s.plan.end) {
-                    (Some(_), Some(end)) => end,
+                    (Some(_), Some(end)) => {
+                        // The mean step of an adaptive run.
+                        point.dt = Some(end / s.steps.max(1) as f64);
+                        end
+                    }
                     _ => s.steps as f64 * s.plan.dt,
                 };
                 point.error = reference

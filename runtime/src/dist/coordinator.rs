@@ -401,7 +401,9 @@ impl Coordinator {
                 CoordEvent::Final(w, report, bytes) => {
                     let k = w as usize;
                     let count = epochs.count(w);
-                    let last = epochs.is_running() && epochs.current().end >= steps.end;
+                    // The last segment, or the one in which the actors ended the run.
+                    let last = epochs.is_running()
+                        && (epochs.current().end >= steps.end || run_end.is_some());
                     let end = run_end.unwrap_or(steps.end);
                     let complete = last && (next[k] >= end || count == 0);
                     if !complete || bytes.len() != count || finals[k].is_some() {
@@ -424,6 +426,19 @@ impl Coordinator {
                         }
                     }
                     finals[k] = Some((report.stats, unpacked));
+                    if run_end.is_some() {
+                        // Workers without actors in a segment the run ended in wait for
+                        // the next epoch instead: they have nothing to report.
+                        for (j, f) in finals.iter_mut().enumerate() {
+                            if f.is_none() && epochs.count(j as u32) == 0 {
+                                let stats = WorkerStats {
+                                    worker: j as u32,
+                                    ..WorkerStats::default()
+                                };
+                                *f = Some((stats, Vec::new()));
+                            }
+                        }
+                    }
                     if finals.iter().all(Option::is_some) {
                         let moved = (epochs.epoch(), epochs.migrations());
                         let run = steps.start..run_end.unwrap_or(steps.end);

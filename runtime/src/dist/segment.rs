@@ -163,12 +163,10 @@ where
         Some(inboxes) => Shared::resume(actors, inboxes, topo, steps, horizon)
             .map_err(|detail| DistError::Topology(format!("resuming a segment: {detail}")))?,
     };
-    // Actors may end the run early only in its last segment (a segment ends frozen).
-    let shared = if last {
-        shared.allowing_early_end()
-    } else {
-        shared.into_segment()
-    };
+    // Actors may end the run in any segment (adaptive steps): the worker then finishes
+    // instead of freezing them.
+    let shared = if last { shared } else { shared.into_segment() };
+    let shared = shared.allowing_early_end();
     let shared = Arc::new(shared.with_slowdown(run.slowdown));
     let expected = pairs.iter().map(|(&n, &(p, _))| (n, p)).collect();
     let sink = Arc::new(Inbound {
@@ -261,19 +259,23 @@ impl Worker {
 
     /// The epoch change at step `at`: takes the next location table, sends the actors that
     /// leave this worker to the coordinator, and receives those that come. Returns the
-    /// actors of the next segment with their inboxes for `at`, by ascending id.
+    /// actors of the next segment with their inboxes for `at`, by ascending id; `None` if
+    /// the coordinator finished the run instead (its actors ended it within the segment, on
+    /// other workers, while this one held none).
     pub(crate) fn migrate<A>(
         &self,
         frozen: FrozenList<A>,
         at: u64,
         run: &mut RunState,
-    ) -> Result<Thawed<A>, DistError>
+    ) -> Result<Option<Thawed<A>>, DistError>
     where
         A: Actor,
         A::Message: WireMessage,
     {
         let next = match self.next_event()? {
             NetEvent::Epoch(next) => next,
+            // The other workers' actors ended the run in the segment (this worker ran none).
+            NetEvent::Finish if frozen.is_empty() => return Ok(None),
             other => {
                 let detail = format!("sent {other:?} where the epoch table for {at} was due");
                 return Err(self.coordinator_error(detail));
@@ -359,7 +361,7 @@ impl Worker {
         run.epoch = epoch;
         run.table = next.table;
         actors.sort_by_key(|(a, _)| a.id());
-        Ok(actors.into_iter().unzip())
+        Ok(Some(actors.into_iter().unzip()))
     }
 
     /// Checks a new location table against the current one: the next epoch, at the step

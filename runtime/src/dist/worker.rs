@@ -346,7 +346,7 @@ impl Worker {
                     return Err(self.coordinator_error(detail));
                 }
             }
-            self.run_segment::<A>(
+            let ended_early = self.run_segment::<A>(
                 &seg.shared,
                 &seg.batcher,
                 seg.count,
@@ -355,7 +355,7 @@ impl Worker {
             )?;
             totals.add_halo_bytes(first, &seg.batcher);
             drop(seg.batcher);
-            if last {
+            if last || ended_early {
                 let (done, actor_compute) = seg.shared.finish().map_err(exec_error)?;
                 totals.add_compute(actor_compute);
                 // The peers' frame queues close: nothing more goes to them.
@@ -363,12 +363,17 @@ impl Worker {
                 return self.finish_run(&a, done, totals);
             }
             let frozen = self.freeze_segment(&seg.shared, end)?;
-            let (next, next_inboxes) = self.migrate(frozen, end, &mut run)?;
+            let Some((next, next_inboxes)) = self.migrate(frozen, end, &mut run)? else {
+                // The run ended within this segment on the other workers (this one ran
+                // no actor in it): the coordinator finished without an epoch.
+                return Ok(());
+            };
             (actors, inboxes, first) = (next, Some(next_inboxes), end);
         }
     }
 
-    /// Runs one segment's steps on the compute pool, reporting each step.
+    /// Runs one segment's steps on the compute pool, reporting each step. Returns whether
+    /// the actors ended the run within it.
     fn run_segment<A>(
         &self,
         shared: &Arc<Shared<A>>,
@@ -376,7 +381,7 @@ impl Worker {
         count: usize,
         steps: Range<u64>,
         totals: &mut Totals,
-    ) -> Result<(), DistError>
+    ) -> Result<bool, DistError>
     where
         A: Actor,
         A::Message: WireMessage,
@@ -398,7 +403,7 @@ impl Worker {
             }
         } else {
             // Nothing runs here: no step to report (the coordinator expects none).
-            return Ok(());
+            return Ok(false);
         }
         if let Some(failure) = shared.take_failure() {
             return Err(exec_error(failure));
@@ -410,7 +415,7 @@ impl Worker {
                 .err()
                 .unwrap_or_else(|| DistError::Shell("compute stopped without a failure".into())));
         }
-        Ok(())
+        Ok(progress.end() < steps.end)
     }
 
     /// Ends the run on this worker: the final report and states, then waits for `Finish`.
