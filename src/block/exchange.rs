@@ -197,11 +197,18 @@ impl<L: ContactLaw> Block<L> {
         let p = &self.p;
         // The list is ascending, mostly runs of consecutive particles (the rows of a layer
         // along a face): copied run by run into recycled arrays (see `buffers`).
-        let runs = runs_of(index);
         let gather = |from: &[glam::DVec3]| {
             let mut out = buffers::take(index.len());
-            for &(start, end) in &runs {
-                out.extend_from_slice(&from[start as usize..end as usize]);
+            let mut k = 0;
+            while k < index.len() {
+                let start = index[k] as usize;
+                let mut end = start + 1;
+                k += 1;
+                while index.get(k).is_some_and(|&i| i as usize == end) {
+                    end += 1;
+                    k += 1;
+                }
+                out.extend_from_slice(&from[start..end]);
             }
             out
         };
@@ -295,16 +302,4 @@ impl<L: ContactLaw> Block<L> {
             })
             .collect()
     }
-}
-
-/// The maximal runs `start..end` of consecutive values in ascending `index`.
-fn runs_of(index: &[u32]) -> Vec<(u32, u32)> {
-    let mut runs: Vec<(u32, u32)> = Vec::new();
-    for &i in index {
-        match runs.last_mut() {
-            Some(last) if last.1 == i => last.1 = i + 1,
-            _ => runs.push((i, i + 1)),
-        }
-    }
-    runs
 }

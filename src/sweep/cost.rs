@@ -68,6 +68,7 @@ fn probe_run(
     steps: u64,
 ) -> Result<(f64, FinalState, Option<f64>, f64), sim::SimError> {
     let mut sets = overrides.to_vec();
+    sets.extend(super::fixed_step_overrides(path, overrides));
     sets.push(format!("time.steps={steps}"));
     let scene = scene::load(path, &sets).map_err(|e| sim::SimError::Exec(e.to_string()))?;
     let radius = scene.particles.radius.iter().sum::<f64>() / scene.particles.len().max(1) as f64;

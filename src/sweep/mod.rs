@@ -74,6 +74,22 @@ pub struct Sweep {
     pub finest: Option<usize>,
 }
 
+/// Overrides that turn an adaptive-step scene (`time.dt = "adaptive"`) into one at the same
+/// fraction of the critical step, for probes that run a fixed number of steps (cost,
+/// stability); none for other scenes, or if the scene does not load (the probe then reports
+/// why).
+pub fn fixed_step_overrides(path: &Path, overrides: &[String]) -> Vec<String> {
+    match scene::load(path, overrides).map(|s| s.time.dt) {
+        Ok(scene::TimeStepSpec::Adaptive { fraction, .. }) => vec![
+            // A number replaces "adaptive" (and drops the fraction), then the fraction
+            // replaces the number.
+            "time.dt=1".to_string(),
+            format!("time.dt_fraction={fraction:?}"),
+        ],
+        _ => Vec::new(),
+    }
+}
+
 /// Runs `scene_path` (with `base` overrides) for every combination of `vary`, calling
 /// `progress(k, total, point)` after each run.
 pub fn run_sweep(

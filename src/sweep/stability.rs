@@ -82,6 +82,8 @@ pub fn search(
         for law in laws {
             let what = format!("time.integrator={integrator} contact.normal={law}");
             let mut sets = base.to_vec();
+            // Probes at fixed fractions (they set time.dt_fraction below).
+            sets.extend(super::fixed_step_overrides(path, base));
             sets.push(format!("time.integrator=\"{integrator}\""));
             sets.push(format!("contact.normal=\"{law}\""));
             sets.push(format!("time.steps={steps}"));
