@@ -8,7 +8,22 @@ use grainflow::output::FinalState;
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions};
 
-fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64) {
+/// Every bit of a statistics row's sums (energies, counts, fastest particle).
+fn row_bits(s: &sim::RunSummary) -> Vec<u64> {
+    let t = s.last_stats.expect("the last step reports").totals;
+    vec![
+        t.ke_translational.to_bits(),
+        t.ke_rotational.to_bits(),
+        t.potential.to_bits(),
+        t.contacts,
+        t.wall_contacts,
+        t.max_overlap_ratio.to_bits(),
+        t.fastest.0,
+        t.fastest.1.to_bits(),
+    ]
+}
+
+fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64, Vec<u64>) {
     let path = std::path::Path::new("determinism.toml");
     let sets = vec![format!(
         "run.blocks=[{},{},{}]",
@@ -20,11 +35,12 @@ fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64) {
         ..RunOptions::default()
     };
     let s = sim::run(&scene, &opts).expect("run");
-    (s.final_state, s.handoffs)
+    let row = row_bits(&s);
+    (s.final_state, s.handoffs, row)
 }
 
 fn assert_all_equal(text: &str) {
-    let (reference, _) = run(text, [1, 1, 1], 1);
+    let (reference, _, reference_row) = run(text, [1, 1, 1], 1);
     assert_eq!(reference.len(), 600);
     for (blocks, threads) in [
         ([2, 2, 2], 1),
@@ -32,7 +48,12 @@ fn assert_all_equal(text: &str) {
         ([3, 2, 4], 1),
         ([3, 2, 4], 2),
     ] {
-        let (got, handoffs) = run(text, blocks, threads);
+        let (got, handoffs, row) = run(text, blocks, threads);
+        // The statistics too: energies are summed exactly, not block by block.
+        assert_eq!(
+            row, reference_row,
+            "blocks {blocks:?}, {threads} threads: the last statistics row differs"
+        );
         assert!(
             handoffs > 100,
             "blocks {blocks:?}: only {handoffs} hand-offs, the test would prove little"

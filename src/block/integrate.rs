@@ -107,15 +107,13 @@ impl<L: ContactLaw> Block<L> {
             }
             if want_stats {
                 let m = 1.0 / inv_m;
-                stats.ke_translational += 0.5 * m * v.dot(v);
+                let e = &mut stats.energy;
+                e.translational.add(0.5 * m * v.dot(v));
                 if L::ROTATES {
-                    stats.ke_rotational += 0.5 * w.dot(w) / p.inv_inertia[i];
+                    e.rotational.add(0.5 * w.dot(w) / p.inv_inertia[i]);
                 }
-                stats.potential -= m * g.dot(p.x[i] - origin);
-                let speed2 = v.dot(v);
-                if speed2 > stats.fastest.1 {
-                    stats.fastest = (p.id[i], speed2);
-                }
+                e.potential.add(-(m * g.dot(p.x[i] - origin)));
+                stats.note_speed(p.id[i], v.dot(v));
             }
             if let Some(fr) = frame.as_mut() {
                 fr.id.push(p.id[i]);
@@ -166,6 +164,7 @@ impl<L: ContactLaw> Block<L> {
         self.owned_moved_since_list |= moved_list;
         self.owned_moved_since_exchange |= moved_exch;
         stats.fastest.1 = stats.fastest.1.sqrt();
+        stats.settle_energies();
         if !want_stats && frame.is_none() {
             return Ok(None);
         }

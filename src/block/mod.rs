@@ -45,7 +45,7 @@ pub use error::BlockError;
 pub use grid::{BlockGrid, Region};
 pub use halo::{GhostPayload, GhostSet, HaloMsg, PairHistory, WallHistory};
 use report::Observation;
-pub use report::{BlockFrame, BlockReport, BlockStats};
+pub use report::{BlockFrame, BlockReport, BlockStats, EnergySums};
 
 /// Settings shared by every block of a run (identical in all of them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -5,9 +5,14 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use crate::output::ExactSum;
+
 /// Partial sums of one block's owned particles at one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BlockStats {
+    /// The energies summed exactly: the `f64` energy fields are their values, so totals
+    /// combined from any decomposition have the same bits.
+    pub energy: EnergySums,
     /// Owned particles.
     pub particles: u64,
     /// Translational kinetic energy ½ m v² (J).
@@ -22,8 +27,45 @@ pub struct BlockStats {
     pub wall_contacts: u64,
     /// Largest overlap / smaller radius over this block's contacts.
     pub max_overlap_ratio: f64,
-    /// The fastest owned particle: (id, speed in m/s).
+    /// The fastest owned particle: (id, speed in m/s); the lower id among equals.
     pub fastest: (u64, f64),
+}
+
+/// Exact sums of the energies of [`BlockStats`] (see [`ExactSum`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnergySums {
+    /// ½ m v² (J).
+    pub translational: ExactSum,
+    /// ½ I ω² (J).
+    pub rotational: ExactSum,
+    /// −m g·(x − domain min) (J).
+    pub potential: ExactSum,
+}
+
+impl EnergySums {
+    /// Adds another block's sums.
+    pub fn merge(&mut self, other: &EnergySums) {
+        self.translational.merge(&other.translational);
+        self.rotational.merge(&other.rotational);
+        self.potential.merge(&other.potential);
+    }
+}
+
+impl BlockStats {
+    /// Sets the `f64` energy fields from the exact sums.
+    pub fn settle_energies(&mut self) {
+        self.ke_translational = self.energy.translational.value();
+        self.ke_rotational = self.energy.rotational.value();
+        self.potential = self.energy.potential.value();
+    }
+
+    /// Keeps the faster of `self.fastest` and `(id, speed)`, the lower id among equals.
+    pub fn note_speed(&mut self, id: u64, speed: f64) {
+        let (best_id, best) = self.fastest;
+        if speed > best || (speed == best && id < best_id) {
+            self.fastest = (id, speed);
+        }
+    }
 }
 
 /// One block's owned particles at one output step (for VTK pieces).

@@ -1,10 +1,13 @@
-//! Output: VTK series for ParaView ([`vtk`]), statistics CSV ([`stats`]) and the final
-//! particle state ([`final_state`]).
+//! Output: VTK series for ParaView ([`vtk`]), statistics CSV ([`stats`], its energies summed
+//! independently of the decomposition by [`exact_sum`]) and the final particle state
+//! ([`final_state`]).
 pub mod chart;
+pub mod exact_sum;
 pub mod final_state;
 pub mod stats;
 pub mod vtk;
 
+pub use exact_sum::ExactSum;
 pub use final_state::FinalState;
 pub use stats::{StatsRow, StatsWriter};
 pub use vtk::VtkSeries;

@@ -1,5 +1,6 @@
 //! Statistics: per-block partial sums combined in block-id order into one CSV row per
-//! statistics step.
+//! statistics step; the energies exactly (see [`super::exact_sum`]), so a row has the same
+//! bits whatever the decomposition.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -24,16 +25,13 @@ impl StatsRow {
         let mut t = BlockStats::default();
         for p in parts {
             t.particles += p.particles;
-            t.ke_translational += p.ke_translational;
-            t.ke_rotational += p.ke_rotational;
-            t.potential += p.potential;
+            t.energy.merge(&p.energy);
             t.contacts += p.contacts;
             t.wall_contacts += p.wall_contacts;
             t.max_overlap_ratio = t.max_overlap_ratio.max(p.max_overlap_ratio);
-            if p.fastest.1 > t.fastest.1 {
-                t.fastest = p.fastest;
-            }
+            t.note_speed(p.fastest.0, p.fastest.1);
         }
+        t.settle_energies();
         StatsRow {
             step,
             time,
