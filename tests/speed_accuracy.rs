@@ -250,3 +250,29 @@ fn two_sphere_impact_convergence_is_reported() {
         .iter()
         .all(|e| e.is_finite() && *e >= 0.0 && *e < 0.1));
 }
+
+/// A sweep of the rolling sphere (`examples/incline_roll.toml`) is measured against the
+/// analytic rolling motion, 5/7 g sin θ down the slope: the errors stay below 1e-3 radii,
+/// where sliding without rolling (g sin θ) would be off by 0.96 radii after 0.1 s.
+#[test]
+fn the_incline_sweep_is_measured_against_rolling_without_slip() {
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/incline_roll.toml");
+    let vary = [sweep::parse_vary("time.dt=4e-5,2e-5,1e-5").expect("vary")];
+    let opts = RunOptions {
+        threads: Some(1),
+        progress: false,
+        write_output: false,
+    };
+    let s = sweep::run_sweep(&scene, &[], &vary, &opts, |_, _, _| {}).expect("sweep");
+    assert!(
+        matches!(s.reference, sweep::Reference::Incline { .. }),
+        "{:?}",
+        s.reference
+    );
+    // 0.1 s at 5/7 g sin 20° = 2.40 m/s²: 12.0 mm down the slope, 2.4 radii.
+    for p in &s.points {
+        let e = p.error.expect("measured against the analytic motion");
+        eprintln!("{}: distance error {e:.3e} radii", p.label);
+        assert!(e < 1e-3, "{}: {e:e} radii", p.label);
+    }
+}

@@ -11,6 +11,7 @@ use glam::DVec3;
 
 use crate::output::FinalState;
 use crate::scene::Scene;
+use crate::walls::{WallMotion, WallShape};
 
 /// The kind of reference a scene is measured against.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +36,17 @@ pub enum Reference {
         /// Unit vector from sphere 0 to sphere 1 at the start.
         normal: DVec3,
     },
+    /// One sphere released at rest on an inclined plane with friction enough to roll
+    /// without slipping: it accelerates at 5/7 g sin θ down the slope.
+    Incline {
+        /// Initial position (m).
+        x0: DVec3,
+        /// The acceleration down the slope, 5/7 of gravity's component along the plane
+        /// (m/s²).
+        accel: DVec3,
+        /// Radius (m), the error's unit.
+        radius: f64,
+    },
     /// No closed form: the finest run of the sweep.
     Finest,
 }
@@ -50,6 +62,9 @@ impl Reference {
                 g: scene.gravity,
                 radius: p.radius[0],
             };
+        }
+        if let Some(incline) = Self::incline(scene) {
+            return incline;
         }
         if p.len() == 2 && scene.walls.is_empty() && scene.gravity == DVec3::ZERO {
             let normal = (p.x[1] - p.x[0]).normalize_or_zero();
@@ -67,10 +82,49 @@ impl Reference {
         Reference::Finest
     }
 
+    /// The rolling reference, if `scene` is one sphere at rest on one fixed plane, pressed
+    /// onto it by gravity, touching it (within 1 % of its radius), without rolling
+    /// resistance and with friction μ ≥ 2/7 tan θ (both materials' μ, the smaller).
+    fn incline(scene: &Scene) -> Option<Reference> {
+        let p = &scene.particles;
+        let [wall] = scene.walls.as_slice() else {
+            return None;
+        };
+        let WallShape::Plane { point, normal } = wall.shape else {
+            return None;
+        };
+        if p.len() != 1 || wall.motion != WallMotion::Fixed {
+            return None;
+        }
+        let (x0, r) = (p.x[0], p.radius[0]);
+        let g = scene.gravity;
+        let pressing = -g.dot(normal);
+        let gap = (x0 - point).dot(normal) - r;
+        if p.v[0] != DVec3::ZERO || p.omega[0] != DVec3::ZERO || pressing <= 0.0 {
+            return None;
+        }
+        if gap.abs() > 0.01 * r {
+            return None;
+        }
+        let along = g + pressing * normal;
+        let props = |m: u16| &scene.materials[m as usize].props;
+        let (a, b) = (props(p.material[0]), props(wall.material));
+        let mu = a.friction.min(b.friction);
+        let rolls = mu > 0.0 && mu >= 2.0 / 7.0 * along.length() / pressing;
+        (rolls && a.rolling_friction == 0.0 && b.rolling_friction == 0.0).then(|| {
+            Reference::Incline {
+                x0,
+                accel: 5.0 / 7.0 * along,
+                radius: r,
+            }
+        })
+    }
+
     /// A short name for tables and charts.
     pub fn name(&self) -> &'static str {
         match self {
             Reference::FreeFall { .. } => "free fall: |x - x_exact| / r",
+            Reference::Incline { .. } => "rolling on an incline: distance error / r",
             Reference::BinaryImpact { .. } => "binary impact: |e - e_input| / e_input",
             Reference::Finest => "finest run: RMS(x - x_finest) / mean r",
         }
@@ -97,6 +151,14 @@ impl Reference {
                 let separation = (state.v[1] - state.v[0]).dot(normal);
                 let realised = -separation / approach;
                 Some((realised - restitution).abs() / restitution)
+            }
+            Reference::Incline { x0, accel, radius } => {
+                // Down the slope only: the resting overlap the sphere settles to is not
+                // part of the rolling motion.
+                let down = accel.normalize_or_zero();
+                let travelled = (state.x[0] - x0).dot(down);
+                let exact = 0.5 * accel.length() * t_end * t_end;
+                Some((travelled - exact).abs() / radius)
             }
             Reference::Finest => None,
         }
