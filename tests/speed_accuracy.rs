@@ -276,3 +276,42 @@ fn the_incline_sweep_is_measured_against_rolling_without_slip() {
         assert!(e < 1e-3, "{}: {e:e} radii", p.label);
     }
 }
+
+/// An elastic binary impact is also measured by its contact duration and peak force
+/// against theory (Hertz or linear): the duration within about one step (its resolution)
+/// and the peak force within 1e-3, for both laws.
+#[test]
+fn elastic_impact_sweep_reports_duration_and_peak_force_against_theory() {
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two_sphere_impact.toml");
+    let base = vec!["materials.steel.restitution=1.0".to_string()];
+    let vary = [
+        sweep::parse_vary("time.dt=2e-7,1e-7").expect("vary"),
+        sweep::parse_vary("contact.normal=hooke,hertz").expect("vary"),
+    ];
+    let opts = RunOptions {
+        threads: Some(1),
+        progress: false,
+        write_output: false,
+    };
+    let s = sweep::run_sweep(&scene, &base, &vary, &opts, |_, _, _| {}).expect("sweep");
+    for p in &s.points {
+        let mut sets = base.clone();
+        sets.extend(p.sets.iter().map(|(k, v)| format!("{k}={v}")));
+        let loaded = grainflow::scene::load(&scene, &sets).expect("scene");
+        let theory = sweep::reference::ImpactTheory::for_scene(&loaded).expect("elastic");
+        let (duration, force) = p.impact_errors.expect("measured");
+        let dt = p.dt.expect("fixed step");
+        eprintln!(
+            "{}: contact {:.4e} s in theory, duration error {duration:.3e}, peak force error \
+             {force:.3e}",
+            p.label, theory.duration
+        );
+        assert!(
+            duration <= 1.5 * dt / theory.duration,
+            "{}: duration error {duration:e}",
+            p.label
+        );
+        assert!(force < 1e-3, "{}: peak force error {force:e}", p.label);
+    }
+}

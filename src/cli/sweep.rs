@@ -65,6 +65,13 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         .with_context(|| format!("{}: cannot write", csv.display()))?;
     let front = result.pareto_front();
     println!("reference: {}", result.reference.name());
+    let impacts = result.points.iter().any(|p| p.impact_errors.is_some());
+    if impacts {
+        println!(
+            "elastic impact: contact duration and peak force against theory in sweep.csv \
+             (duration_error, peak_force_error)"
+        );
+    }
     println!(
         "{:<52} {:>11} {:>9} {:>11} {:>11}  front",
         "run", "dt (s)", "wall (s)", "error", "KE error"

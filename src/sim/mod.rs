@@ -150,6 +150,11 @@ pub struct RunSummary {
     pub first_stats: Option<StatsRow>,
     /// Last statistics row.
     pub last_stats: Option<StatsRow>,
+    /// Statistics rows with at least one contact (with `output.stats_every = 1`, the steps
+    /// in contact).
+    pub contact_rows: u64,
+    /// The largest overlap ratio of any statistics row.
+    pub peak_overlap_ratio: f64,
     /// Output directory, when output was written.
     pub output_dir: Option<PathBuf>,
 }
@@ -395,6 +400,8 @@ fn make_reducer(
         energy_budget: budget,
         energy_growth: scene.divergence.energy_growth,
         last_row: None,
+        contact_rows: 0,
+        peak_overlap_ratio: 0.0,
         first_row: None,
         io_error: None,
     })
@@ -488,6 +495,8 @@ fn run_with_law<L: ContactLaw>(
         handoffs,
         first_stats: reducer.first_row,
         last_stats: reducer.last_row,
+        contact_rows: reducer.contact_rows,
+        peak_overlap_ratio: reducer.peak_overlap_ratio,
         output_dir: opts.write_output.then_some(out_dir),
     })
 }

@@ -24,6 +24,10 @@ pub(crate) struct Reducer {
     pub(crate) energy_budget: f64,
     pub(crate) energy_growth: f64,
     pub(crate) last_row: Option<StatsRow>,
+    /// Statistics rows with at least one contact, and the largest overlap ratio of any row
+    /// (with statistics every step: a contact's duration in steps and its depth).
+    pub(crate) contact_rows: u64,
+    pub(crate) peak_overlap_ratio: f64,
     pub(crate) first_row: Option<StatsRow>,
     pub(crate) io_error: Option<String>,
 }
@@ -68,6 +72,10 @@ impl Reducer {
             if self.first_row.is_none() {
                 self.first_row = Some(row);
             }
+            if row.totals.contacts + row.totals.wall_contacts > 0 {
+                self.contact_rows += 1;
+            }
+            self.peak_overlap_ratio = self.peak_overlap_ratio.max(row.totals.max_overlap_ratio);
             self.last_row = Some(row);
             if let Some(bar) = &self.progress {
                 bar.set_message(format!(

@@ -58,6 +58,9 @@ pub struct SweepPoint {
     pub kinetic: Option<f64>,
     /// |KE − KE of the finest run| / KE of the finest run.
     pub kinetic_error: Option<f64>,
+    /// Elastic binary impacts: relative errors of the contact duration and of the peak
+    /// force against Hertz or linear theory ([`reference::ImpactTheory`]).
+    pub impact_errors: Option<(f64, f64)>,
     /// Why the run failed (refused or diverged), if it did.
     pub failure: Option<String>,
     final_state: Option<FinalState>,
@@ -124,6 +127,13 @@ pub fn run_sweep(
             mean_radius = radii.iter().sum::<f64>() / n;
         }
         let planned = sim::plan(&scene, opts.threads.unwrap_or(scene.run.threads)).ok();
+        // An elastic impact is also measured by its duration and peak force, which need
+        // statistics at every step.
+        let theory = reference::ImpactTheory::for_scene(&scene);
+        let mut scene = scene;
+        if theory.is_some() {
+            scene.output.stats_every = Some(1);
+        }
         let mut point = SweepPoint {
             label,
             sets: sets.clone(),
@@ -134,6 +144,7 @@ pub fn run_sweep(
             error: None,
             kinetic: None,
             kinetic_error: None,
+            impact_errors: None,
             failure: None,
             final_state: None,
         };
@@ -154,6 +165,10 @@ pub fn run_sweep(
                 point.error = reference
                     .as_ref()
                     .and_then(|r| r.analytic_error(&s.final_state, t_end, &radii));
+                if s.plan.adaptive.is_none() {
+                    point.impact_errors =
+                        theory.map(|t| t.errors(s.contact_rows, s.plan.dt, s.peak_overlap_ratio));
+                }
                 point.final_state = Some(s.final_state);
             }
             Err(e) => point.failure = Some(e.to_string()),
@@ -230,7 +245,7 @@ impl Sweep {
         let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
         writeln!(
             w,
-            "{}{}dt_s,steps,wall_s,particle_steps_per_s,error,kinetic_J,kinetic_error,pareto,failure",
+            "{}{}dt_s,steps,wall_s,particle_steps_per_s,error,kinetic_J,kinetic_error,duration_error,peak_force_error,pareto,failure",
             keys.join(","),
             if keys.is_empty() { "" } else { "," }
         )?;
@@ -239,7 +254,7 @@ impl Sweep {
             let values: Vec<String> = p.sets.iter().map(|(_, v)| csv_field(v)).collect();
             writeln!(
                 w,
-                "{}{}{},{},{:e},{:e},{},{},{},{},{}",
+                "{}{}{},{},{:e},{:e},{},{},{},{},{},{},{}",
                 values.join(","),
                 if values.is_empty() { "" } else { "," },
                 opt(p.dt),
@@ -249,6 +264,8 @@ impl Sweep {
                 opt(p.error),
                 opt(p.kinetic),
                 opt(p.kinetic_error),
+                opt(p.impact_errors.map(|e| e.0)),
+                opt(p.impact_errors.map(|e| e.1)),
                 front.contains(&k),
                 csv_field(p.failure.as_deref().unwrap_or(""))
             )?;

@@ -10,6 +10,8 @@
 use glam::DVec3;
 
 use crate::output::FinalState;
+use crate::physics::mixing::effective_young;
+use crate::physics::NormalModel;
 use crate::scene::Scene;
 use crate::walls::{WallMotion, WallShape};
 
@@ -162,6 +164,69 @@ impl Reference {
             }
             Reference::Finest => None,
         }
+    }
+}
+
+/// The elastic (e = 1) two-sphere impact in closed form: how long the contact lasts and how
+/// deep it goes. Hooke: δmax = v sqrt(m*/k), t = π sqrt(m*/k). Hertz: δmax = (15 m* v² /
+/// (16 E* sqrt(R*)))^(2/5), t = 2.9433 δmax / v (2 ∫₀¹ (1 − x^(5/2))^(−1/2) dx; Johnson,
+/// *Contact Mechanics*, §11.4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpactTheory {
+    /// Contact duration (s).
+    pub duration: f64,
+    /// Largest overlap over the smaller radius.
+    pub peak_overlap_ratio: f64,
+    /// The elastic force grows as overlap^exponent: the peak force's error follows.
+    pub exponent: f64,
+}
+
+impl ImpactTheory {
+    /// The theory for `scene` if it is an elastic binary impact of one material.
+    pub fn for_scene(scene: &Scene) -> Option<ImpactTheory> {
+        let Reference::BinaryImpact {
+            restitution,
+            approach,
+            ..
+        } = Reference::for_scene(scene)
+        else {
+            return None;
+        };
+        if restitution != 1.0 {
+            return None;
+        }
+        let p = &scene.particles;
+        let m = &scene.materials[p.material[0] as usize].props;
+        let (r0, r1) = (p.radius[0], p.radius[1]);
+        let mass = |r: f64| crate::sim::plan::sphere_mass(r, m.density);
+        let m_eff = mass(r0) * mass(r1) / (mass(r0) + mass(r1));
+        let r_eff = r0 * r1 / (r0 + r1);
+        let v = -approach;
+        let (delta, duration, exponent) = match scene.model.normal {
+            NormalModel::Hooke => {
+                let tau = (m_eff / m.kn).sqrt();
+                (v * tau, std::f64::consts::PI * tau, 1.0)
+            }
+            NormalModel::Hertz => {
+                let e_star = effective_young(m.young, m.poisson, m.young, m.poisson);
+                let delta = (15.0 * m_eff * v * v / (16.0 * e_star * r_eff.sqrt())).powf(0.4);
+                (delta, 2.943_275_184 * delta / v, 1.5)
+            }
+        };
+        Some(ImpactTheory {
+            duration,
+            peak_overlap_ratio: delta / r0.min(r1),
+            exponent,
+        })
+    }
+
+    /// Relative errors of a run's contact duration (`steps` in contact of `dt`) and peak
+    /// force (from its largest overlap ratio).
+    pub fn errors(&self, steps: u64, dt: f64, peak_overlap_ratio: f64) -> (f64, f64) {
+        let duration = (steps as f64 * dt - self.duration).abs() / self.duration;
+        let force =
+            ((peak_overlap_ratio / self.peak_overlap_ratio).powf(self.exponent) - 1.0).abs();
+        (duration, force)
     }
 }
 
