@@ -4,7 +4,8 @@
 mod dist_common;
 
 use dist_common::{
-    assert_same_as_local, bits, grid, local_reference, reports_at, run_cluster, Rng, Setup,
+    assert_same_as_local, bits, grid, local_reference, reports_at, run_cluster, CellFault, Rng,
+    Setup,
 };
 use grainflow_runtime::ActorId;
 
@@ -129,4 +130,37 @@ fn an_empty_range_returns_the_actors_untouched() {
     want.sort_by_key(|c| c.id);
     assert_eq!(outcome.actors, want);
     assert!(ran.reduced.is_empty());
+}
+
+#[test]
+fn actors_ending_the_run_early_end_it_on_every_worker_in_any_segment() {
+    // Every cell ends the run at step 25 of a run planned for 1000: in one segment, and in
+    // segments of 10 steps (the end falls inside the third).
+    let end = 25;
+    let (want, want_sums) = local_reference(grid(W, H), 0..end + 1);
+    for segment in [0, 10] {
+        let mut cells = grid(W, H);
+        for c in &mut cells {
+            c.fault = Some(CellFault::EndAt(end));
+        }
+        let mut setup = Setup::new(2, 1, placement(|k| u32::from(k % 2 == 1)), 1000);
+        setup.segment = segment;
+        let ran = run_cluster(cells, setup);
+        let outcome = ran
+            .outcome
+            .as_ref()
+            .unwrap_or_else(|e| panic!("{segment}: {e}"));
+        assert_eq!(bits(&outcome.actors), bits(&want), "segments of {segment}");
+        assert_eq!(outcome.stats.steps, end + 1);
+        let reduced: Vec<u64> = ran.reduced.iter().map(|(s, _, _)| *s).collect();
+        assert_eq!(reduced, (0..=end).collect::<Vec<_>>());
+        let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
+        assert_eq!(
+            sums,
+            want_sums.iter().map(|s| s.to_bits()).collect::<Vec<_>>()
+        );
+        for result in &ran.workers {
+            assert!(result.is_ok(), "segments of {segment}: {result:?}");
+        }
+    }
 }

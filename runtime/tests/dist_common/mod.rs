@@ -32,6 +32,8 @@ pub enum CellFault {
     Error(u64),
     /// `step` panics at this step.
     Panic(u64),
+    /// `step` ends the run at this step (`StepOutput::finished`).
+    EndAt(u64),
 }
 
 /// The error of a cell.
@@ -217,7 +219,9 @@ impl Actor for Cell {
         }
         self.steps_done += 1;
         let report = reports_at(self.id, step).then_some((step, self.value));
-        Ok(StepOutput::new(self.send(step + 1), report))
+        let mut out = StepOutput::new(self.send(step + 1), report);
+        out.finished = self.fault == Some(CellFault::EndAt(step));
+        Ok(out)
     }
 
     fn load(&self) -> f64 {
