@@ -4,20 +4,13 @@
 //! `grainflow check` and `grainflow run` exit with code 2 and a message naming the file and
 //! saying what is wrong — never a panic, never a zero exit status.
 
+mod common;
+use common::grainflow;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 fn bad_scenes() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes")
-}
-
-/// Runs the binary in `cwd` (a temporary directory, so nothing can land in the tree).
-fn grainflow(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("start grainflow")
 }
 
 /// Checks one failing invocation; returns a description of what is wrong, if anything.

@@ -1,15 +1,7 @@
 //! `grainflow lb-sim` and `grainflow plot lb` on a synthetic history, and their bad input.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn grainflow(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("start grainflow")
-}
+mod common;
+use common::grainflow;
 
 /// The figure after `label` on the line starting with `line` of `out`.
 fn figure(out: &str, line: &str, label: &str) -> f64 {

@@ -9,8 +9,11 @@
 //! spring), so the critical step is the velocity-Verlet limit 2/ω0 of the lightest pair:
 //! 2 sqrt(m*/kn) with m* = m/2, i.e. sqrt(2 m/kn) = 3.618e-5 s.
 
+mod common;
+use common::grainflow;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions, SimError};
@@ -43,14 +46,6 @@ fn write_scene(dt: f64, steps: u64) -> (tempfile::TempDir, PathBuf) {
     let path = dir.path().join("stability.toml");
     std::fs::write(&path, scene_text(dt, steps)).expect("write scene");
     (dir, path)
-}
-
-fn grainflow(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("start grainflow")
 }
 
 fn stderr(o: &Output) -> String {

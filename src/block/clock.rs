@@ -219,6 +219,11 @@ impl Clock {
         }
     }
 
+    /// The current time step (s): `BlockParams::dt` with fixed steps.
+    pub fn step_size(&self) -> f64 {
+        self.h
+    }
+
     /// The size (s) of the step before this one (the half kick completing the velocities,
     /// the contact displacement increments).
     pub fn dt_prev(&self) -> f64 {

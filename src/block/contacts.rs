@@ -235,11 +235,13 @@ impl<L: ContactLaw> Block<L> {
             None => "a wall".to_string(),
         };
         let p = &self.params;
-        let cause = if p.dt > 0.5 * p.dt_critical {
+        // The step in use (an adaptive run's current one).
+        let dt = self.clock.step_size();
+        let cause = if dt > 0.5 * p.dt_critical {
             format!(
                 "the time step {:.3e} s is {:.2} × the critical step {:.3e} s: lower time.dt or time.dt_fraction",
-                p.dt,
-                p.dt / p.dt_critical,
+                dt,
+                dt / p.dt_critical,
                 p.dt_critical
             )
         } else {

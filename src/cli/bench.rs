@@ -224,8 +224,10 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
 
 pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
     // Benchmarks run a fixed number of steps.
-    let fixed = grainflow::sweep::fixed_step_overrides(&args.scene, &args.overrides);
-    args.overrides.extend(fixed);
+    if let Ok(scene) = scene::load(&args.scene, &args.overrides) {
+        args.overrides
+            .extend(grainflow::sweep::fixed_step_overrides(&scene));
+    }
     if args.distributed {
         return bench_distributed(&args);
     }

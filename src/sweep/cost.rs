@@ -68,7 +68,6 @@ fn probe_run(
     steps: u64,
 ) -> Result<(f64, FinalState, Option<f64>, f64), sim::SimError> {
     let mut sets = overrides.to_vec();
-    sets.extend(super::fixed_step_overrides(path, overrides));
     sets.push(format!("time.steps={steps}"));
     let scene = scene::load(path, &sets).map_err(|e| sim::SimError::Exec(e.to_string()))?;
     let radius = scene.particles.radius.iter().sum::<f64>() / scene.particles.len().max(1) as f64;
@@ -116,8 +115,11 @@ pub fn probe_costs(
     }
     let mut probes = Vec::new();
     let mut full: Option<(FinalState, Option<f64>)> = None;
+    // Probes run a fixed number of steps: an adaptive scene at its fixed fraction.
+    let fixed = super::fixed_step_overrides(&scene);
     for (without, set) in variants {
         let mut sets = overrides.to_vec();
+        sets.extend(fixed.iter().cloned());
         sets.extend(set.clone());
         let (ns, state, ke, radius) = probe_run(path, &sets, steps)?;
         let (position_change, kinetic_change) = match &full {

@@ -79,11 +79,10 @@ pub struct Sweep {
 
 /// Overrides that turn an adaptive-step scene (`time.dt = "adaptive"`) into one at the same
 /// fraction of the critical step, for probes that run a fixed number of steps (cost,
-/// stability); none for other scenes, or if the scene does not load (the probe then reports
-/// why).
-pub fn fixed_step_overrides(path: &Path, overrides: &[String]) -> Vec<String> {
-    match scene::load(path, overrides).map(|s| s.time.dt) {
-        Ok(scene::TimeStepSpec::Adaptive { fraction, .. }) => vec![
+/// stability, bench); none for other scenes.
+pub fn fixed_step_overrides(scene: &scene::Scene) -> Vec<String> {
+    match scene.time.dt {
+        scene::TimeStepSpec::Adaptive { fraction, .. } => vec![
             // A number replaces "adaptive" (and drops the fraction), then the fraction
             // replaces the number.
             "time.dt=1".to_string(),

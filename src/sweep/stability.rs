@@ -77,13 +77,17 @@ pub fn search(
         progress: false,
         write_output: false,
     };
+    // Probes run at fixed fractions (they set time.dt_fraction below): an adaptive scene's
+    // step is made fixed first. If the scene does not load, each probe says why.
+    let fixed = scene::load(path, base)
+        .map(|s| super::fixed_step_overrides(&s))
+        .unwrap_or_default();
     let mut out = Vec::new();
     for integrator in integrators {
         for law in laws {
             let what = format!("time.integrator={integrator} contact.normal={law}");
             let mut sets = base.to_vec();
-            // Probes at fixed fractions (they set time.dt_fraction below).
-            sets.extend(super::fixed_step_overrides(path, base));
+            sets.extend(fixed.iter().cloned());
             sets.push(format!("time.integrator=\"{integrator}\""));
             sets.push(format!("contact.normal=\"{law}\""));
             sets.push(format!("time.steps={steps}"));

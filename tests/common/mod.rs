@@ -2,6 +2,9 @@
 //! off, and relative-error assertions that print what they measured.
 #![allow(dead_code)]
 
+use std::path::Path;
+use std::process::{Command, Output};
+
 use glam::DVec3;
 use grainflow::output::FinalState;
 use grainflow::scene::Scene;
@@ -106,4 +109,14 @@ pub fn bits(s: &FinalState) -> Vec<(u64, [u64; 9])> {
             (s.id[k], b)
         })
         .collect()
+}
+
+/// Runs the `grainflow` binary with `args` in `cwd` (a temporary directory, so nothing can
+/// land in the tree).
+pub fn grainflow(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("start grainflow")
 }
