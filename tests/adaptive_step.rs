@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{bits, pour_scene};
+use common::{first_difference, pour_scene};
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions, RunSummary};
 use grainflow::sweep::reference::rms_position_error;
@@ -51,12 +51,10 @@ fn adaptive_steps_give_the_same_bits_for_any_blocks_and_threads() {
             got.handoffs
         );
         assert_eq!(got.steps, one.steps, "blocks {blocks}: step counts differ");
-        let (a, b) = (bits(&one.final_state), bits(&got.final_state));
-        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        let first = first_difference(&one.final_state, &got.final_state);
         assert!(
             first.is_none(),
-            "blocks {blocks}, {threads} threads: particle {:?} differs",
-            first.map(|k| a[k].0)
+            "blocks {blocks}, {threads} threads: particle {first:?} differs"
         );
     }
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{bits, pour_scene as scene_text};
+use common::{first_difference, pour_scene as scene_text};
 use grainflow::output::FinalState;
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions};
@@ -58,12 +58,10 @@ fn assert_all_equal(text: &str) {
             handoffs > 100,
             "blocks {blocks:?}: only {handoffs} hand-offs, the test would prove little"
         );
-        let (a, b) = (bits(&reference), bits(&got));
-        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        let first = first_difference(&reference, &got);
         assert!(
             first.is_none(),
-            "blocks {blocks:?}, {threads} threads: particle {:?} differs",
-            first.map(|k| a[k].0)
+            "blocks {blocks:?}, {threads} threads: particle {first:?} differs"
         );
     }
 }
@@ -129,12 +127,10 @@ fn blocks_packed_and_resumed_mid_run_give_the_same_bits() {
         assert!(plain.handoffs > 100);
         assert_eq!(plain.handoffs, cut.handoffs, "{normal}: hand-offs differ");
         assert_eq!(plain.rebuilds, cut.rebuilds, "{normal}: rebuilds differ");
-        let (a, b) = (bits(&plain.final_state), bits(&cut.final_state));
-        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        let first = first_difference(&plain.final_state, &cut.final_state);
         assert!(
             first.is_none(),
-            "{normal}: particle {:?} differs after packing and resuming",
-            first.map(|k| a[k].0)
+            "{normal}: particle {first:?} differs after packing and resuming"
         );
     }
 }

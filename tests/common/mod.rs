@@ -120,3 +120,14 @@ pub fn grainflow(args: &[&str], cwd: &Path) -> Output {
         .output()
         .expect("start grainflow")
 }
+
+/// The id of the first particle whose position, velocity or angular velocity bits differ
+/// between `a` and `b` (`u64::MAX` if they do not hold the same number of particles); `None`
+/// if they are bitwise equal.
+pub fn first_difference(a: &FinalState, b: &FinalState) -> Option<u64> {
+    let (a, b) = (bits(a), bits(b));
+    if a.len() != b.len() {
+        return Some(u64::MAX);
+    }
+    a.iter().zip(&b).find(|(x, y)| x != y).map(|(x, _)| x.0)
+}
