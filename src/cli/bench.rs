@@ -21,7 +21,7 @@ pub struct BenchArgs {
     /// Steps per measured run.
     #[arg(long, default_value_t = 2000)]
     steps: u64,
-    /// Repetitions of each timing (the best is kept).
+    /// Rounds of timings (each configuration once per round, alternated; the best is kept).
     #[arg(long, default_value_t = 2)]
     repeat: usize,
     /// Skip the 128 000-particle runs.
@@ -36,44 +36,45 @@ pub struct BenchArgs {
     overrides: Vec<String>,
 }
 
-/// One timed configuration: particle-steps per second of wall time.
-struct Timing {
-    rate: f64,
+/// One configuration to time: its label, its scene overrides and its thread count.
+struct Config {
+    label: &'static str,
+    sets: Vec<String>,
+    threads: usize,
 }
 
-fn timed(
-    args: &BenchArgs,
-    label: &str,
-    extra: &[String],
-    threads: usize,
-) -> anyhow::Result<Timing> {
-    let mut sets = args.overrides.clone();
-    sets.push(format!("time.steps={}", args.steps));
-    sets.extend_from_slice(extra);
-    let scene = scene::load(&args.scene, &sets)?;
-    let mut best: Option<Timing> = None;
+/// Times `configs` in alternation, `args.repeat` rounds of one run each, and returns the best
+/// particle-steps/s of each: a ratio of two of them then compares runs taken side by side,
+/// not minutes apart on a machine whose load drifts.
+fn timed(args: &BenchArgs, configs: &[Config]) -> anyhow::Result<Vec<f64>> {
+    let mut scenes = Vec::with_capacity(configs.len());
+    for c in configs {
+        let mut sets = args.overrides.clone();
+        sets.push(format!("time.steps={}", args.steps));
+        sets.extend_from_slice(&c.sets);
+        scenes.push(scene::load(&args.scene, &sets)?);
+    }
+    let mut best = vec![0.0f64; configs.len()];
     for _ in 0..args.repeat.max(1) {
-        let s = sim::run(
-            &scene,
-            &RunOptions {
-                threads: Some(threads),
-                ..RunOptions::default()
-            },
-        )
-        .with_context(|| format!("{label}: {}", args.scene.display()))?;
-        let t = Timing {
-            rate: s.particle_steps_per_second,
-        };
-        eprintln!(
-            "  {label:<44} {:>8.3} s  {:>10.3e} particle-steps/s",
-            s.wall.as_secs_f64(),
-            t.rate
-        );
-        if best.as_ref().is_none_or(|b| t.rate > b.rate) {
-            best = Some(t);
+        for ((c, scene), best) in configs.iter().zip(&scenes).zip(&mut best) {
+            let s = sim::run(
+                scene,
+                &RunOptions {
+                    threads: Some(c.threads),
+                    ..RunOptions::default()
+                },
+            )
+            .with_context(|| format!("{}: {}", c.label, args.scene.display()))?;
+            eprintln!(
+                "  {:<44} {:>8.3} s  {:>10.3e} particle-steps/s",
+                c.label,
+                s.wall.as_secs_f64(),
+                s.particle_steps_per_second
+            );
+            *best = best.max(s.particle_steps_per_second);
         }
     }
-    best.context("no run")
+    Ok(best)
 }
 
 /// Peak RSS (bytes) of a child `grainflow run` with the given overrides.
@@ -233,27 +234,40 @@ pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
     }
     let blocks = |b: [u32; 3]| format!("run.blocks=[{},{},{}]", b[0], b[1], b[2]);
     let mut report = Vec::new();
-    eprintln!("timings ({} steps, best of {}):", args.steps, args.repeat);
+    eprintln!(
+        "timings ({} steps, best of {}, configurations alternated):",
+        args.steps, args.repeat
+    );
 
-    let one = timed(&args, "32k, 1 block, 1 thread", &[blocks([1, 1, 1])], 1)?;
-    let b16 = timed(&args, "32k, 16 blocks, 1 thread", &[blocks([2, 2, 4])], 1)?;
-    let b64 = timed(&args, "32k, 64 blocks, 1 thread", &[blocks([4, 4, 4])], 1)?;
-    let t2 = timed(&args, "32k, 16 blocks, 2 threads", &[blocks([2, 2, 4])], 2)?;
+    let config = |label, sets: Vec<String>, threads| Config {
+        label,
+        sets,
+        threads,
+    };
+    let small = timed(
+        &args,
+        &[
+            config("32k, 1 block, 1 thread", vec![blocks([1, 1, 1])], 1),
+            config("32k, 16 blocks, 1 thread", vec![blocks([2, 2, 4])], 1),
+            config("32k, 64 blocks, 1 thread", vec![blocks([4, 4, 4])], 1),
+            config("32k, 16 blocks, 2 threads", vec![blocks([2, 2, 4])], 2),
+        ],
+    )?;
+    let (one, b16, b64, t2) = (small[0], small[1], small[2], small[3]);
     report.push(format!(
-        "single thread, 1 block:            {:.3e} particle-steps/s",
-        one.rate
+        "single thread, 1 block:            {one:.3e} particle-steps/s"
     ));
     report.push(format!(
         "32k: 16 blocks / 1 block cost:     {:.3} (time ratio)",
-        one.rate / b16.rate
+        one / b16
     ));
     report.push(format!(
         "32k: 64 blocks / 1 block cost:     {:.3} (time ratio)",
-        one.rate / b64.rate
+        one / b64
     ));
     report.push(format!(
         "32k: 2 threads / 1 thread speed-up: {:.3} (16 blocks)",
-        t2.rate / b16.rate
+        t2 / b16
     ));
     if !args.small {
         let big = lattice(40, 40, 80);
@@ -262,16 +276,22 @@ pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
             v.push(blocks(b));
             v
         };
-        let big1 = timed(&args, "128k, 1 block, 1 thread", &with([1, 1, 1]), 1)?;
-        let big16 = timed(&args, "128k, 16 blocks, 1 thread", &with([2, 2, 4]), 1)?;
-        let big16t2 = timed(&args, "128k, 16 blocks, 2 threads", &with([2, 2, 4]), 2)?;
+        let rates = timed(
+            &args,
+            &[
+                config("128k, 1 block, 1 thread", with([1, 1, 1]), 1),
+                config("128k, 16 blocks, 1 thread", with([2, 2, 4]), 1),
+                config("128k, 16 blocks, 2 threads", with([2, 2, 4]), 2),
+            ],
+        )?;
+        let (big1, big16, big16t2) = (rates[0], rates[1], rates[2]);
         report.push(format!(
             "128k: 16 blocks / 1 block cost:    {:.3} (time ratio; target <= 1.10)",
-            big1.rate / big16.rate
+            big1 / big16
         ));
         report.push(format!(
             "128k: 2 threads / 1 thread:        {:.3} (target >= 1.8)",
-            big16t2.rate / big16.rate
+            big16t2 / big16
         ));
         let small = lattice(20, 20, 20);
         let mut small_sets = small.clone();

@@ -3,10 +3,11 @@
 //! scheduler ([`Inbound`]).
 //!
 //! Outgoing: a compute thread that finishes a step encodes its messages for remote
-//! neighbours ([`WireMessage::encode`]) and adds them to the open batch of each destination
-//! worker for that step. A batch is complete when every local actor with a neighbour on that
-//! worker has contributed; it is then laid out ([`HaloWriter`], entries by `(from, to)`) and
-//! queued for the network thread. The queue per peer is bounded ([`HALO_QUEUE`] frames): by
+//! neighbours, each into its own entry buffer ([`encode_entry`]), and adds them to the open
+//! batch of each destination worker for that step. A batch is complete when every local
+//! actor with a neighbour on that worker has contributed; its entries are then ordered by
+//! `(from, to)` and queued for the network thread as the pieces of one frame (the step, then
+//! the entries), which quinn takes without the payload being copied into one buffer. The queue per peer is bounded ([`HALO_QUEUE`] frames): by
 //! the dataflow rule a worker cannot produce frames for a peer more than about two steps
 //! ahead of it, so the bound is never the limit in practice, and the network thread awaits
 //! QUIC's flow control before taking the next frame, so send buffers stay bounded.
@@ -27,7 +28,11 @@ use tokio::sync::mpsc::Sender;
 use crate::actor::{Actor, ActorId};
 use crate::exec::{Outlet, Shared};
 
-use super::wire::{HaloEntry, HaloWriter, WireMessage, ENTRY_HEADER_BYTES, HALO_HEADER_BYTES};
+use super::wire::{encode_entry, HaloEntry, WireMessage, HALO_HEADER_BYTES};
+
+/// A halo frame's payload as its pieces (the step, then the entries), laid end to end on
+/// the wire.
+pub(crate) type FramePieces = Vec<Vec<u8>>;
 
 /// Frames queued per peer before a compute thread waits for the network thread.
 pub(crate) const HALO_QUEUE: usize = 4;
@@ -38,8 +43,8 @@ pub(crate) struct PeerOut {
     pub(crate) node: u32,
     /// Local actors with at least one neighbour on that peer.
     pub(crate) contributors: usize,
-    /// Where complete frames go (to the peer's writer task).
-    pub(crate) frames: Sender<Vec<u8>>,
+    /// Where complete frames go (to the peer's writer task), as the pieces of their payload.
+    pub(crate) frames: Sender<FramePieces>,
 }
 
 /// An open batch: contributions still missing and the encoded messages so far.
@@ -97,7 +102,7 @@ impl<M> Batcher<M> {
     }
 
     /// A sender to the first peer's queue (fault injection).
-    pub(crate) fn first_peer(&self) -> Option<(u32, Sender<Vec<u8>>)> {
+    pub(crate) fn first_peer(&self) -> Option<(u32, Sender<FramePieces>)> {
         self.peers.first().map(|p| (p.node, p.frames.clone()))
     }
 }
@@ -110,9 +115,13 @@ impl<M: WireMessage> Outlet<M> for Batcher<M> {
             let Some(&k) = self.index.get(&node) else {
                 unreachable!("grainflow-runtime bug: message for worker {node}, not a peer")
             };
-            let mut bytes = Vec::new();
-            message.encode(&mut bytes);
-            encoded.push((k, to, bytes));
+            match encode_entry(from, to, &message) {
+                Ok(bytes) => encoded.push((k, to, bytes)),
+                Err(err) => {
+                    // The receiver will see the frame short of this message and fail the run.
+                    tracing::error!(from, to, "halo message dropped: {err}");
+                }
+            }
         }
         encoded.sort_by_key(|(k, to, _)| (*k, *to));
         let mut complete = Vec::new();
@@ -135,11 +144,7 @@ impl<M: WireMessage> Outlet<M> for Batcher<M> {
             for k in 0..self.peers.len() {
                 if open.batches[k].get(&step).is_some_and(|b| b.left == 0) {
                     if let Some(batch) = open.batches[k].remove(&step) {
-                        let size: usize = batch
-                            .entries
-                            .iter()
-                            .map(|(_, _, b)| ENTRY_HEADER_BYTES + b.len())
-                            .sum();
+                        let size: usize = batch.entries.iter().map(|(_, _, b)| b.len()).sum();
                         let offset = step - self.first;
                         if let Some(s) =
                             usize::try_from(offset).ok().filter(|_| offset < self.steps)
@@ -156,14 +161,11 @@ impl<M: WireMessage> Outlet<M> for Batcher<M> {
         }
         for (k, mut batch) in complete {
             batch.entries.sort_by_key(|(from, to, _)| (*from, *to));
-            let mut frame = HaloWriter::new(step);
-            for (from, to, bytes) in &batch.entries {
-                if frame.push(*from, *to, bytes).is_err() {
-                    tracing::error!(from, to, "halo message over 4 GiB dropped");
-                }
-            }
+            let mut pieces = Vec::with_capacity(batch.entries.len() + 1);
+            pieces.push(step.to_le_bytes().to_vec());
+            pieces.extend(batch.entries.into_iter().map(|(_, _, bytes)| bytes));
             // An error means the network thread is gone: the run is stopping anyway.
-            let _ = self.peers[k].frames.blocking_send(frame.finish());
+            let _ = self.peers[k].frames.blocking_send(pieces);
         }
         let spent = u64::try_from(began.elapsed().as_nanos()).unwrap_or(u64::MAX);
         self.nanos.fetch_add(spent, Ordering::Relaxed);

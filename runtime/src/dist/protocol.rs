@@ -356,7 +356,10 @@ mod tests {
     use proptest::prelude::*;
 
     fn frame((kind, payload): (FrameKind, Vec<u8>)) -> Frame {
-        Frame { kind, payload }
+        Frame {
+            kind,
+            payload: payload.into(),
+        }
     }
 
     #[test]
@@ -406,12 +409,12 @@ mod tests {
         let (_, bytes) = encode_to_worker(&ToWorker::Job(vec![1, 2, 3])).unwrap();
         let wrong = Frame {
             kind: FrameKind::Control,
-            payload: bytes,
+            payload: bytes.into(),
         };
         assert!(decode_to_worker(&wrong).is_err());
         let halo = Frame {
             kind: FrameKind::Halo,
-            payload: Vec::new(),
+            payload: Default::default(),
         };
         assert!(matches!(
             decode_to_coordinator(&halo),
@@ -426,7 +429,7 @@ mod tests {
             payload in proptest::collection::vec(any::<u8>(), 0..200),
         ) {
             let kind = if bulk { FrameKind::Snapshot } else { FrameKind::Control };
-            let f = Frame { kind, payload };
+            let f = Frame { kind, payload: payload.into() };
             let _ = decode_to_worker(&f);
             let _ = decode_to_coordinator(&f);
         }

@@ -24,7 +24,7 @@ use crate::actor::{Actor, ActorId, Inbox};
 use crate::exec::{Link, Shared, Topology};
 
 use super::error::DistError;
-use super::halo::{Batcher, Inbound, PeerOut, HALO_QUEUE};
+use super::halo::{Batcher, FramePieces, Inbound, PeerOut, HALO_QUEUE};
 use super::protocol::{
     Assignment, EpochTable, Failure, Migrant, SegmentDone, ToCoordinator, UNASSIGNED_NODE,
 };
@@ -59,7 +59,7 @@ pub(crate) struct RunState {
     /// The current location table, by ascending actor id.
     pub(crate) table: Vec<(ActorId, u32)>,
     /// Frame queues of the peers linked so far (kept until the run ends).
-    pub(crate) links: BTreeMap<u32, Sender<Vec<u8>>>,
+    pub(crate) links: BTreeMap<u32, Sender<FramePieces>>,
     /// The worker's emulated slowdown factor (see `WorkerConfig::slowdown`).
     pub(crate) slowdown: f64,
 }
@@ -96,7 +96,7 @@ pub(crate) struct SegmentRun<A: Actor> {
     /// Where the network thread delivers halo frames.
     pub(crate) sink: Arc<Inbound<A>>,
     /// Queues of peers linked for the first time (to hand to the network thread).
-    pub(crate) new_peers: Vec<(u32, Receiver<Vec<u8>>)>,
+    pub(crate) new_peers: Vec<(u32, Receiver<FramePieces>)>,
     /// Number of local actors.
     pub(crate) count: usize,
 }

@@ -95,6 +95,23 @@ impl HaloWriter {
     }
 }
 
+/// One halo entry, header and message, in its own buffer: the piece of a halo payload that
+/// [`HaloWriter::push`] would append, for payloads sent as pieces without being laid out in
+/// one buffer (see `FrameWriter::send_pieces`). Fails if the message exceeds `u32::MAX`
+/// bytes.
+pub fn encode_entry<M: WireMessage>(from: u32, to: u32, message: &M) -> Result<Vec<u8>, WireError> {
+    let mut out = Vec::new();
+    out.extend_from_slice(&from.to_le_bytes());
+    out.extend_from_slice(&to.to_le_bytes());
+    out.extend_from_slice(&[0; 4]);
+    message.encode(&mut out);
+    let len = out.len() - ENTRY_HEADER_BYTES;
+    let len = u32::try_from(len)
+        .map_err(|_| WireError::Invalid(format!("message of {len} bytes is too long")))?;
+    out[8..ENTRY_HEADER_BYTES].copy_from_slice(&len.to_le_bytes());
+    Ok(out)
+}
+
 /// Reads `N` bytes at `*at`, advancing it.
 fn take<'a, const N: usize>(bytes: &'a [u8], at: &mut usize) -> Result<[u8; N], WireError> {
     let truncated = WireError::Truncated {
@@ -137,6 +154,18 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// A message that is its bytes.
+    struct Raw(Vec<u8>);
+
+    impl WireMessage for Raw {
+        fn encode(&self, out: &mut Vec<u8>) {
+            out.extend_from_slice(&self.0);
+        }
+        fn decode(bytes: &[u8]) -> Result<Self, WireError> {
+            Ok(Raw(bytes.to_vec()))
+        }
+    }
+
     proptest! {
         #[test]
         fn round_trip(
@@ -156,6 +185,23 @@ mod tests {
             let got: Vec<(u32, u32, Vec<u8>)> =
                 got.iter().map(|e| (e.from, e.to, e.bytes.to_vec())).collect();
             prop_assert_eq!(got, entries);
+        }
+
+        #[test]
+        fn entries_encoded_apart_lay_out_as_the_writer_does(
+            step in any::<u64>(),
+            entries in proptest::collection::vec(
+                (any::<u32>(), any::<u32>(), proptest::collection::vec(any::<u8>(), 0..64)),
+                0..20,
+            ),
+        ) {
+            let mut w = HaloWriter::new(step);
+            let mut pieces = step.to_le_bytes().to_vec();
+            for (from, to, bytes) in &entries {
+                w.push(*from, *to, bytes).unwrap();
+                pieces.extend(encode_entry(*from, *to, &Raw(bytes.clone())).unwrap());
+            }
+            prop_assert_eq!(pieces, w.finish());
         }
 
         #[test]

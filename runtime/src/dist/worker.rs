@@ -539,7 +539,7 @@ impl Worker {
             Fault::Freeze { .. } => drop(self.cmds.send(ShellCmd::Freeze)),
             Fault::Halo { payload, .. } => {
                 if let Some((_, frames)) = batcher.first_peer() {
-                    let _ = frames.blocking_send(payload.clone());
+                    let _ = frames.blocking_send(vec![payload.clone()]);
                 }
             }
             Fault::CrashInMigration { .. } => {}

@@ -12,6 +12,7 @@ use tokio::sync::mpsc::Receiver;
 use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream};
 
 use super::error::DistError;
+use super::halo::FramePieces;
 use super::protocol::Failure;
 use super::shell::{closed_orderly, describe, Closer};
 use super::wire::parse_halo;
@@ -21,7 +22,7 @@ use super::worker_shell::WorkerNet;
 pub(crate) fn link_peer(
     net: &Arc<WorkerNet>,
     peer: u32,
-    frames: Receiver<Vec<u8>>,
+    frames: Receiver<FramePieces>,
     stream: FramedStream,
     close: Closer,
 ) {
@@ -37,16 +38,16 @@ pub(crate) fn link_peer(
 /// Sends the frames of `frames` to `peer` until the queue closes (the run is over).
 async fn peer_writer(
     mut writer: FrameWriter,
-    mut frames: Receiver<Vec<u8>>,
+    mut frames: Receiver<FramePieces>,
     net: Arc<WorkerNet>,
     peer: u32,
 ) {
-    while let Some(payload) = frames.recv().await {
+    while let Some(pieces) = frames.recv().await {
         if net.is_frozen() {
             std::future::pending::<()>().await;
         }
         let began = Instant::now();
-        if let Err(err) = writer.send(FrameKind::Halo, &payload).await {
+        if let Err(err) = writer.send_pieces(FrameKind::Halo, pieces).await {
             if !closed_orderly(&err) {
                 net.fail_peer(peer, describe(&err));
             }

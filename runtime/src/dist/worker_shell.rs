@@ -29,7 +29,7 @@ use crate::net::handshake::HANDSHAKE_TIMEOUT;
 use crate::net::{CloseCode, FrameReader};
 
 use super::error::DistError;
-use super::halo::HaloSink;
+use super::halo::{FramePieces, HaloSink};
 use super::protocol::{
     decode_to_worker, Assignment, EpochTable, Failure, Migrant, ToCoordinator, ToWorker,
 };
@@ -59,7 +59,7 @@ pub(crate) enum NetEvent {
 
 /// Opens the connection to a peer (id, address) and links it, from the accept side's
 /// point of view the one with the lower id.
-pub(crate) type Dialer = Arc<dyn Fn(u32, SocketAddr, Receiver<Vec<u8>>) + Send + Sync>;
+pub(crate) type Dialer = Arc<dyn Fn(u32, SocketAddr, Receiver<FramePieces>) + Send + Sync>;
 
 /// The state the shell's tasks share.
 pub(crate) struct WorkerNet {
@@ -77,7 +77,7 @@ pub(crate) struct WorkerNet {
     /// The latest horizon from the coordinator (applied to each new sink).
     horizon: AtomicU64,
     /// Frame queues of peers not yet linked.
-    peers: Mutex<HashMap<u32, Receiver<Vec<u8>>>>,
+    peers: Mutex<HashMap<u32, Receiver<FramePieces>>>,
     listen: Mutex<Vec<SocketAddr>>,
     failed: AtomicBool,
     /// Set once `Finish` arrived: connections ending from now on are expected.
@@ -179,13 +179,13 @@ impl WorkerNet {
     }
 
     /// Registers the frame queues of the peers, before any of them may connect.
-    pub(crate) fn set_peers(&self, peers: Vec<(u32, Receiver<Vec<u8>>)>) {
+    pub(crate) fn set_peers(&self, peers: Vec<(u32, Receiver<FramePieces>)>) {
         let mut map = self.peers.lock().unwrap_or_else(PoisonError::into_inner);
         map.extend(peers);
     }
 
     /// Takes the frame queue of `peer` (once: a second connection is refused).
-    pub(crate) fn take_peer(&self, peer: u32) -> Option<Receiver<Vec<u8>>> {
+    pub(crate) fn take_peer(&self, peer: u32) -> Option<Receiver<FramePieces>> {
         let mut map = self.peers.lock().unwrap_or_else(PoisonError::into_inner);
         map.remove(&peer)
     }
@@ -339,7 +339,7 @@ pub(crate) enum ShellCmd {
         /// Where halo frames go.
         sink: Arc<dyn HaloSink>,
         /// The frame queue of every peer worker this worker was not linked to yet.
-        peers: Vec<(u32, Receiver<Vec<u8>>)>,
+        peers: Vec<(u32, Receiver<FramePieces>)>,
         /// What to tell the coordinator once installed.
         report: ToCoordinator,
     },

@@ -12,14 +12,12 @@
 //! the stream is then unusable and the caller ends the connection with [`close_with`] and
 //! the error's [`NetError::close_code`]. Nothing here panics on peer input.
 
+use bytes::Bytes;
 use quinn::{Connection, RecvStream, SendStream};
 use tracing::{error, info};
 
 use super::error::{CloseCode, NetError};
 use super::frame::{frame_header, Frame, FrameDecoder, FrameKind, DEFAULT_MAX_FRAME_BYTES};
-
-/// Bytes read from the stream per read call.
-const READ_CHUNK: usize = 64 << 10;
 
 /// Closes `conn` with an application `code` and a `reason` the peer receives, logging it
 /// (as an error unless the code is [`CloseCode::Done`]).
@@ -65,6 +63,24 @@ impl FrameWriter {
         Ok(())
     }
 
+    /// Sends one frame whose payload is `pieces` laid end to end, handing the pieces to
+    /// quinn without copying them (the hot path: a step's halo frame is hundreds of kB).
+    ///
+    /// Not cancel-safe, like [`FrameWriter::send`].
+    pub async fn send_pieces(
+        &mut self,
+        kind: FrameKind,
+        pieces: Vec<Vec<u8>>,
+    ) -> Result<(), NetError> {
+        let len = pieces.iter().map(Vec::len).sum();
+        let header = frame_header(kind, len, self.max).map_err(NetError::TooLarge)?;
+        let mut chunks: Vec<Bytes> = std::iter::once(Bytes::copy_from_slice(&header))
+            .chain(pieces.into_iter().map(Bytes::from))
+            .collect();
+        self.send.write_all_chunks(&mut chunks).await?;
+        Ok(())
+    }
+
     /// Ends the stream in this direction: the peer's reader sees a clean end after the last
     /// frame.
     pub fn finish(&mut self) -> Result<(), NetError> {
@@ -82,7 +98,6 @@ impl FrameWriter {
 pub struct FrameReader {
     recv: RecvStream,
     decoder: FrameDecoder,
-    chunk: Vec<u8>,
     ended: bool,
 }
 
@@ -92,7 +107,6 @@ impl FrameReader {
         Self {
             recv,
             decoder: FrameDecoder::new(),
-            chunk: vec![0; READ_CHUNK],
             ended: false,
         }
     }
@@ -116,8 +130,9 @@ impl FrameReader {
                 self.decoder.finish()?;
                 return Ok(None);
             }
-            match self.recv.read(&mut self.chunk).await? {
-                Some(n) => self.decoder.push(&self.chunk[..n]),
+            // quinn's own buffers, without a copy into ours first.
+            match self.recv.read_chunk(usize::MAX, true).await? {
+                Some(chunk) => self.decoder.push(&chunk.bytes),
                 None => self.ended = true,
             }
         }

@@ -10,15 +10,19 @@
 //!   detected (the connection fails with a timeout) within seconds, not minutes;
 //! - bounded stream and connection receive windows, so a slow reader exerts backpressure
 //!   (the writer's `send` waits for credit) instead of making the receiver buffer without
-//!   limit, and a bounded send window, so a writer's unacknowledged data stays bounded too.
+//!   limit, and a bounded send window, so a writer's unacknowledged data stays bounded too;
+//! - UDP socket buffers of [`SOCKET_BUFFER_BYTES`] ([`bind_udp`]): a step's halo frame leaves
+//!   as a burst of 64 kB datagrams, more than the kernel's default buffer holds, and every
+//!   datagram the kernel drops costs a retransmission a round trip later and a congestion
+//!   window cut, which a compute thread waiting for that halo feels directly.
 
-use std::net::{Ipv4Addr, SocketAddr};
+use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::time::Duration;
 
 use quinn::crypto::rustls::{QuicClientConfig, QuicServerConfig};
 use quinn::{Connection, Endpoint, IdleTimeout, TransportConfig, VarInt};
-use tracing::{error, info};
+use tracing::{debug, error, info, warn};
 
 use super::error::NetError;
 use super::tls::{client_config, server_config, CaCertificate, NodeCredential, TlsError};
@@ -48,6 +52,35 @@ pub struct TransportLimits {
 /// Default per-stream receive window: 8 MiB, several steps of halo traffic between two
 /// workers at LAN round-trip times.
 pub const DEFAULT_STREAM_RECEIVE_WINDOW: u32 = 8 << 20;
+
+/// Requested size of each endpoint socket's send and receive buffers: room for several
+/// steps' halo bursts. The kernel caps it (`net.core.rmem_max` / `wmem_max` on Linux).
+pub const SOCKET_BUFFER_BYTES: usize = 8 << 20;
+
+/// Below this receive buffer, [`bind_udp`] warns: a halo burst may overflow it.
+const SMALL_RECEIVE_BUFFER: usize = 1 << 20;
+
+/// Binds the UDP socket of an endpoint on `addr`, asking for [`SOCKET_BUFFER_BYTES`] of
+/// send and receive buffer. A smaller buffer granted by the system is not an error (the run
+/// still works, with more retransmissions); it is logged, with the setting to raise.
+pub fn bind_udp(addr: SocketAddr) -> std::io::Result<UdpSocket> {
+    let socket = UdpSocket::bind(addr)?;
+    let sock = socket2::SockRef::from(&socket);
+    // Best effort: a refusal leaves the system default, reported below.
+    let _ = sock.set_recv_buffer_size(SOCKET_BUFFER_BYTES);
+    let _ = sock.set_send_buffer_size(SOCKET_BUFFER_BYTES);
+    let recv = sock.recv_buffer_size().unwrap_or(0);
+    let send = sock.send_buffer_size().unwrap_or(0);
+    debug!(%addr, recv, send, "UDP socket buffers");
+    if recv < SMALL_RECEIVE_BUFFER {
+        warn!(
+            %addr,
+            "UDP receive buffer is {recv} bytes: halo bursts may be dropped and resent; \
+             raise net.core.rmem_max to at least {SOCKET_BUFFER_BYTES}"
+        );
+    }
+    Ok(socket)
+}
 
 /// Default bound of path-MTU discovery: the largest UDP payload over IPv4 loopback.
 pub const MAX_UDP_PAYLOAD: u16 = 65_507;
@@ -125,8 +158,16 @@ pub fn bind_server_with(
     let crypto = QuicServerConfig::try_from(server_config(cred, ca)?).map_err(TlsError::from)?;
     let mut server = quinn::ServerConfig::with_crypto(Arc::new(crypto));
     server.transport_config(transport.clone());
-    let mut endpoint =
-        Endpoint::server(server, addr).map_err(|source| NetError::Bind { addr, source })?;
+    let bind = |addr| {
+        let socket = bind_udp(addr)?;
+        Endpoint::new(
+            quinn::EndpointConfig::default(),
+            Some(server),
+            socket,
+            Arc::new(quinn::TokioRuntime),
+        )
+    };
+    let mut endpoint = bind(addr).map_err(|source| NetError::Bind { addr, source })?;
     endpoint.set_default_client_config(quic_client_config(cred, ca, &transport)?);
     Ok(endpoint)
 }
@@ -145,7 +186,16 @@ pub fn client_with(
     limits: &TransportLimits,
 ) -> Result<Endpoint, NetError> {
     let transport = Arc::new(limits.transport_config());
-    let mut endpoint = Endpoint::client(addr).map_err(|source| NetError::Bind { addr, source })?;
+    let bind = |addr| {
+        let socket = bind_udp(addr)?;
+        Endpoint::new(
+            quinn::EndpointConfig::default(),
+            None,
+            socket,
+            Arc::new(quinn::TokioRuntime),
+        )
+    };
+    let mut endpoint = bind(addr).map_err(|source| NetError::Bind { addr, source })?;
     endpoint.set_default_client_config(quic_client_config(cred, ca, &transport)?);
     Ok(endpoint)
 }
@@ -195,5 +245,27 @@ pub async fn accept(incoming: quinn::Incoming) -> Result<Connection, NetError> {
             error!(peer = %addr, "refused a connection: {source}");
             Err(NetError::Connection { addr, source })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sockets_get_the_largest_buffers_the_system_allows() {
+        let socket = bind_udp(SocketAddr::from((Ipv4Addr::LOCALHOST, 0))).unwrap();
+        let sock = socket2::SockRef::from(&socket);
+        let recv = sock.recv_buffer_size().unwrap();
+        // Linux grants min(request, rmem_max) (and reports twice that, for its bookkeeping);
+        // without the request the buffer would stay at rmem_default.
+        let Ok(max) = std::fs::read_to_string("/proc/sys/net/core/rmem_max") else {
+            return;
+        };
+        let max: usize = max.trim().parse().unwrap();
+        assert!(
+            recv >= SOCKET_BUFFER_BYTES.min(max),
+            "receive buffer {recv} bytes, rmem_max {max}"
+        );
     }
 }

@@ -11,6 +11,8 @@
 //! ever holds bytes that were actually received. After an error the decoder stays failed and
 //! keeps returning that error: the stream can no longer be trusted and should be closed.
 
+use bytes::{Bytes, BytesMut};
+
 /// Default largest body (kind byte + payload) accepted by a [`FrameDecoder`]: 256 MiB.
 ///
 /// Large enough for an actor snapshot of a big block, small enough that one frame cannot
@@ -63,8 +65,8 @@ impl FrameKind {
 pub struct Frame {
     /// What the payload is.
     pub kind: FrameKind,
-    /// The body after the kind byte.
-    pub payload: Vec<u8>,
+    /// The body after the kind byte (a view into the decoder's buffer: no copy).
+    pub payload: Bytes,
 }
 
 /// Why bytes could not be framed; every variant means the stream is unusable.
@@ -128,10 +130,13 @@ pub fn frame_header(
 /// Cuts frames out of a byte stream fed in arbitrary chunks.
 #[derive(Debug)]
 pub struct FrameDecoder {
-    /// Received bytes; those before `start` are already consumed.
-    buf: Vec<u8>,
-    /// Offset of the first unconsumed byte of `buf`.
-    start: usize,
+    /// Received bytes not yet returned as frames. A decoded frame is split off the front
+    /// without copying; what follows it stays.
+    buf: BytesMut,
+    /// Size of the last frame decoded: room reserved for the next one, so that a stream of
+    /// similar frames does not regrow the buffer (by doubling, with copies) for each.
+    /// Learnt from received bytes only, never from a length prefix.
+    hint: usize,
     /// Largest accepted body, in bytes.
     max: usize,
     /// The error this decoder failed with, returned again on every later call.
@@ -153,8 +158,8 @@ impl FrameDecoder {
     /// A decoder accepting bodies (kind byte + payload) up to `max` bytes.
     pub fn with_max_frame_bytes(max: usize) -> Self {
         Self {
-            buf: Vec::new(),
-            start: 0,
+            buf: BytesMut::new(),
+            hint: 0,
             max,
             failed: None,
         }
@@ -173,7 +178,7 @@ impl FrameDecoder {
 
     /// Bytes received but not yet returned as frames.
     pub fn buffered(&self) -> usize {
-        self.buf.len() - self.start
+        self.buf.len()
     }
 
     /// Bytes of memory currently reserved for buffering (to check that nothing is allocated
@@ -187,9 +192,10 @@ impl FrameDecoder {
         if self.failed.is_some() {
             return;
         }
-        if self.start > 0 && self.start >= self.buf.len() / 2 {
-            self.buf.drain(..self.start);
-            self.start = 0;
+        if self.buf.capacity() - self.buf.len() < bytes.len() {
+            // Reclaims the old allocation once the frames cut from it are dropped.
+            self.buf
+                .reserve(bytes.len().max(self.hint.saturating_sub(self.buf.len())));
         }
         self.buf.extend_from_slice(bytes);
     }
@@ -230,13 +236,12 @@ impl FrameDecoder {
 
     fn fail(&mut self, err: FrameError) {
         self.failed = Some(err);
-        self.buf = Vec::new();
-        self.start = 0;
+        self.buf = BytesMut::new();
     }
 
     /// The announced body length, if the prefix is complete.
     fn peek_len(&self) -> Option<u32> {
-        let rest = &self.buf[self.start..];
+        let rest = &self.buf[..];
         let prefix: [u8; LENGTH_BYTES] = rest.get(..LENGTH_BYTES)?.try_into().ok()?;
         Some(u32::from_le_bytes(prefix))
     }
@@ -254,25 +259,19 @@ impl FrameDecoder {
         if len == 0 {
             return Err(FrameError::Empty);
         }
-        let rest = &self.buf[self.start + LENGTH_BYTES..];
+        let rest = &self.buf[LENGTH_BYTES..];
         let Some(&kind_byte) = rest.first() else {
             return Ok(None);
         };
         let kind = FrameKind::from_byte(kind_byte).ok_or(FrameError::UnknownKind(kind_byte))?;
         let body = len as usize;
-        let Some(payload) = rest.get(1..body) else {
+        if rest.len() < body {
             return Ok(None);
-        };
-        let frame = Frame {
-            kind,
-            payload: payload.to_vec(),
-        };
-        self.start += LENGTH_BYTES + body;
-        if self.start == self.buf.len() {
-            self.buf.clear();
-            self.start = 0;
         }
-        Ok(Some(frame))
+        self.hint = LENGTH_BYTES + body;
+        let mut whole = self.buf.split_to(LENGTH_BYTES + body).freeze();
+        let payload = whole.split_off(LENGTH_BYTES + 1);
+        Ok(Some(Frame { kind, payload }))
     }
 }
 
@@ -327,7 +326,7 @@ mod tests {
             let decoded = decode_chunked(&mut decoder, &bytes, &cuts).unwrap();
             let expected: Vec<Frame> = input
                 .into_iter()
-                .map(|(kind, payload)| Frame { kind, payload })
+                .map(|(kind, payload)| Frame { kind, payload: payload.into() })
                 .collect();
             prop_assert_eq!(decoded, expected);
             prop_assert_eq!(decoder.buffered(), 0);

@@ -150,7 +150,7 @@ pub async fn assert_still_serving(
         .await
         .expect("send");
     let frame = stream.recv().await.expect("recv").expect("a frame");
-    assert_eq!(frame.payload, b"still there?");
+    assert_eq!(&frame.payload[..], b"still there?");
     stream.finish().expect("finish");
     assert_eq!(stream.recv().await.expect("clean end"), None);
     assert_eq!(server.next_event().await, Event::Ended(Ok(1)));
