@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use tokio::sync::mpsc::Receiver;
 
-use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream};
+use crate::net::{CloseCode, FrameKind, FrameReader, FrameWriter, FramedStream, LinkStats};
 
 use super::error::DistError;
 use super::halo::FramePieces;
@@ -18,6 +18,9 @@ use super::shell::{closed_orderly, describe, Closer};
 use super::wire::parse_halo;
 use super::worker_shell::WorkerNet;
 
+/// Reads a link's path figures (see [`crate::net::link_stats`]).
+pub(crate) type LinkProbe = Arc<dyn Fn() -> LinkStats + Send + Sync>;
+
 /// Starts the writer and reader of an established link with `peer`.
 pub(crate) fn link_peer(
     net: &Arc<WorkerNet>,
@@ -25,13 +28,14 @@ pub(crate) fn link_peer(
     frames: Receiver<FramePieces>,
     stream: FramedStream,
     close: Closer,
+    probe: LinkProbe,
 ) {
     net.closers
         .lock()
         .unwrap_or_else(PoisonError::into_inner)
         .push(close.clone());
     let (writer, reader) = stream.into_split();
-    tokio::spawn(peer_writer(writer, frames, net.clone(), peer));
+    tokio::spawn(peer_writer(writer, frames, net.clone(), peer, probe));
     tokio::spawn(peer_reader(reader, net.clone(), peer, close));
 }
 
@@ -41,6 +45,7 @@ async fn peer_writer(
     mut frames: Receiver<FramePieces>,
     net: Arc<WorkerNet>,
     peer: u32,
+    probe: LinkProbe,
 ) {
     while let Some(pieces) = frames.recv().await {
         if net.is_frozen() {
@@ -57,6 +62,36 @@ async fn peer_writer(
     }
     // The batcher is gone: this worker's run is over, nothing more goes to this peer.
     let _ = writer.finish();
+    log_link(net.node(), peer, &probe());
+}
+
+/// Logs the figures of the link from `node` to `peer` at the end of a run, with a warning
+/// when more than 1 % of its datagrams were lost: each loss stalls the halo it carried for a
+/// round trip or more, and on a LAN the usual cause is a UDP receive buffer too small for
+/// a step's burst.
+fn log_link(node: u32, peer: u32, s: &LinkStats) {
+    let rtt_us = s.rtt.as_micros() as u64;
+    tracing::info!(
+        worker = node,
+        peer,
+        rtt_us,
+        sent = s.sent_packets,
+        lost = s.lost_packets,
+        congestion_events = s.congestion_events,
+        cwnd = s.cwnd,
+        mtu = s.mtu,
+        "halo link"
+    );
+    if s.lost_packets * 100 > s.sent_packets {
+        tracing::warn!(
+            worker = node,
+            peer,
+            "{} of {} datagrams to worker {peer} were lost; if the network is not \
+             congested, raise the UDP receive buffers (net.core.rmem_max)",
+            s.lost_packets,
+            s.sent_packets
+        );
+    }
 }
 
 /// Delivers the halo frames of `peer` to the current sink until the link ends.

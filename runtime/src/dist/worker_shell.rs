@@ -34,7 +34,7 @@ use super::protocol::{
     decode_to_worker, Assignment, EpochTable, Failure, Migrant, ToCoordinator, ToWorker,
 };
 use super::shell::{describe, Closer};
-use super::worker_peers::link_peer;
+use super::worker_peers::{link_peer, LinkProbe};
 
 /// What the network thread tells the worker's driver.
 #[derive(Debug)]
@@ -455,7 +455,8 @@ pub(crate) fn spawn_shell(
                         let (stream, hello) = transport::client_handshake(&conn, &local)
                             .await
                             .map_err(|e| e.to_string())?;
-                        let close = closer!(conn);
+                        let close = closer!(conn.clone());
+                        let probe: LinkProbe = Arc::new(move || transport::link_stats(&conn));
                         if hello.node_id != peer || hello.role != Role::Worker {
                             let why = format!(
                                 "node {} ({:?}) answered at {addr}",
@@ -464,10 +465,12 @@ pub(crate) fn spawn_shell(
                             close(CloseCode::Protocol, &why);
                             return Err(why);
                         }
-                        Ok((stream, close))
+                        Ok((stream, close, probe))
                     };
                     match linked.await {
-                        Ok((stream, close)) => link_peer(&net, peer, frames, stream, close),
+                        Ok((stream, close, probe)) => {
+                            link_peer(&net, peer, frames, stream, close, probe)
+                        }
                         Err(reason) => net.fail_peer(peer, reason),
                     }
                 });
@@ -491,13 +494,14 @@ pub(crate) fn spawn_shell(
                         else {
                             return;
                         };
-                        let close = closer!(conn);
+                        let close = closer!(conn.clone());
+                        let probe: LinkProbe = Arc::new(move || transport::link_stats(&conn));
                         let peer = hello.node_id;
                         let frames = (hello.role == Role::Worker && peer < me)
                             .then(|| net.take_peer(peer))
                             .flatten();
                         match frames {
-                            Some(frames) => link_peer(&net, peer, frames, stream, close),
+                            Some(frames) => link_peer(&net, peer, frames, stream, close, probe),
                             None => close(
                                 CloseCode::Protocol,
                                 &format!("worker {me} expects no connection from node {peer}"),

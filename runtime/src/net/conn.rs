@@ -31,6 +31,36 @@ pub fn close_with(conn: &Connection, code: CloseCode, reason: &str) {
     conn.close(code.to_varint(), reason.as_bytes());
 }
 
+/// Path figures of a connection, for the logs: what a slow or lossy link looks like.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LinkStats {
+    /// Smoothed round-trip time.
+    pub rtt: std::time::Duration,
+    /// UDP datagrams sent.
+    pub sent_packets: u64,
+    /// Packets declared lost (each resent a round trip or more later).
+    pub lost_packets: u64,
+    /// Congestion-window cuts.
+    pub congestion_events: u64,
+    /// The congestion window, in bytes.
+    pub cwnd: u64,
+    /// The largest UDP payload path-MTU discovery settled on.
+    pub mtu: u16,
+}
+
+/// The path figures of `conn` so far.
+pub fn link_stats(conn: &Connection) -> LinkStats {
+    let path = conn.stats().path;
+    LinkStats {
+        rtt: path.rtt,
+        sent_packets: path.sent_packets,
+        lost_packets: path.lost_packets,
+        congestion_events: path.congestion_events,
+        cwnd: path.cwnd,
+        mtu: path.current_mtu,
+    }
+}
+
 /// The sending half of a framed stream.
 #[derive(Debug)]
 pub struct FrameWriter {

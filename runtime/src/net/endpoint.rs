@@ -45,8 +45,6 @@ pub struct TransportLimits {
     pub max_bidi_streams: u32,
     /// Unidirectional streams a peer may have open at once.
     pub max_uni_streams: u32,
-    /// Largest UDP payload path-MTU discovery may try (`None`: quinn's default bound).
-    pub max_udp_payload: Option<u16>,
 }
 
 /// Default per-stream receive window: 8 MiB, several steps of halo traffic between two
@@ -82,8 +80,9 @@ pub fn bind_udp(addr: SocketAddr) -> std::io::Result<UdpSocket> {
     Ok(socket)
 }
 
-/// Default bound of path-MTU discovery: the largest UDP payload over IPv4 loopback.
-pub const MAX_UDP_PAYLOAD: u16 = 65_507;
+/// The largest UDP payload path-MTU discovery tries: what a default quinn endpoint accepts
+/// (Ethernet's 1500 bytes less the IP and UDP headers).
+pub const MAX_UDP_PAYLOAD: u16 = 1472;
 
 impl Default for TransportLimits {
     fn default() -> Self {
@@ -95,7 +94,6 @@ impl Default for TransportLimits {
             send_window: 32 << 20,
             max_bidi_streams: 64,
             max_uni_streams: 64,
-            max_udp_payload: Some(MAX_UDP_PAYLOAD),
         }
     }
 }
@@ -113,15 +111,15 @@ impl TransportLimits {
             .send_window(self.send_window)
             .max_concurrent_bidi_streams(VarInt::from_u32(self.max_bidi_streams))
             .max_concurrent_uni_streams(VarInt::from_u32(self.max_uni_streams));
-        // Halo frames are large (hundreds of kB per step between two workers): let path-MTU
-        // discovery grow packets beyond the conservative default (1452 bytes) wherever the
-        // path allows — jumbo frames on a cluster network, 64 kB on loopback — since the
-        // cost of QUIC is per packet (crypto, acknowledgements, system calls).
-        if let Some(bound) = self.max_udp_payload {
-            let mut mtu = quinn::MtuDiscoveryConfig::default();
-            mtu.upper_bound(bound);
-            config.mtu_discovery_config(Some(mtu));
-        }
+        // Packets stay at quinn's 1472-byte payload, the largest a default quinn endpoint
+        // accepts (it announces so to its peers, and path-MTU discovery never goes beyond
+        // it); the system-call cost per packet is amortised by GSO, up to 10 packets per
+        // call. Raising the endpoints' limit was measured to make things worse on loopback:
+        // large packets were lost, black-hole detection fell back to 1200 bytes, and the
+        // 128k bench's halo waits doubled. (quinn's own discovery bound is 1452.)
+        let mut mtu = quinn::MtuDiscoveryConfig::default();
+        mtu.upper_bound(MAX_UDP_PAYLOAD);
+        config.mtu_discovery_config(Some(mtu));
         config
     }
 }

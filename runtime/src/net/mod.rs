@@ -31,7 +31,7 @@ pub mod frame;
 pub mod handshake;
 pub mod tls;
 
-pub use conn::{close_with, FrameReader, FrameWriter, FramedStream};
+pub use conn::{close_with, link_stats, FrameReader, FrameWriter, FramedStream, LinkStats};
 pub use endpoint::{bind_server, client, connect, TransportLimits};
 pub use error::{peer_close, CloseCode, NetError};
 pub use frame::{
