@@ -43,10 +43,32 @@ struct Config {
     threads: usize,
 }
 
-/// Times `configs` in alternation, `args.repeat` rounds of one run each, and returns the best
-/// particle-steps/s of each: a ratio of two of them then compares runs taken side by side,
-/// not minutes apart on a machine whose load drifts.
-fn timed(args: &BenchArgs, configs: &[Config]) -> anyhow::Result<Vec<f64>> {
+/// Particle-steps/s of each configuration in each round of [`timed`].
+struct Rates {
+    /// `rounds[r][c]`: configuration `c` in round `r`.
+    rounds: Vec<Vec<f64>>,
+}
+
+impl Rates {
+    /// The best rate of configuration `c`.
+    fn best(&self, c: usize) -> f64 {
+        self.rounds.iter().map(|r| r[c]).fold(0.0, f64::max)
+    }
+
+    /// The time ratio of configuration `slow` to `fast`: from the best of each, and the
+    /// median of the rounds' own ratios (robust to a round disturbed by other load).
+    fn cost(&self, slow: usize, fast: usize) -> (f64, f64) {
+        let mut per_round: Vec<f64> = self.rounds.iter().map(|r| r[fast] / r[slow]).collect();
+        per_round.sort_by(f64::total_cmp);
+        let median = per_round[per_round.len() / 2];
+        (self.best(fast) / self.best(slow), median)
+    }
+}
+
+/// Times `configs` in alternation, `args.repeat` rounds of one run each: a ratio of two of
+/// them then compares runs taken side by side, not minutes apart on a machine whose load
+/// drifts.
+fn timed(args: &BenchArgs, configs: &[Config]) -> anyhow::Result<Rates> {
     let mut scenes = Vec::with_capacity(configs.len());
     for c in configs {
         let mut sets = args.overrides.clone();
@@ -54,9 +76,10 @@ fn timed(args: &BenchArgs, configs: &[Config]) -> anyhow::Result<Vec<f64>> {
         sets.extend_from_slice(&c.sets);
         scenes.push(scene::load(&args.scene, &sets)?);
     }
-    let mut best = vec![0.0f64; configs.len()];
+    let mut rounds = Vec::new();
     for _ in 0..args.repeat.max(1) {
-        for ((c, scene), best) in configs.iter().zip(&scenes).zip(&mut best) {
+        let mut round = Vec::with_capacity(configs.len());
+        for (c, scene) in configs.iter().zip(&scenes) {
             let s = sim::run(
                 scene,
                 &RunOptions {
@@ -71,10 +94,11 @@ fn timed(args: &BenchArgs, configs: &[Config]) -> anyhow::Result<Vec<f64>> {
                 s.wall.as_secs_f64(),
                 s.particle_steps_per_second
             );
-            *best = best.max(s.particle_steps_per_second);
+            round.push(s.particle_steps_per_second);
         }
+        rounds.push(round);
     }
-    Ok(best)
+    Ok(Rates { rounds })
 }
 
 /// Peak RSS (bytes) of a child `grainflow run` with the given overrides.
@@ -253,21 +277,25 @@ pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
             config("32k, 16 blocks, 2 threads", vec![blocks([2, 2, 4])], 2),
         ],
     )?;
-    let (one, b16, b64, t2) = (small[0], small[1], small[2], small[3]);
+    let cost = |rates: &Rates, slow, fast| {
+        let (best, median) = rates.cost(slow, fast);
+        format!("{best:.3} (median of rounds {median:.3})")
+    };
     report.push(format!(
-        "single thread, 1 block:            {one:.3e} particle-steps/s"
+        "single thread, 1 block:            {:.3e} particle-steps/s",
+        small.best(0)
     ));
     report.push(format!(
-        "32k: 16 blocks / 1 block cost:     {:.3} (time ratio)",
-        one / b16
+        "32k: 16 blocks / 1 block cost:     {} (time ratio)",
+        cost(&small, 1, 0)
     ));
     report.push(format!(
-        "32k: 64 blocks / 1 block cost:     {:.3} (time ratio)",
-        one / b64
+        "32k: 64 blocks / 1 block cost:     {} (time ratio)",
+        cost(&small, 2, 0)
     ));
     report.push(format!(
         "32k: 2 threads / 1 thread speed-up: {:.3} (16 blocks)",
-        t2 / b16
+        small.best(3) / small.best(1)
     ));
     if !args.small {
         let big = lattice(40, 40, 80);
@@ -284,14 +312,13 @@ pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
                 config("128k, 16 blocks, 2 threads", with([2, 2, 4]), 2),
             ],
         )?;
-        let (big1, big16, big16t2) = (rates[0], rates[1], rates[2]);
         report.push(format!(
-            "128k: 16 blocks / 1 block cost:    {:.3} (time ratio; target <= 1.10)",
-            big1 / big16
+            "128k: 16 blocks / 1 block cost:    {} (time ratio; target <= 1.10)",
+            cost(&rates, 1, 0)
         ));
         report.push(format!(
             "128k: 2 threads / 1 thread:        {:.3} (target >= 1.8)",
-            big16t2 / big16
+            rates.best(2) / rates.best(1)
         ));
         let small = lattice(20, 20, 20);
         let mut small_sets = small.clone();
