@@ -4,6 +4,23 @@
 use grainflow::sim::RunOptions;
 use grainflow::sweep::{self, Sweep};
 
+/// The path of `examples/NAME`.
+fn example(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(name)
+}
+
+/// Runs the sweep `vary` over `scene` with `base` overrides, on one thread, no output.
+fn sweep_one_thread(scene: &std::path::Path, base: &[String], vary: &[sweep::Vary]) -> Sweep {
+    let opts = RunOptions {
+        threads: Some(1),
+        progress: false,
+        write_output: false,
+    };
+    sweep::run_sweep(scene, base, vary, &opts, |_, _, _| {}).expect("sweep")
+}
+
 /// One undamped, frictionless sphere of radius `r` on the plane z = 0 under gravity `g`,
 /// its centre at height `z0` (overlapping the plane by r − z0), with the material keys and
 /// normal law given: the scene of the smooth-problem tests below.
@@ -93,12 +110,7 @@ fn run_order_sweep(integrator: &str) -> (Sweep, Vec<f64>) {
         format!("time.end={end:?}"),
         format!("time.integrator=\"{integrator}\""),
     ];
-    let opts = RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output: false,
-    };
-    let s = sweep::run_sweep(&scene, &base, &vary, &opts, |_, _, _| {}).expect("sweep");
+    let s = sweep_one_thread(&scene, &base, &vary);
     let errors: Vec<f64> = s.points[..3]
         .iter()
         .map(|p| p.error.expect("error measured against the finest run"))
@@ -228,15 +240,9 @@ fn stability_search_finds_the_linear_spring_limit_and_reports_divergence() {
 /// integrator's order. Reported (run with --nocapture), not asserted beyond being measured.
 #[test]
 fn two_sphere_impact_convergence_is_reported() {
-    let scene =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two_sphere_impact.toml");
+    let scene = example("two_sphere_impact.toml");
     let vary = [sweep::parse_vary("time.dt=2e-7,1e-7,5e-8").expect("vary")];
-    let opts = RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output: false,
-    };
-    let s = sweep::run_sweep(&scene, &[], &vary, &opts, |_, _, _| {}).expect("sweep");
+    let s = sweep_one_thread(&scene, &[], &vary);
     let errors: Vec<f64> = s
         .points
         .iter()
@@ -256,14 +262,9 @@ fn two_sphere_impact_convergence_is_reported() {
 /// where sliding without rolling (g sin θ) would be off by 0.96 radii after 0.1 s.
 #[test]
 fn the_incline_sweep_is_measured_against_rolling_without_slip() {
-    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/incline_roll.toml");
+    let scene = example("incline_roll.toml");
     let vary = [sweep::parse_vary("time.dt=4e-5,2e-5,1e-5").expect("vary")];
-    let opts = RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output: false,
-    };
-    let s = sweep::run_sweep(&scene, &[], &vary, &opts, |_, _, _| {}).expect("sweep");
+    let s = sweep_one_thread(&scene, &[], &vary);
     assert!(
         matches!(s.reference, sweep::Reference::Incline { .. }),
         "{:?}",
@@ -282,19 +283,13 @@ fn the_incline_sweep_is_measured_against_rolling_without_slip() {
 /// and the peak force within 1e-3, for both laws.
 #[test]
 fn elastic_impact_sweep_reports_duration_and_peak_force_against_theory() {
-    let scene =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two_sphere_impact.toml");
+    let scene = example("two_sphere_impact.toml");
     let base = vec!["materials.steel.restitution=1.0".to_string()];
     let vary = [
         sweep::parse_vary("time.dt=2e-7,1e-7").expect("vary"),
         sweep::parse_vary("contact.normal=hooke,hertz").expect("vary"),
     ];
-    let opts = RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output: false,
-    };
-    let s = sweep::run_sweep(&scene, &base, &vary, &opts, |_, _, _| {}).expect("sweep");
+    let s = sweep_one_thread(&scene, &base, &vary);
     for p in &s.points {
         let mut sets = base.clone();
         sets.extend(p.sets.iter().map(|(k, v)| format!("{k}={v}")));

@@ -7,10 +7,11 @@
 //! batch of each destination worker for that step. A batch is complete when every local
 //! actor with a neighbour on that worker has contributed; its entries are then ordered by
 //! `(from, to)` and queued for the network thread as the pieces of one frame (the step, then
-//! the entries), which quinn takes without the payload being copied into one buffer. The queue per peer is bounded ([`HALO_QUEUE`] frames): by
-//! the dataflow rule a worker cannot produce frames for a peer more than about two steps
-//! ahead of it, so the bound is never the limit in practice, and the network thread awaits
-//! QUIC's flow control before taking the next frame, so send buffers stay bounded.
+//! the entries), which quinn takes without the payload being copied into one buffer. The
+//! queue per peer is bounded ([`HALO_QUEUE`] frames): by the dataflow rule a worker cannot
+//! produce frames for a peer more than about two steps ahead of it, so the bound is never
+//! the limit in practice, and the network thread awaits QUIC's flow control before taking
+//! the next frame, so send buffers stay bounded.
 //!
 //! Incoming: the network thread cuts a frame up ([`super::wire::parse_halo`]) and hands the
 //! entries to [`Inbound::deliver`], which checks that the frame holds exactly one message for

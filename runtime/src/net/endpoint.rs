@@ -12,7 +12,7 @@
 //!   (the writer's `send` waits for credit) instead of making the receiver buffer without
 //!   limit, and a bounded send window, so a writer's unacknowledged data stays bounded too;
 //! - UDP socket buffers of [`SOCKET_BUFFER_BYTES`] ([`bind_udp`]): a step's halo frame leaves
-//!   as a burst of 64 kB datagrams, more than the kernel's default buffer holds, and every
+//!   as a burst of hundreds of kB, more than the kernel's default buffer holds, and every
 //!   datagram the kernel drops costs a retransmission a round trip later and a congestion
 //!   window cut, which a compute thread waiting for that halo feels directly.
 
@@ -78,6 +78,18 @@ pub fn bind_udp(addr: SocketAddr) -> std::io::Result<UdpSocket> {
         );
     }
     Ok(socket)
+}
+
+/// A quinn endpoint on a socket from [`bind_udp`], accepting connections if `server` is
+/// given.
+fn endpoint_on(addr: SocketAddr, server: Option<quinn::ServerConfig>) -> std::io::Result<Endpoint> {
+    let socket = bind_udp(addr)?;
+    Endpoint::new(
+        quinn::EndpointConfig::default(),
+        server,
+        socket,
+        Arc::new(quinn::TokioRuntime),
+    )
 }
 
 /// The largest UDP payload path-MTU discovery tries: what a default quinn endpoint accepts
@@ -156,16 +168,8 @@ pub fn bind_server_with(
     let crypto = QuicServerConfig::try_from(server_config(cred, ca)?).map_err(TlsError::from)?;
     let mut server = quinn::ServerConfig::with_crypto(Arc::new(crypto));
     server.transport_config(transport.clone());
-    let bind = |addr| {
-        let socket = bind_udp(addr)?;
-        Endpoint::new(
-            quinn::EndpointConfig::default(),
-            Some(server),
-            socket,
-            Arc::new(quinn::TokioRuntime),
-        )
-    };
-    let mut endpoint = bind(addr).map_err(|source| NetError::Bind { addr, source })?;
+    let mut endpoint =
+        endpoint_on(addr, Some(server)).map_err(|source| NetError::Bind { addr, source })?;
     endpoint.set_default_client_config(quic_client_config(cred, ca, &transport)?);
     Ok(endpoint)
 }
@@ -184,16 +188,7 @@ pub fn client_with(
     limits: &TransportLimits,
 ) -> Result<Endpoint, NetError> {
     let transport = Arc::new(limits.transport_config());
-    let bind = |addr| {
-        let socket = bind_udp(addr)?;
-        Endpoint::new(
-            quinn::EndpointConfig::default(),
-            None,
-            socket,
-            Arc::new(quinn::TokioRuntime),
-        )
-    };
-    let mut endpoint = bind(addr).map_err(|source| NetError::Bind { addr, source })?;
+    let mut endpoint = endpoint_on(addr, None).map_err(|source| NetError::Bind { addr, source })?;
     endpoint.set_default_client_config(quic_client_config(cred, ca, &transport)?);
     Ok(endpoint)
 }

@@ -127,15 +127,19 @@ pub fn frame_header(
     Ok([len[0], len[1], len[2], len[3], kind as u8])
 }
 
+/// The most a [`FrameDecoder`] reserves ahead on the strength of the last frame's size:
+/// halo frames fit, while one large snapshot does not make every later read reserve as much.
+const MAX_HINT: usize = 16 << 20;
+
 /// Cuts frames out of a byte stream fed in arbitrary chunks.
 #[derive(Debug)]
 pub struct FrameDecoder {
     /// Received bytes not yet returned as frames. A decoded frame is split off the front
     /// without copying; what follows it stays.
     buf: BytesMut,
-    /// Size of the last frame decoded: room reserved for the next one, so that a stream of
-    /// similar frames does not regrow the buffer (by doubling, with copies) for each.
-    /// Learnt from received bytes only, never from a length prefix.
+    /// Size of the last frame decoded, up to [`MAX_HINT`]: room reserved for the next one,
+    /// so that a stream of similar frames does not regrow the buffer (by doubling, with
+    /// copies) for each. Learnt from received bytes only, never from a length prefix.
     hint: usize,
     /// Largest accepted body, in bytes.
     max: usize,
@@ -241,8 +245,7 @@ impl FrameDecoder {
 
     /// The announced body length, if the prefix is complete.
     fn peek_len(&self) -> Option<u32> {
-        let rest = &self.buf[..];
-        let prefix: [u8; LENGTH_BYTES] = rest.get(..LENGTH_BYTES)?.try_into().ok()?;
+        let prefix: [u8; LENGTH_BYTES] = self.buf.get(..LENGTH_BYTES)?.try_into().ok()?;
         Some(u32::from_le_bytes(prefix))
     }
 
@@ -268,7 +271,7 @@ impl FrameDecoder {
         if rest.len() < body {
             return Ok(None);
         }
-        self.hint = LENGTH_BYTES + body;
+        self.hint = (LENGTH_BYTES + body).min(MAX_HINT);
         let mut whole = self.buf.split_to(LENGTH_BYTES + body).freeze();
         let payload = whole.split_off(LENGTH_BYTES + 1);
         Ok(Some(Frame { kind, payload }))
