@@ -84,17 +84,24 @@ pub fn bind_udp(addr: SocketAddr) -> std::io::Result<UdpSocket> {
 /// given.
 fn endpoint_on(addr: SocketAddr, server: Option<quinn::ServerConfig>) -> std::io::Result<Endpoint> {
     let socket = bind_udp(addr)?;
-    Endpoint::new(
-        quinn::EndpointConfig::default(),
-        server,
-        socket,
-        Arc::new(quinn::TokioRuntime),
-    )
+    let mut config = quinn::EndpointConfig::default();
+    config
+        .max_udp_payload_size(MAX_UDP_PAYLOAD)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()))?;
+    Endpoint::new(config, server, socket, Arc::new(quinn::TokioRuntime))
 }
 
-/// The largest UDP payload path-MTU discovery tries: what a default quinn endpoint accepts
-/// (Ethernet's 1500 bytes less the IP and UDP headers).
-pub const MAX_UDP_PAYLOAD: u16 = 1472;
+/// The largest UDP payload an endpoint accepts and path-MTU discovery tries.
+///
+/// Discovery starts at 1200 bytes and climbs to what the path carries: 1472 on an ordinary
+/// Ethernet LAN, this bound on loopback or jumbo frames. The bound is set by GSO, not by any
+/// link: quinn hands the kernel up to 10 packets per system call as one UDP datagram, which
+/// cannot exceed 64 kB. 10 × 6000 bytes fits; 10 × 8972 (a jumbo frame's payload) does not,
+/// and such sends fail outright (measured on loopback: losses, then black-hole detection
+/// falling back to 1200 bytes). Packets four times larger than 1472 cut the per-packet work
+/// of both network threads: on the 128k distributed bench (2 workers on 2 cores), the compute
+/// threads waited less and the median of five alternated runs was 4.5 % faster.
+pub const MAX_UDP_PAYLOAD: u16 = 6000;
 
 impl Default for TransportLimits {
     fn default() -> Self {
@@ -123,12 +130,8 @@ impl TransportLimits {
             .send_window(self.send_window)
             .max_concurrent_bidi_streams(VarInt::from_u32(self.max_bidi_streams))
             .max_concurrent_uni_streams(VarInt::from_u32(self.max_uni_streams));
-        // Packets stay at quinn's 1472-byte payload, the largest a default quinn endpoint
-        // accepts (it announces so to its peers, and path-MTU discovery never goes beyond
-        // it); the system-call cost per packet is amortised by GSO, up to 10 packets per
-        // call. Raising the endpoints' limit was measured to make things worse on loopback:
-        // large packets were lost, black-hole detection fell back to 1200 bytes, and the
-        // 128k bench's halo waits doubled. (quinn's own discovery bound is 1452.)
+        // Discovery up to the endpoints' own limit (see `MAX_UDP_PAYLOAD`; quinn's default
+        // bound is 1452).
         let mut mtu = quinn::MtuDiscoveryConfig::default();
         mtu.upper_bound(MAX_UDP_PAYLOAD);
         config.mtu_discovery_config(Some(mtu));
