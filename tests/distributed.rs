@@ -4,7 +4,6 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -189,27 +188,6 @@ fn adaptive_steps_on_workers_write_the_in_process_files() {
     }
 }
 
-/// Waits for the coordinator's "listening on ADDR" line on its stderr; returns ADDR and
-/// the reader (kept alive so the coordinator's stderr pipe stays open).
-fn listening_addr(
-    child: &mut std::process::Child,
-) -> (String, BufReader<std::process::ChildStderr>) {
-    let stderr = child.stderr.take().expect("stderr piped");
-    let mut reader = BufReader::new(stderr);
-    let mut line = String::new();
-    loop {
-        line.clear();
-        let n = reader
-            .read_line(&mut line)
-            .expect("read coordinator stderr");
-        assert!(n > 0, "coordinator exited before listening");
-        if let Some(rest) = line.split("listening on ").nth(1) {
-            let addr = rest.split_whitespace().next().expect("address").to_string();
-            return (addr, reader);
-        }
-    }
-}
-
 #[test]
 fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -255,7 +233,7 @@ fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("start coordinator");
-    let (addr, _stderr) = listening_addr(&mut coordinator);
+    let (addr, _stderr) = common::listening_addr(&mut coordinator);
     let worker = |certs: &Path, extra: &[&str]| {
         grainflow()
             .args(["worker", "--join", &addr, "--threads", "1", "--certs"])

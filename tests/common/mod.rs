@@ -2,6 +2,7 @@
 //! off, and relative-error assertions that print what they measured.
 #![allow(dead_code)]
 
+use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -130,4 +131,25 @@ pub fn first_difference(a: &FinalState, b: &FinalState) -> Option<u64> {
         return Some(u64::MAX);
     }
     a.iter().zip(&b).find(|(x, y)| x != y).map(|(x, _)| x.0)
+}
+
+/// Waits for the coordinator's "listening on ADDR" line on its stderr; returns ADDR and
+/// the reader (kept alive so the coordinator's stderr pipe stays open).
+pub fn listening_addr(
+    child: &mut std::process::Child,
+) -> (String, BufReader<std::process::ChildStderr>) {
+    let stderr = child.stderr.take().expect("stderr piped");
+    let mut reader = BufReader::new(stderr);
+    let mut line = String::new();
+    loop {
+        line.clear();
+        let n = reader
+            .read_line(&mut line)
+            .expect("read coordinator stderr");
+        assert!(n > 0, "coordinator exited before listening");
+        if let Some(rest) = line.split("listening on ").nth(1) {
+            let addr = rest.split_whitespace().next().expect("address").to_string();
+            return (addr, reader);
+        }
+    }
 }
