@@ -11,7 +11,7 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 
 /// Two namespaces `a` (address `.1`) and `b` (`.2`) on one veth link; deleted on drop.
 struct Hosts {
@@ -90,16 +90,6 @@ impl Drop for Hosts {
     }
 }
 
-fn check(out: &Output, what: &str) {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 /// The value after `key=` in `line`.
 fn field(line: &str, key: &str) -> u64 {
     line.split_whitespace()
@@ -139,13 +129,13 @@ fn two_hosts_on_an_ethernet_link_give_the_in_process_state() {
     let sets = ["--set", "time.steps=300", "--set", "output.vtk_every=0"];
 
     let certs = cwd.join("certs").display().to_string();
-    check(
+    common::check(
         &common::grainflow(&["certs", "init", &certs], cwd),
         "certs init",
     );
     for k in [1, 2] {
         let name = hosts.addr(k);
-        check(
+        common::check(
             &common::grainflow(&["certs", "issue", &certs, &name], cwd),
             "certs issue",
         );
@@ -204,11 +194,11 @@ fn two_hosts_on_an_ethernet_link_give_the_in_process_state() {
         .into_iter()
         .map(|(w, what)| {
             let done = w.wait_with_output().expect("worker");
-            check(&done, what);
+            common::check(&done, what);
             String::from_utf8_lossy(&done.stderr).into_owned()
         })
         .collect();
-    check(
+    common::check(
         &coordinator.wait_with_output().expect("coordinator"),
         "coordinator",
     );
@@ -229,7 +219,7 @@ fn two_hosts_on_an_ethernet_link_give_the_in_process_state() {
     let local = cwd.join("local").display().to_string();
     let mut args = vec!["run", &scene, "-q", "--threads", "1", "--out", &local];
     args.extend(sets);
-    check(&common::grainflow(&args, cwd), "in-process run");
+    common::check(&common::grainflow(&args, cwd), "in-process run");
     let want = std::fs::read(cwd.join("local/final_state.csv")).expect("in-process state");
     let got = std::fs::read(cwd.join("cluster/final_state.csv")).expect("cluster state");
     assert!(

@@ -5,21 +5,11 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn grainflow() -> Command {
     Command::new(env!("CARGO_BIN_EXE_grainflow"))
-}
-
-fn check(out: &Output, what: &str) {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 /// The determinism pour (Hooke, friction, constant rolling torque: many hand-offs with
@@ -83,7 +73,7 @@ fn run(scene: &Path, out: &Path, extra: &[&str]) -> String {
         .args(extra)
         .output()
         .expect("start grainflow");
-    check(&o, &format!("grainflow run {extra:?}"));
+    common::check(&o, &format!("grainflow run {extra:?}"));
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
@@ -195,7 +185,7 @@ fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
     let certs = dir.path().join("certs");
     let rogue = dir.path().join("rogue");
     for (d, what) in [(&certs, "cluster"), (&rogue, "rogue")] {
-        check(
+        common::check(
             &grainflow()
                 .args(["certs", "init"])
                 .arg(d)
@@ -203,7 +193,7 @@ fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
                 .expect("certs init"),
             &format!("certs init {what}"),
         );
-        check(
+        common::check(
             &grainflow()
                 .args(["certs", "issue"])
                 .arg(d)
@@ -282,10 +272,10 @@ fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
     let a = worker(&certs, &["--scene", &scene_arg]);
     let b = worker(&certs, &[]);
     for (w, what) in [(a, "worker a"), (b, "worker b")] {
-        check(&w.wait_with_output().expect("worker"), what);
+        common::check(&w.wait_with_output().expect("worker"), what);
     }
     let done = coordinator.wait_with_output().expect("coordinator");
-    check(&done, "coordinator");
+    common::check(&done, "coordinator");
 
     let local = dir.path().join("local");
     run(&scene, &local, &["--threads", "1"]);
@@ -408,7 +398,7 @@ fn json_logs_are_one_object_per_line_from_coordinator_and_workers() {
         .args(["--set", "time.steps=50"])
         .output()
         .expect("run");
-    check(&out, "run with JSON logs");
+    common::check(&out, "run with JSON logs");
     let stderr = String::from_utf8_lossy(&out.stderr);
     let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
     assert!(lines.len() >= 3, "too few log lines: {stderr}");
@@ -518,7 +508,7 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
         ])
         .output()
         .expect("lb-sim");
-    check(&sim, "lb-sim on the recorded history");
+    common::check(&sim, "lb-sim on the recorded history");
     let png = dir.path().join("load.png");
     let plot = grainflow()
         .args(["plot", "lb"])
@@ -527,7 +517,7 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
         .arg(&png)
         .output()
         .expect("plot");
-    check(&plot, "plot lb on the recorded history");
+    common::check(&plot, "plot lb on the recorded history");
     assert!(std::fs::metadata(&png)
         .map(|m| m.len() > 10_000)
         .unwrap_or(false));

@@ -153,3 +153,14 @@ pub fn listening_addr(
         }
     }
 }
+
+/// Asserts that a child process succeeded, showing its output if not.
+pub fn check(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
