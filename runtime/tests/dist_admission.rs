@@ -116,12 +116,36 @@ fn missing_workers_time_out_and_the_joined_ones_are_stopped() {
         let err = result.recv_timeout(Duration::from_secs(10)).expect("ends");
         let err = err.expect_err("only one of two workers joined");
         assert!(err.contains("only 1 of 2 workers joined"), "{err}");
+        assert!(
+            err.contains("no other connection attempt was refused"),
+            "{err}"
+        );
         assert!(began.elapsed() < Duration::from_secs(5));
         let worker = finished
             .recv_timeout(Duration::from_secs(10))
             .expect("worker ends");
         let werr = worker.expect_err("the joined worker is stopped");
         assert!(werr.contains("stopped by the coordinator"), "{werr}");
+    });
+}
+
+#[test]
+fn a_join_timeout_says_why_connections_were_refused() {
+    within_timeout(|| {
+        let ca = ClusterCa::ephemeral().expect("ca");
+        let (addr, result) = coordinator(&ca, 1, Duration::from_secs(2));
+        // A worker on another scene: refused at the hello, which the coordinator remembers.
+        let mut cfg = worker_config(&ca, addr, 1, 0);
+        cfg.scene_hash = [0x99; 32];
+        assert!(
+            connect_worker(cfg).is_err(),
+            "a worker of another scene joined"
+        );
+        let err = result.recv_timeout(Duration::from_secs(10)).expect("ends");
+        let err = err.expect_err("no worker joined");
+        assert!(err.contains("only 0 of 1 workers joined"), "{err}");
+        assert!(err.contains("1 connection attempt was refused"), "{err}");
+        assert!(err.contains("scene hash mismatch"), "{err}");
     });
 }
 

@@ -12,7 +12,7 @@
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender};
@@ -20,7 +20,7 @@ use tokio::task::JoinHandle;
 
 use crate::net::{CaCertificate, CloseCode, FrameReader, FramedStream, NodeCredential};
 
-use super::error::DistError;
+use super::error::{DistError, Refusals};
 use super::protocol::{
     decode_to_coordinator, encode_to_worker, Assignment, Failure, FinalReport, Migrant,
     SegmentDone, StepReport, ToCoordinator, ToWorker,
@@ -41,6 +41,8 @@ pub(crate) enum CoordEvent {
     JoinTimeout {
         /// How many joined.
         joined: usize,
+        /// The connections refused meanwhile.
+        refused: Refusals,
     },
     /// A worker set up its actors.
     Ready(u32),
@@ -170,21 +172,38 @@ pub(crate) fn spawn_hub(
         };
         let (join_tx, mut joins) = tokio::sync::mpsc::unbounded_channel::<Joiner>();
         let admitting = ep.clone();
+        let refusals = Arc::new(Mutex::new(Refusals::default()));
+        let refused = refusals.clone();
         tokio::spawn(async move {
             while let Some(incoming) = admitting.accept().await {
                 let join_tx = join_tx.clone();
+                let refusals = refusals.clone();
                 tokio::spawn(async move {
+                    let from = incoming.remote_address();
+                    let refuse = |why: String| {
+                        refusals
+                            .lock()
+                            .unwrap_or_else(PoisonError::into_inner)
+                            .record(format!("from {from}: {why}"));
+                    };
                     // Refusals (TLS, hello) are logged and answered by the transport.
-                    let Ok(conn) = endpoint::accept(incoming).await else {
-                        return;
+                    let conn = match endpoint::accept(incoming).await {
+                        Ok(conn) => conn,
+                        // The address is already in `from`.
+                        Err(transport::NetError::Connection { source, .. }) => {
+                            return refuse(source.to_string())
+                        }
+                        Err(err) => return refuse(err.to_string()),
                     };
                     let local = Hello::new(scene, UNASSIGNED_NODE, Role::Coordinator);
-                    let Ok((mut stream, hello)) = transport::server_handshake(&conn, &local).await
-                    else {
-                        return;
+                    let (mut stream, hello) = match transport::server_handshake(&conn, &local).await
+                    {
+                        Ok(done) => done,
+                        Err(err) => return refuse(err.to_string()),
                     };
                     let close = closer!(conn.clone());
                     if hello.role != Role::Worker {
+                        refuse("not a worker".into());
                         return close(CloseCode::Refused, "only workers join a run");
                     }
                     let first = tokio::time::timeout(HANDSHAKE_TIMEOUT, stream.recv()).await;
@@ -193,6 +212,7 @@ pub(crate) fn spawn_hub(
                         _ => None,
                     };
                     let Some(ToCoordinator::Join { mut listen }) = joined else {
+                        refuse("no join message".into());
                         return close(CloseCode::Protocol, "expected a join");
                     };
                     if listen.ip().is_unspecified() {
@@ -232,7 +252,8 @@ pub(crate) fn spawn_hub(
                 }
                 () = tokio::time::sleep_until(deadline), if waiting => {
                     timed_out = true;
-                    let _ = events.send(CoordEvent::JoinTimeout { joined: members.len() });
+                    let refused = refused.lock().unwrap_or_else(PoisonError::into_inner).clone();
+                    let _ = events.send(CoordEvent::JoinTimeout { joined: members.len(), refused });
                 }
                 cmd = cmds.recv() => match cmd {
                     Some(CoordCmd::Start) => broadcast(&members, &ToWorker::Start),

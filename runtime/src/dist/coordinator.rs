@@ -476,12 +476,13 @@ impl Coordinator {
     /// The failure an event stands for, if it is one (`step`: the first incomplete step).
     fn classify(&self, event: CoordEvent, step: u64, order: usize) -> Option<Candidate> {
         let candidate = match event {
-            CoordEvent::JoinTimeout { joined } => Candidate {
+            CoordEvent::JoinTimeout { joined, refused } => Candidate {
                 rank: (0, 0, 0, order),
                 error: DistError::JoinTimeout {
                     joined,
                     expected: self.cfg.workers,
                     waited: self.cfg.join_timeout,
+                    refused,
                 },
             },
             CoordEvent::Lost(worker, reason) => Candidate {

@@ -25,7 +25,7 @@ pub enum DistError {
     #[error("handshake failed: {0}")]
     Handshake(#[from] HandshakeError),
     /// Fewer workers than configured joined within the join timeout.
-    #[error("only {joined} of {expected} workers joined within {} s", waited.as_secs_f64())]
+    #[error("only {joined} of {expected} workers joined within {} s{refused}", waited.as_secs_f64())]
     JoinTimeout {
         /// Workers that joined.
         joined: usize,
@@ -33,6 +33,8 @@ pub enum DistError {
         expected: usize,
         /// How long the coordinator waited.
         waited: Duration,
+        /// The connections refused meanwhile: a wrong credential or scene shows here.
+        refused: Refusals,
     },
     /// A worker disconnected, went silent or lost its links; the run was stopped.
     #[error("worker {worker} lost at step {step}: {reason}")]
@@ -98,4 +100,33 @@ pub enum DistError {
     /// This node's network thread stopped unexpectedly.
     #[error("network thread failed: {0}")]
     Shell(String),
+}
+
+/// Connection attempts a coordinator refused while it waited for its workers, for the
+/// join-timeout error: a worker with the wrong credential or scene fails at once with the
+/// reason, but the coordinator's operator should not have to find it in the log.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Refusals {
+    /// How many were refused.
+    pub count: usize,
+    /// Why the last one was.
+    pub last: Option<String>,
+}
+
+impl Refusals {
+    /// Counts one refusal and keeps its reason.
+    pub(crate) fn record(&mut self, reason: String) {
+        self.count += 1;
+        self.last = Some(reason);
+    }
+}
+
+impl std::fmt::Display for Refusals {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.count, &self.last) {
+            (0, _) | (_, None) => write!(f, "; no other connection attempt was refused"),
+            (1, Some(why)) => write!(f, "; 1 connection attempt was refused: {why}"),
+            (n, Some(why)) => write!(f, "; {n} connection attempts were refused, the last: {why}"),
+        }
+    }
 }

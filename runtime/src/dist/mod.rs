@@ -61,7 +61,7 @@ mod worker_totals;
 
 pub use coordinator::{run_coordinator, Coordinator, CoordinatorConfig, FAILURE_GRACE};
 pub use epochs::{ActorLoad, CoordFault, Rebalance, SegmentLoads};
-pub use error::DistError;
+pub use error::{DistError, Refusals};
 pub use stats::{DistOutcome, DistStats, WorkerStats};
 pub use wire::{WireError, WireMessage};
 pub use worker::{connect_worker, Fault, Worker, WorkerConfig};
