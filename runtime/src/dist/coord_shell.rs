@@ -186,7 +186,8 @@ pub(crate) fn spawn_hub(
                             .unwrap_or_else(PoisonError::into_inner)
                             .record(format!("from {from}: {why}"));
                     };
-                    // Refusals (TLS, hello) are logged and answered by the transport.
+                    // Refusals (TLS, hello) are logged and answered by the transport, and
+                    // counted here for the join-timeout error.
                     let conn = match endpoint::accept(incoming).await {
                         Ok(conn) => conn,
                         // The address is already in `from`.
