@@ -55,14 +55,20 @@ impl Rates {
         self.rounds.iter().map(|r| r[c]).fold(0.0, f64::max)
     }
 
-    /// The time ratio of configuration `slow` to `fast`: from the best of each, and the
-    /// median of the rounds' own ratios (robust to a round disturbed by other load).
-    fn cost(&self, slow: usize, fast: usize) -> (f64, f64) {
-        let mut per_round: Vec<f64> = self.rounds.iter().map(|r| r[fast] / r[slow]).collect();
+    /// The rate of configuration `a` over that of `b` (a speed ratio; with `a` the faster
+    /// one, the time ratio of `b` to `a`): from the best of each, and the median of the
+    /// rounds' own ratios (robust to a round disturbed by other load).
+    fn ratio(&self, a: usize, b: usize) -> (f64, f64) {
+        let mut per_round: Vec<f64> = self.rounds.iter().map(|r| r[a] / r[b]).collect();
         per_round.sort_by(f64::total_cmp);
         let median = per_round[per_round.len() / 2];
-        (self.best(fast) / self.best(slow), median)
+        (self.best(a) / self.best(b), median)
     }
+}
+
+/// A ratio from [`Rates::ratio`] as printed: best, then median of rounds.
+fn ratio_text((best, median): (f64, f64)) -> String {
+    format!("{best:.3} (median of rounds {median:.3})")
 }
 
 /// Times `configs` in alternation, `args.repeat` rounds of one run each: a ratio of two of
@@ -211,7 +217,9 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
             &["--workers", "2", "--threads", "1"],
         ),
     ];
-    let mut best: Vec<Option<ChildRun>> = (0..configs.len()).map(|_| None).collect();
+    // The fastest `--workers 2` run, for its traffic figures.
+    let mut fastest: Option<ChildRun> = None;
+    let mut rounds = Vec::new();
     eprintln!(
         "distributed timings ({} particles' scene, {} steps, 16 blocks, best of {}):",
         if args.small { "32k" } else { "128k" },
@@ -219,25 +227,28 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
         args.repeat
     );
     for _ in 0..args.repeat.max(1) {
+        let mut round = Vec::with_capacity(configs.len());
         for (k, (label, extra)) in configs.iter().enumerate() {
             let r = child_run(args, &sets, extra)?;
             eprintln!("  {label:<32} {:>10.3e} particle-steps/s", r.rate);
-            if best[k].as_ref().is_none_or(|b| r.rate > b.rate) {
-                best[k] = Some(r);
+            round.push(r.rate);
+            if k == 3 && fastest.as_ref().is_none_or(|b| r.rate > b.rate) {
+                fastest = Some(r);
             }
         }
+        rounds.push(round);
     }
-    let rate = |k: usize| best[k].as_ref().map_or(f64::NAN, |r| r.rate);
+    let rates = Rates { rounds };
     println!("grainflow bench --distributed: {}", args.scene.display());
     println!(
-        "  --workers 1 / in-process 1 thread:   {:.3} (speed ratio)",
-        rate(1) / rate(0)
+        "  --workers 1 / in-process 1 thread:   {} (speed ratio)",
+        ratio_text(rates.ratio(1, 0))
     );
     println!(
-        "  --workers 2 / in-process 2 threads:  {:.3} (speed ratio; target >= 0.90)",
-        rate(3) / rate(2)
+        "  --workers 2 / in-process 2 threads:  {} (speed ratio; target >= 0.90)",
+        ratio_text(rates.ratio(3, 2))
     );
-    if let Some(r) = &best[3] {
+    if let Some(r) = &fastest {
         println!(
             "  --workers 2: halo {:.0} bytes/step between workers, network {:.1} µs/step (both workers)",
             r.halo_bytes.unwrap_or(f64::NAN),
@@ -277,10 +288,8 @@ pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
             config("32k, 16 blocks, 2 threads", vec![blocks([2, 2, 4])], 2),
         ],
     )?;
-    let cost = |rates: &Rates, slow, fast| {
-        let (best, median) = rates.cost(slow, fast);
-        format!("{best:.3} (median of rounds {median:.3})")
-    };
+    // Time ratio of configuration `slow` to `fast`.
+    let cost = |rates: &Rates, slow, fast| ratio_text(rates.ratio(fast, slow));
     report.push(format!(
         "single thread, 1 block:            {:.3e} particle-steps/s",
         small.best(0)

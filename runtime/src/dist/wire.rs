@@ -79,14 +79,11 @@ impl HaloWriter {
 
     /// Appends one message, already encoded. Fails if it exceeds `u32::MAX` bytes.
     pub fn push(&mut self, from: u32, to: u32, bytes: &[u8]) -> Result<(), WireError> {
-        let len = u32::try_from(bytes.len()).map_err(|_| {
-            WireError::Invalid(format!("message of {} bytes is too long", bytes.len()))
-        })?;
-        self.out.extend_from_slice(&from.to_le_bytes());
-        self.out.extend_from_slice(&to.to_le_bytes());
-        self.out.extend_from_slice(&len.to_le_bytes());
+        let at = self.out.len();
+        put_entry_header(&mut self.out, from, to);
         self.out.extend_from_slice(bytes);
-        Ok(())
+        // On failure nothing of the entry stays.
+        set_entry_len(&mut self.out, at).inspect_err(|_| self.out.truncate(at))
     }
 
     /// The payload.
@@ -101,15 +98,28 @@ impl HaloWriter {
 /// bytes.
 pub fn encode_entry<M: WireMessage>(from: u32, to: u32, message: &M) -> Result<Vec<u8>, WireError> {
     let mut out = Vec::new();
+    put_entry_header(&mut out, from, to);
+    message.encode(&mut out);
+    set_entry_len(&mut out, 0)?;
+    Ok(out)
+}
+
+/// Appends an entry header for `from` → `to` with its length left at 0 (see
+/// [`set_entry_len`]).
+fn put_entry_header(out: &mut Vec<u8>, from: u32, to: u32) {
     out.extend_from_slice(&from.to_le_bytes());
     out.extend_from_slice(&to.to_le_bytes());
     out.extend_from_slice(&[0; 4]);
-    message.encode(&mut out);
-    let len = out.len() - ENTRY_HEADER_BYTES;
+}
+
+/// Fills in the length of the entry whose header starts at `at` in `out`: everything after
+/// the header. Fails if that exceeds `u32::MAX` bytes.
+fn set_entry_len(out: &mut [u8], at: usize) -> Result<(), WireError> {
+    let len = out.len() - at - ENTRY_HEADER_BYTES;
     let len = u32::try_from(len)
         .map_err(|_| WireError::Invalid(format!("message of {len} bytes is too long")))?;
-    out[8..ENTRY_HEADER_BYTES].copy_from_slice(&len.to_le_bytes());
-    Ok(out)
+    out[at + 8..at + ENTRY_HEADER_BYTES].copy_from_slice(&len.to_le_bytes());
+    Ok(())
 }
 
 /// Reads `N` bytes at `*at`, advancing it.
