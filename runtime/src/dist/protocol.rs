@@ -123,8 +123,10 @@ pub struct Migrant {
     /// The actor's id.
     pub actor: ActorId,
     /// Its packed state.
+    #[serde(with = "serde_bytes")]
     pub state: Vec<u8>,
     /// Its inbox for the boundary step, as a halo payload.
+    #[serde(with = "serde_bytes")]
     pub inbox: Vec<u8>,
 }
 
@@ -199,9 +201,9 @@ pub enum ToWorker {
     /// The worker's share of the run (bulk).
     Assign(Assignment),
     /// The opaque job description (bulk).
-    Job(Vec<u8>),
+    Job(#[serde(with = "serde_bytes")] Vec<u8>),
     /// One of the worker's actors, packed (bulk).
-    Actor(Vec<u8>),
+    Actor(#[serde(with = "serde_bytes")] Vec<u8>),
     /// Every worker is ready: run.
     Start,
     /// Steps below this may start (the reducer has caught up).
@@ -239,7 +241,7 @@ pub enum ToCoordinator {
     /// All steps done; final snapshots follow (bulk).
     Final(FinalReport),
     /// One final actor snapshot, packed (bulk).
-    Actor(Vec<u8>),
+    Actor(#[serde(with = "serde_bytes")] Vec<u8>),
     /// Its actors are frozen at the end of a segment (bulk).
     SegmentDone(SegmentDone),
     /// An actor that leaves it at the current epoch change (bulk).
