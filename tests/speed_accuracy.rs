@@ -1,7 +1,8 @@
 //! Speed against accuracy: sweeps over the time step show each integrator's order of
 //! convergence on a smooth problem, and `check --cost` names the law's terms.
 
-use grainflow::sim::RunOptions;
+mod common;
+
 use grainflow::sweep::{self, Sweep};
 
 /// The path of `examples/NAME`.
@@ -13,12 +14,7 @@ fn example(name: &str) -> std::path::PathBuf {
 
 /// Runs the sweep `vary` over `scene` with `base` overrides, on one thread, no output.
 fn sweep_one_thread(scene: &std::path::Path, base: &[String], vary: &[sweep::Vary]) -> Sweep {
-    let opts = RunOptions {
-        threads: Some(1),
-        progress: false,
-        write_output: false,
-    };
-    sweep::run_sweep(scene, base, vary, &opts, |_, _, _| {}).expect("sweep")
+    sweep::run_sweep(scene, base, vary, &common::opts(false), |_, _, _| {}).expect("sweep")
 }
 
 /// One undamped, frictionless sphere of radius `r` on the plane z = 0 under gravity `g`,

@@ -9,7 +9,7 @@ use std::time::Duration;
 use dist_common::{
     coordinator_config, grid, spawn_worker, within_timeout, worker_config, Setup, SCENE,
 };
-use grainflow_runtime::dist::{connect_worker, Coordinator, DistError};
+use grainflow_runtime::dist::{connect_worker, Coordinator, DistError, WorkerConfig};
 use grainflow_runtime::net::{ClusterCa, HandshakeError};
 
 const W: usize = 4;
@@ -36,6 +36,13 @@ fn coordinator(
         let _ = tx.send(result);
     });
     (addr, rx)
+}
+
+/// The configuration of worker 0 of a run on another scene than [`SCENE`].
+fn other_scene_worker(ca: &ClusterCa, addr: std::net::SocketAddr) -> WorkerConfig {
+    let mut cfg = worker_config(ca, addr, 1, 0);
+    cfg.scene_hash = [0x99; 32];
+    cfg
 }
 
 #[test]
@@ -80,9 +87,7 @@ fn a_scene_hash_mismatch_is_refused() {
     within_timeout(|| {
         let ca = ClusterCa::ephemeral().expect("ca");
         let (addr, result) = coordinator(&ca, 1, Duration::from_secs(30));
-        let mut cfg = worker_config(&ca, addr, 1, 0);
-        cfg.scene_hash = [0x99; 32];
-        match connect_worker(cfg) {
+        match connect_worker(other_scene_worker(&ca, addr)) {
             Err(DistError::Handshake(HandshakeError::Refused { reason })) => {
                 assert!(reason.contains("scene hash mismatch"), "{reason}");
                 assert!(reason.contains(&"99".repeat(32)), "{reason}");
@@ -135,10 +140,8 @@ fn a_join_timeout_says_why_connections_were_refused() {
         let ca = ClusterCa::ephemeral().expect("ca");
         let (addr, result) = coordinator(&ca, 1, Duration::from_secs(2));
         // A worker on another scene: refused at the hello, which the coordinator remembers.
-        let mut cfg = worker_config(&ca, addr, 1, 0);
-        cfg.scene_hash = [0x99; 32];
         assert!(
-            connect_worker(cfg).is_err(),
+            connect_worker(other_scene_worker(&ca, addr)).is_err(),
             "a worker of another scene joined"
         );
         let err = result.recv_timeout(Duration::from_secs(10)).expect("ends");
