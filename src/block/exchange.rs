@@ -213,7 +213,6 @@ impl<L: ContactLaw> Block<L> {
             out
         };
         GhostPayload::Update {
-            x: gather(&p.x),
             v: gather(&p.v),
             omega: if L::ROTATES {
                 gather(&p.omega)
@@ -293,7 +292,6 @@ impl<L: ContactLaw> Block<L> {
                         wall_history: Vec::new(),
                         probe: Probe::default(),
                         ghosts: GhostPayload::Update {
-                            x: Vec::new(),
                             v: Vec::new(),
                             omega: Vec::new(),
                         },

@@ -1,8 +1,9 @@
 //! Messages between neighbouring blocks: ghosts (halo) and hand-offs.
 //!
 //! Every step a block sends each neighbour one [`HaloMsg`]. Between exchanges the ghost part
-//! is an [`GhostPayload::Update`]: positions, velocities and angular velocities only, as
-//! contiguous arrays in the order of the last full set. After the sender's owned set changed
+//! is an [`GhostPayload::Update`]: velocities and angular velocities only, as contiguous
+//! arrays in the order of the last full set; the receiver drifts the ghosts' positions itself
+//! (see [`GhostPayload::Update`]). After the sender's owned set changed
 //! it is a [`GhostPayload::Full`] set (ids, radii, masses, materials too), and particles that
 //! crossed into the receiver travel as hand-offs together with their contact history.
 
@@ -59,10 +60,14 @@ pub enum GhostPayload {
     /// A new ghost set, replacing the previous one from this sender.
     Full(GhostSet),
     /// New kinematics for the previous set, same order and length.
+    ///
+    /// Positions are not sent: between two messages an owner changes a particle's position
+    /// only by its drift, `x(n+1) = x(n) + v(n+½) dt(n)`, and every block knows `dt(n)` (the
+    /// clocks agree, see [`super::clock`]) and holds the ghost's `x(n)` bit for bit, so the
+    /// receiver repeats that one rounded addition on the same bits and gets the owner's
+    /// `x(n+1)` exactly. A third of every step's halo bytes stay home.
     Update {
-        /// Positions (m).
-        x: Vec<DVec3>,
-        /// Velocities (m/s).
+        /// Velocities (m/s), `v(n+½)`.
         v: Vec<DVec3>,
         /// Angular velocities (rad/s); empty when the scene has no rotation.
         omega: Vec<DVec3>,
@@ -94,8 +99,8 @@ impl<H> HaloMsg<H> {
 
 /// Recycled buffers of ghost updates.
 ///
-/// Between exchanges every block sends each neighbour the same number of positions,
-/// velocities and angular velocities every step, and each receiver drops the message once it
+/// Between exchanges every block sends each neighbour the same number of velocities and
+/// angular velocities every step, and each receiver drops the message once it
 /// copied it in. Instead of a `malloc`/`free` pair per array, message and step, receivers give
 /// the arrays back here and senders take them again. The pool is per thread (no locking); a
 /// thread that receives more than it sends drops the excess (each size class and the whole

@@ -1,6 +1,6 @@
 //! Applying a step's inbox to the block's particle layout: arrivals become owned particles,
 //! full ghost sets replace a neighbour's ghost section, updates overwrite ghost kinematics
-//! in place.
+//! in place (velocities copied, positions drifted as the owner drifted them).
 //!
 //! A layout change (arrivals or a full set) invalidates the local indices of the Verlet
 //! lists, so the current contact histories are first extracted by global ids
@@ -82,6 +82,9 @@ impl<L: ContactLaw> Block<L> {
             return self.apply_updates(step, inbox);
         }
         self.extract_histories();
+        // The step that produced these messages drifted by the step size this block's own
+        // last step used (all clocks agree).
+        let dt = self.clock.dt_prev();
         // Take the old ghosts out, append the arrivals to the owned particles, then lay the
         // ghost sections out again in neighbour order.
         let n_owned = self.p.n_owned;
@@ -133,19 +136,22 @@ impl<L: ContactLaw> Block<L> {
                     self.p.material.extend_from_slice(&set.material);
                     n
                 }
-                GhostPayload::Update { x, v, omega } => {
+                GhostPayload::Update { v, omega } => {
                     let Some(old) = old_sections.iter().find(|s| s.from == from) else {
                         return Err(bad(from, "ghost update before any full set".into()));
                     };
                     let (s, n) = (old.start as usize, old.len as usize);
-                    if x.len() != n || v.len() != n || (!omega.is_empty() && omega.len() != n) {
+                    if v.len() != n || (!omega.is_empty() && omega.len() != n) {
                         return Err(bad(
                             from,
-                            format!("ghost update of {} particles for a set of {n}", x.len()),
+                            format!("ghost update of {} particles for a set of {n}", v.len()),
                         ));
                     }
                     self.p.id.extend_from_slice(&old_id[s..s + n]);
-                    self.p.x.extend_from_slice(&x);
+                    // The owner's drift, repeated on the same bits (see `GhostPayload::Update`).
+                    self.p
+                        .x
+                        .extend(old_x[s..s + n].iter().zip(&v).map(|(&x, &v)| x + v * dt));
                     self.p.v.extend_from_slice(&v);
                     if omega.is_empty() {
                         self.p.omega.extend_from_slice(&old_w[s..s + n]);
@@ -155,7 +161,6 @@ impl<L: ContactLaw> Block<L> {
                     self.p.radius.extend_from_slice(&old_r[s..s + n]);
                     self.p.inv_mass.extend_from_slice(&old_m[s..s + n]);
                     self.p.material.extend_from_slice(&old_mat[s..s + n]);
-                    buffers::give(x);
                     buffers::give(v);
                     buffers::give(omega);
                     n
@@ -198,6 +203,9 @@ impl<L: ContactLaw> Block<L> {
         inbox: Vec<(u32, HaloMsg<L::History>)>,
     ) -> Result<(), BlockError> {
         let base = self.p.n_owned;
+        // The step that produced these messages drifted by the step size this block's own
+        // last step used (all clocks agree).
+        let dt = self.clock.dt_prev();
         let half = 0.5 * self.params.skin;
         let limit = half * half;
         for (k, (from, msg)) in inbox.into_iter().enumerate() {
@@ -212,24 +220,28 @@ impl<L: ContactLaw> Block<L> {
             if section.from != from {
                 return Err(bad("message from an unexpected sender".into()));
             }
-            let GhostPayload::Update { x, v, omega } = msg.ghosts else {
+            let GhostPayload::Update { v, omega } = msg.ghosts else {
                 return Err(bad("unexpected full set".into()));
             };
             let n = section.len as usize;
-            if x.len() != n || v.len() != n || (!omega.is_empty() && omega.len() != n) {
+            if v.len() != n || (!omega.is_empty() && omega.len() != n) {
                 return Err(bad(format!(
                     "ghost update of {} particles for a set of {n}",
-                    x.len()
+                    v.len()
                 )));
             }
             let s = base + section.start as usize;
+            // The owner's drift, repeated on the same bits (see `GhostPayload::Update`).
             let dst = &mut self.p.x[s..s + n];
             if self.ghost_moved_since_list {
-                dst.copy_from_slice(&x);
+                for (d, &vn) in dst.iter_mut().zip(&v) {
+                    *d += vn * dt;
+                }
             } else {
-                // Copy and watch the displacement since the list build in one pass.
+                // Drift and watch the displacement since the list build in one pass.
                 let mut moved = false;
-                for ((d, &xn), &x0) in dst.iter_mut().zip(&x).zip(&self.p.x_list[s..s + n]) {
+                for ((d, &vn), &x0) in dst.iter_mut().zip(&v).zip(&self.p.x_list[s..s + n]) {
+                    let xn = *d + vn * dt;
                     *d = xn;
                     moved |= (xn - x0).length_squared() > limit;
                 }
@@ -239,7 +251,6 @@ impl<L: ContactLaw> Block<L> {
             if !omega.is_empty() {
                 self.p.omega[s..s + n].copy_from_slice(&omega);
             }
-            buffers::give(x);
             buffers::give(v);
             buffers::give(omega);
         }

@@ -124,6 +124,21 @@ type Mailboxes = BTreeMap<u32, Vec<(u32, HaloMsg<[f64; 3]>)>>;
 
 /// Runs all blocks serially (the reference driver) and returns the final states by id.
 fn run_serial(dims: [u32; 3], steps: u64) -> Vec<ParticleState> {
+    run_serial_observed(dims, steps, |_, _, _| {})
+}
+
+/// Bits of (x, v, ω) of every owned particle by id, as the blocks left them after a step.
+type OwnedBits = BTreeMap<u64, [u64; 9]>;
+
+/// [`run_serial`], calling `observe(block, owners, updates)` after each block's step, with
+/// `owners` the owned particles' bits as all blocks left them after the previous step (the
+/// particles in flight to a new owner included) and `updates` the number of ghost updates
+/// the step received.
+fn run_serial_observed(
+    dims: [u32; 3],
+    steps: u64,
+    mut observe: impl FnMut(&Block<TestLaw>, &OwnedBits, usize),
+) -> Vec<ParticleState> {
     let p = params(dims, steps);
     let law = TestLaw {
         kn: 500.0,
@@ -148,17 +163,36 @@ fn run_serial(dims: [u32; 3], steps: u64) -> Vec<ParticleState> {
             inbox.entry(to).or_default().push((from, m));
         }
     }
+    let owned_bits = |blocks: &[Block<TestLaw>], inbox: &Mailboxes| -> OwnedBits {
+        let in_flight = inbox
+            .values()
+            .flatten()
+            .flat_map(|(_, m)| m.arrivals.clone());
+        let states: Vec<ParticleState> = blocks
+            .iter()
+            .flat_map(|b| b.owned_states())
+            .chain(in_flight)
+            .collect();
+        bits(&states).into_iter().collect()
+    };
+    let mut owners = owned_bits(&blocks, &inbox);
     for step in 0..=steps {
         let mut next: Mailboxes = BTreeMap::new();
         for b in blocks.iter_mut() {
             let mut msgs = inbox.remove(&b.id()).unwrap_or_default();
             msgs.sort_by_key(|m| m.0);
+            let updates = msgs
+                .iter()
+                .filter(|(_, m)| matches!(m.ghosts, GhostPayload::Update { .. }))
+                .count();
             let out = b.step(step, msgs).unwrap();
+            observe(b, &owners, updates);
             for (to, m) in out.outbox {
                 next.entry(to).or_default().push((b.id(), m));
             }
         }
         inbox = next;
+        owners = owned_bits(&blocks, &inbox);
     }
     let mut states: Vec<ParticleState> = blocks.iter().flat_map(|b| b.owned_states()).collect();
     states.sort_by_key(|s| s.id);
@@ -197,6 +231,33 @@ fn any_decomposition_gives_the_same_bits() {
         let got = run_serial(dims, steps);
         assert_eq!(bits(&got), bits(&reference), "blocks {dims:?}");
     }
+}
+
+/// Ghost updates carry no positions: receivers drift them. Every ghost a block computed with
+/// must hold its owner's position, velocity and angular velocity bit for bit.
+#[test]
+fn ghosts_hold_their_owners_bits() {
+    let mut checked = 0usize;
+    let mut updates = 0usize;
+    run_serial_observed([3, 2, 2], 300, |b, owners, received| {
+        let p = b.particles();
+        updates += received;
+        for i in p.n_owned..p.len() {
+            let mut got = [0u64; 9];
+            for (k, v) in [p.x[i], p.v[i], p.omega[i]].iter().enumerate() {
+                for c in 0..3 {
+                    got[3 * k + c] = v[c].to_bits();
+                }
+            }
+            let want = owners
+                .get(&p.id[i])
+                .expect("a ghost of an existing particle");
+            assert_eq!(&got, want, "block {} ghost {}", b.id(), p.id[i]);
+            checked += 1;
+        }
+    });
+    assert!(checked > 10_000, "only {checked} ghost states checked");
+    assert!(updates > 1000, "only {updates} ghost updates received");
 }
 
 #[test]

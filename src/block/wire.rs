@@ -1,6 +1,6 @@
 //! The wire format of halo messages between blocks on different workers.
 //!
-//! The hot part — ghost positions, velocities and angular velocities every step — is laid out
+//! The hot part — ghost velocities and angular velocities every step — is laid out
 //! as contiguous little-endian arrays (a byte copy of the in-memory arrays on little-endian
 //! hosts), never through a general serialiser. The rare part — hand-offs and their contact
 //! histories — goes through bincode. Decoding untrusted bytes never panics: every count is
@@ -8,8 +8,9 @@
 //!
 //! Layout: `u32 blob_len, blob (bincode: arrivals, pair and wall histories)`, then
 //! `u8 tag` (0 = update, 1 = full set), then for a full set `u32 n, id[n] u64, radius[n] f64,
-//! inv_mass[n] f64, material[n] u16` and for both `u32 n, x[n] f64×3, v[n] f64×3,
-//! u32 m, omega[m] f64×3` (m is 0 or n).
+//! inv_mass[n] f64, material[n] u16, x[n] f64×3` and for both `u32 n, v[n] f64×3,
+//! u32 m, omega[m] f64×3` (m is 0 or n; an update carries no positions, see
+//! [`GhostPayload::Update`]), then the probe, `f64 speed, f64 overlap_ratio`.
 
 use glam::DVec3;
 use serde::{de::DeserializeOwned, Serialize};
@@ -117,7 +118,7 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
             put_u32(out, blob.len());
             out.extend_from_slice(&blob);
         }
-        let (x, v, omega) = match &self.ghosts {
+        let (v, omega) = match &self.ghosts {
             GhostPayload::Full(set) => {
                 out.push(1);
                 put_u32(out, set.id.len());
@@ -125,15 +126,15 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
                 put(out, &set.radius);
                 put(out, &set.inv_mass);
                 put(out, &set.material);
-                (&set.x, &set.v, &set.omega)
+                put(out, &set.x);
+                (&set.v, &set.omega)
             }
-            GhostPayload::Update { x, v, omega } => {
+            GhostPayload::Update { v, omega } => {
                 out.push(0);
-                (x, v, omega)
+                (v, omega)
             }
         };
-        put_u32(out, x.len());
-        put(out, x);
+        put_u32(out, v.len());
         put(out, v);
         put_u32(out, omega.len());
         put(out, omega);
@@ -168,12 +169,12 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
                 let radius = r.array::<f64>(n)?;
                 let inv_mass = r.array::<f64>(n)?;
                 let material = r.array::<u16>(n)?;
-                Some((id, radius, inv_mass, material))
+                let x = r.array::<DVec3>(n)?;
+                Some((id, radius, inv_mass, material, x))
             }
             t => return Err(WireError::BadTag(t)),
         };
         let n = r.u32()?;
-        let x = r.array::<DVec3>(n)?;
         let v = r.array::<DVec3>(n)?;
         let m = r.u32()?;
         if m != 0 && m != n {
@@ -189,8 +190,8 @@ impl<H: Serialize + DeserializeOwned> HaloMsg<H> {
             return Err(WireError::Trailing(bytes.len() - r.at));
         }
         let ghosts = match full {
-            None => GhostPayload::Update { x, v, omega },
-            Some((id, radius, inv_mass, material)) => {
+            None => GhostPayload::Update { v, omega },
+            Some((id, radius, inv_mass, material, x)) => {
                 if id.len() != n {
                     return Err(WireError::BadOmega { n, omega: id.len() });
                 }
@@ -265,7 +266,7 @@ mod tests {
                         omega,
                     })
                 } else {
-                    GhostPayload::Update { x, v, omega }
+                    GhostPayload::Update { v, omega }
                 };
                 HaloMsg {
                     arrivals: arr

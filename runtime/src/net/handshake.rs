@@ -27,8 +27,9 @@ use super::control::{self, ControlError};
 use super::error::{CloseCode, NetError};
 use super::frame::{Frame, FrameKind, DEFAULT_MAX_FRAME_BYTES};
 
-/// Version of the wire protocol; peers must speak the same one.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// Version of the wire protocol; peers must speak the same one. It covers the messages the
+/// runtime carries for the application too (2: ghost updates carry no positions).
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Time each side gives the other to complete its part of the handshake.
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
@@ -357,7 +358,7 @@ mod tests {
         peer.protocol_version = 9;
         let msg = local.check_peer(&peer).unwrap_err().to_string();
         assert!(
-            msg.contains("version 9") && msg.contains("version 1"),
+            msg.contains("version 9") && msg.contains(&format!("version {PROTOCOL_VERSION}")),
             "{msg}"
         );
         peer = Hello::new([0xaa; 32], 7, Role::Worker);
