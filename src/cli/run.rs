@@ -225,8 +225,18 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
         }
         for w in &d.workers {
             let (c, i) = (w.compute.as_secs_f64(), w.idle.as_secs_f64());
+            // Interior shares are those of the initial placement (migrations change them).
+            let interior = match d.interior.get(w.worker as usize) {
+                Some(share) if d.epochs == 0 => {
+                    format!(
+                        " ({:.0} % of their load without a remote neighbour)",
+                        100.0 * share
+                    )
+                }
+                _ => String::new(),
+            };
             println!(
-                "  worker {}: {} blocks on {} thread(s), compute {c:.3} s, waiting {i:.3} s, network {:.3} s",
+                "  worker {}: {} blocks{interior} on {} thread(s), compute {c:.3} s, waiting {i:.3} s, network {:.3} s",
                 w.worker,
                 w.actors,
                 w.threads,

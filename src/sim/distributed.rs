@@ -78,6 +78,9 @@ pub struct DistSummary {
     pub placement: Vec<u32>,
     /// Estimated load imbalance of the placement (max / mean worker load).
     pub imbalance: f64,
+    /// Per worker, the share of its estimated load in blocks without a neighbour on another
+    /// worker, at the start (see [`placement::interior_shares`]).
+    pub interior: Vec<f64>,
     /// Halo bytes sent between workers per step, averaged over the run.
     pub halo_bytes_per_step: f64,
     /// Network time per step (encoding, batching, writing, decoding), averaged over steps
@@ -143,6 +146,11 @@ pub(super) fn run<L: ContactLaw>(
         None => placement::hilbert_placement(plan.blocks, &loads, worker_count),
     };
     let imbalance = placement::imbalance(&loads, &placement, worker_count);
+    let neighbours: Vec<&[u32]> = blocks
+        .iter()
+        .map(grainflow_runtime::Actor::neighbours)
+        .collect();
+    let interior = placement::interior_shares(&loads, &placement, worker_count, &neighbours);
     let job = Job {
         model: scene.model,
         materials: scene.materials.iter().map(|m| m.props.clone()).collect(),
@@ -212,6 +220,7 @@ pub(super) fn run<L: ContactLaw>(
             workers: stats.workers,
             placement,
             imbalance,
+            interior,
             wall_with_setup: stats.wall,
             epochs: stats.epochs,
             migrations: stats.migrations,

@@ -177,6 +177,45 @@ pub fn imbalance(loads: &[f64], placement: &[u32], workers: u32) -> f64 {
     per.iter().copied().fold(0.0, f64::max) / (total / f64::from(workers))
 }
 
+/// For each worker of `placement`, the share of its estimated load in blocks none of whose
+/// neighbours (`neighbours[b]`) is on another worker (loads taken as in [`imbalance`]; 0 for
+/// a worker without load).
+///
+/// Such "interior" blocks are what a worker computes while the halos from other workers
+/// travel: blocks with remote neighbours run first within a step, so a worker whose share
+/// is 0 waits for the network every step unless the other workers' halos leave early
+/// enough. The cubic 2×2×4 grid of the 128k block settle, cut 7 / 9 along the curve, leaves
+/// worker 0 a share of 0; 1×2×8 leaves both workers most of their load.
+///
+/// Panics if the lengths differ or a worker or a neighbour is out of range.
+pub fn interior_shares(
+    loads: &[f64],
+    placement: &[u32],
+    workers: u32,
+    neighbours: &[&[u32]],
+) -> Vec<f64> {
+    assert_eq!(loads.len(), placement.len(), "one load per block");
+    assert_eq!(
+        neighbours.len(),
+        placement.len(),
+        "neighbours of every block"
+    );
+    let mut total = vec![0.0; workers as usize];
+    let mut interior = vec![0.0; workers as usize];
+    for (b, l) in effective_loads(loads).into_iter().enumerate() {
+        let w = placement[b];
+        total[w as usize] += l;
+        if neighbours[b].iter().all(|&n| placement[n as usize] == w) {
+            interior[w as usize] += l;
+        }
+    }
+    interior
+        .iter()
+        .zip(&total)
+        .map(|(&i, &t)| if t > 0.0 { i / t } else { 0.0 })
+        .collect()
+}
+
 /// Why a placement file cannot be used. Every message starts with the file and (but for `Io`)
 /// the line number; for the last two, found at the end of the file, its number of lines.
 #[derive(Debug, thiserror::Error)]
@@ -408,6 +447,45 @@ mod tests {
         let mut p = hilbert_placement([3, 2, 4], &loads, 30);
         p.sort_unstable();
         assert_eq!(p, (0..24).collect::<Vec<_>>());
+    }
+
+    /// The 26-neighbourhoods of a `dims` grid, by block id.
+    fn grid_neighbours(dims: [u32; 3]) -> Vec<Vec<u32>> {
+        let grid = crate::block::BlockGrid::new(glam::DVec3::ZERO, glam::DVec3::ONE, dims);
+        (0..grid.len() as u32).map(|b| grid.neighbours(b)).collect()
+    }
+
+    #[test]
+    fn interior_shares_count_blocks_without_remote_neighbours() {
+        // 1×1×4 slabs, 2 per worker: only the slabs at the cut have a remote neighbour.
+        let n = grid_neighbours([1, 1, 4]);
+        let n: Vec<&[u32]> = n.iter().map(|v| v.as_slice()).collect();
+        let shares = interior_shares(&[1.0, 3.0, 1.0, 1.0], &[0, 0, 1, 1], 2, &n);
+        assert_eq!(shares, [0.25, 0.5]);
+        assert_eq!(interior_shares(&[1.0; 4], &[0; 4], 2, &n), [1.0, 0.0]);
+        // The cubic grid of the 128k bench, cut by load along the Hilbert curve (the
+        // bottom layers heavier): worker 0 has no interior block, and the taller grid
+        // gives both workers some.
+        let layer_loads = |dims: [u32; 3]| -> Vec<f64> {
+            let per_layer = (dims[0] * dims[1]) as usize;
+            (0..dims[2] as usize)
+                .flat_map(|z| {
+                    std::iter::repeat_n(
+                        if z + 1 == dims[2] as usize { 0.6 } else { 1.0 },
+                        per_layer,
+                    )
+                })
+                .collect()
+        };
+        for (dims, worker0_interior) in [([2, 2, 4], false), ([1, 2, 8], true)] {
+            let loads = layer_loads(dims);
+            let p = hilbert_placement(dims, &loads, 2);
+            let n = grid_neighbours(dims);
+            let n: Vec<&[u32]> = n.iter().map(|v| v.as_slice()).collect();
+            let shares = interior_shares(&loads, &p, 2, &n);
+            assert_eq!(shares[0] > 0.0, worker0_interior, "{dims:?}: {shares:?}");
+            assert!(shares.iter().all(|s| (0.0..=1.0).contains(s)));
+        }
     }
 
     #[test]
