@@ -260,22 +260,36 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
     }
     let rates = Rates { rounds };
     println!("grainflow bench --distributed: {}", args.scene.display());
-    println!(
-        "  --workers 1 / in-process 1 thread, blocks {cubic}:   {} (speed ratio)",
-        ratio_text(rates.ratio(1, 0))
-    );
-    println!(
-        "  --workers 2 / in-process 2 threads, blocks {cubic}:  {} (speed ratio)",
-        ratio_text(rates.ratio(3, 2))
-    );
-    println!(
-        "  --workers 2 / in-process 2 threads, blocks {tall}:  {} (speed ratio; target >= 0.90)",
-        ratio_text(rates.ratio(5, 4))
-    );
-    println!(
-        "  in-process 2 threads, blocks {tall} / {cubic}:      {} (speed ratio: the layouts' own cost)",
-        ratio_text(rates.ratio(4, 2))
-    );
+    // (what, configuration over configuration, what the ratio means)
+    let ratios = [
+        (
+            format!("--workers 1 / in-process 1 thread, blocks {cubic}"),
+            (1, 0),
+            "speed ratio",
+        ),
+        (
+            format!("--workers 2 / in-process 2 threads, blocks {cubic}"),
+            (3, 2),
+            "speed ratio; target >= 0.90",
+        ),
+        (
+            format!("--workers 2 / in-process 2 threads, blocks {tall}"),
+            (5, 4),
+            "speed ratio; target >= 0.90",
+        ),
+        (
+            format!("in-process 2 threads, blocks {tall} / {cubic}"),
+            (4, 2),
+            "speed ratio: the layouts' own cost",
+        ),
+    ];
+    for (what, (a, b), meaning) in ratios {
+        println!(
+            "  {:<52} {} ({meaning})",
+            format!("{what}:"),
+            ratio_text(rates.ratio(a, b))
+        );
+    }
     for (r, blocks) in fastest.iter().zip(DISTRIBUTED_LAYOUTS) {
         if let Some(r) = r {
             println!(
