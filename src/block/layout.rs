@@ -45,6 +45,13 @@ impl<L: ContactLaw> Block<L> {
         self.carried_valid = true;
     }
 
+    /// The step size the senders of this step's messages drifted their particles by: the
+    /// one this block's own last step used (all clocks agree). Ghost updates are drifted by
+    /// it (see [`GhostPayload::Update`]).
+    fn sender_drift_step(&self) -> f64 {
+        self.clock.dt_prev()
+    }
+
     /// Applies the messages for step `step` (one per neighbour, sorted by sender).
     pub(crate) fn apply_inbox(
         &mut self,
@@ -82,9 +89,7 @@ impl<L: ContactLaw> Block<L> {
             return self.apply_updates(step, inbox);
         }
         self.extract_histories();
-        // The step that produced these messages drifted by the step size this block's own
-        // last step used (all clocks agree).
-        let dt = self.clock.dt_prev();
+        let dt = self.sender_drift_step();
         // Take the old ghosts out, append the arrivals to the owned particles, then lay the
         // ghost sections out again in neighbour order.
         let n_owned = self.p.n_owned;
@@ -203,9 +208,7 @@ impl<L: ContactLaw> Block<L> {
         inbox: Vec<(u32, HaloMsg<L::History>)>,
     ) -> Result<(), BlockError> {
         let base = self.p.n_owned;
-        // The step that produced these messages drifted by the step size this block's own
-        // last step used (all clocks agree).
-        let dt = self.clock.dt_prev();
+        let dt = self.sender_drift_step();
         let half = 0.5 * self.params.skin;
         let limit = half * half;
         for (k, (from, msg)) in inbox.into_iter().enumerate() {

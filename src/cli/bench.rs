@@ -225,8 +225,8 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
         ("in-process, 2 threads", tall, two),
         ("--workers 2 (1 thread each)", tall, workers2),
     ];
-    // The fastest `--workers 2` run of each layout, for its traffic figures.
-    let mut fastest: [Option<ChildRun>; 2] = [None, None];
+    // The fastest run of each configuration, for the `--workers 2` traffic figures.
+    let mut fastest: Vec<Option<ChildRun>> = (0..configs.len()).map(|_| None).collect();
     let mut rounds = Vec::new();
     eprintln!(
         "distributed timings ({} particles' scene, {} steps, 16 blocks, best of {}):",
@@ -245,15 +245,8 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
                 r.rate
             );
             round.push(r.rate);
-            let slot = match k {
-                3 => Some(0),
-                5 => Some(1),
-                _ => None,
-            };
-            if let Some(slot) = slot {
-                if fastest[slot].as_ref().is_none_or(|b| r.rate > b.rate) {
-                    fastest[slot] = Some(r);
-                }
+            if fastest[k].as_ref().is_none_or(|b| r.rate > b.rate) {
+                fastest[k] = Some(r);
             }
         }
         rounds.push(round);
@@ -290,8 +283,9 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
             ratio_text(rates.ratio(a, b))
         );
     }
-    for (r, blocks) in fastest.iter().zip(DISTRIBUTED_LAYOUTS) {
-        if let Some(r) = r {
+    // The `--workers 2` configurations.
+    for (k, blocks) in [(3, cubic), (5, tall)] {
+        if let Some(r) = &fastest[k] {
             println!(
                 "  --workers 2, blocks {blocks}: halo {:.0} bytes/step between workers, network {:.1} µs/step (both workers)",
                 r.halo_bytes.unwrap_or(f64::NAN),

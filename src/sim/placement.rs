@@ -188,11 +188,11 @@ pub fn imbalance(loads: &[f64], placement: &[u32], workers: u32) -> f64 {
 /// worker 0 a share of 0; 1×2×8 leaves both workers most of their load.
 ///
 /// Panics if the lengths differ or a worker or a neighbour is out of range.
-pub fn interior_shares(
+pub fn interior_shares<N: AsRef<[u32]>>(
     loads: &[f64],
     placement: &[u32],
     workers: u32,
-    neighbours: &[&[u32]],
+    neighbours: &[N],
 ) -> Vec<f64> {
     assert_eq!(loads.len(), placement.len(), "one load per block");
     assert_eq!(
@@ -205,7 +205,11 @@ pub fn interior_shares(
     for (b, l) in effective_loads(loads).into_iter().enumerate() {
         let w = placement[b];
         total[w as usize] += l;
-        if neighbours[b].iter().all(|&n| placement[n as usize] == w) {
+        if neighbours[b]
+            .as_ref()
+            .iter()
+            .all(|&n| placement[n as usize] == w)
+        {
             interior[w as usize] += l;
         }
     }
@@ -459,13 +463,12 @@ mod tests {
     fn interior_shares_count_blocks_without_remote_neighbours() {
         // 1×1×4 slabs, 2 per worker: only the slabs at the cut have a remote neighbour.
         let n = grid_neighbours([1, 1, 4]);
-        let n: Vec<&[u32]> = n.iter().map(|v| v.as_slice()).collect();
         let shares = interior_shares(&[1.0, 3.0, 1.0, 1.0], &[0, 0, 1, 1], 2, &n);
         assert_eq!(shares, [0.25, 0.5]);
         assert_eq!(interior_shares(&[1.0; 4], &[0; 4], 2, &n), [1.0, 0.0]);
-        // The cubic grid of the 128k bench, cut by load along the Hilbert curve (the
-        // bottom layers heavier): worker 0 has no interior block, and the taller grid
-        // gives both workers some.
+        // The layouts of the 128k bench, cut by load along the Hilbert curve (the top
+        // layer, partly empty, lighter): on the cubic grid worker 0 has no interior block,
+        // the taller grid gives both workers some.
         let layer_loads = |dims: [u32; 3]| -> Vec<f64> {
             let per_layer = (dims[0] * dims[1]) as usize;
             (0..dims[2] as usize)
@@ -480,9 +483,7 @@ mod tests {
         for (dims, worker0_interior) in [([2, 2, 4], false), ([1, 2, 8], true)] {
             let loads = layer_loads(dims);
             let p = hilbert_placement(dims, &loads, 2);
-            let n = grid_neighbours(dims);
-            let n: Vec<&[u32]> = n.iter().map(|v| v.as_slice()).collect();
-            let shares = interior_shares(&loads, &p, 2, &n);
+            let shares = interior_shares(&loads, &p, 2, &grid_neighbours(dims));
             assert_eq!(shares[0] > 0.0, worker0_interior, "{dims:?}: {shares:?}");
             assert!(shares.iter().all(|s| (0.0..=1.0).contains(s)));
         }
