@@ -56,6 +56,15 @@ fn two_workers_uneven_placement_match_local() {
     for w in &stats.workers {
         assert!(w.compute > std::time::Duration::ZERO, "{w:?}");
         assert_eq!(w.actor_compute.len(), w.actors);
+        // The network thread's CPU time, as the system counts it: it carried a frame each
+        // way every step, and a thread cannot use more CPU than the run's wall time.
+        if cfg!(unix) {
+            let cpu = w
+                .network_thread
+                .expect("the network thread's CPU time on Unix");
+            assert!(cpu > std::time::Duration::ZERO, "{w:?}");
+            assert!(cpu <= stats.wall, "{cpu:?} of CPU in {:?}", stats.wall);
+        }
     }
     assert!(stats.wall >= ran.elapsed / 2);
 }

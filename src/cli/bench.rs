@@ -147,11 +147,12 @@ fn lattice(nx: u32, ny: u32, nz: u32) -> Vec<String> {
 }
 
 /// What a child `grainflow run` printed: particle-steps/s, and for a distributed run the
-/// halo bytes and network microseconds per step.
+/// halo bytes, network microseconds and network threads' CPU microseconds per step.
 struct ChildRun {
     rate: f64,
     halo_bytes: Option<f64>,
     network_us: Option<f64>,
+    network_thread_us: Option<f64>,
 }
 
 /// The number after `before` and up to the next space in `line`.
@@ -194,6 +195,7 @@ fn child_run(args: &BenchArgs, sets: &[String], extra: &[&str]) -> anyhow::Resul
         rate,
         halo_bytes: workers.and_then(|l| number_after(l, "halo ")),
         network_us: workers.and_then(|l| number_after(l, "network ")),
+        network_thread_us: workers.and_then(|l| number_after(l, "network threads' CPU ")),
     })
 }
 
@@ -287,9 +289,10 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
     for (k, blocks) in [(3, cubic), (5, tall)] {
         if let Some(r) = &fastest[k] {
             println!(
-                "  --workers 2, blocks {blocks}: halo {:.0} bytes/step between workers, network {:.1} µs/step (both workers)",
+                "  --workers 2, blocks {blocks}: halo {:.0} bytes/step between workers, network {:.1} µs/step, network threads' CPU {:.1} µs/step (both workers)",
                 r.halo_bytes.unwrap_or(f64::NAN),
-                r.network_us.unwrap_or(f64::NAN)
+                r.network_us.unwrap_or(f64::NAN),
+                r.network_thread_us.unwrap_or(f64::NAN)
             );
         }
     }

@@ -202,9 +202,13 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
     );
     if let Some(d) = &s.distributed {
         println!(
-            "workers: halo {:.0} bytes/step between workers, network {:.1} µs/step (all workers), placement imbalance {:.3}, wall with setup {:.3} s",
+            "workers: halo {:.0} bytes/step between workers, network {:.1} µs/step{} (all workers), placement imbalance {:.3}, wall with setup {:.3} s",
             d.halo_bytes_per_step,
             d.network_per_step.as_secs_f64() * 1e6,
+            d.network_thread_per_step.map_or(String::new(), |t| format!(
+                ", network threads' CPU {:.1} µs/step",
+                t.as_secs_f64() * 1e6
+            )),
             d.imbalance,
             d.wall_with_setup.as_secs_f64()
         );
@@ -235,8 +239,11 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
                 }
                 _ => String::new(),
             };
+            let thread = w.network_thread.map_or(String::new(), |t| {
+                format!(" (network thread's CPU {:.3} s)", t.as_secs_f64())
+            });
             println!(
-                "  worker {}: {} blocks{interior} on {} thread(s), compute {c:.3} s, waiting {i:.3} s, network {:.3} s",
+                "  worker {}: {} blocks{interior} on {} thread(s), compute {c:.3} s, waiting {i:.3} s, network {:.3} s{thread}",
                 w.worker,
                 w.actors,
                 w.threads,

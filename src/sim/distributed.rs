@@ -86,6 +86,10 @@ pub struct DistSummary {
     /// Network time per step (encoding, batching, writing, decoding), averaged over steps
     /// and summed over workers.
     pub network_per_step: Duration,
+    /// The network threads' CPU time per step, averaged over steps and summed over workers:
+    /// all their work, where `network_per_step` counts grainflow's code alone. `None` if a
+    /// worker's system does not tell.
+    pub network_thread_per_step: Option<Duration>,
     /// Wall time including joining and handing out the blocks.
     pub wall_with_setup: Duration,
     /// Location-table epochs after the first (one per load-balancing window boundary).
@@ -209,6 +213,13 @@ pub(super) fn run<L: ContactLaw>(
     let stats = outcome.stats;
     let steps = stats.steps.max(1);
     let network: Duration = stats.workers.iter().map(|w| w.network).sum();
+    // Workers without actors in the last segment report no figure; all others must.
+    let network_thread: Option<Duration> = stats
+        .workers
+        .iter()
+        .filter(|w| w.actors > 0)
+        .map(|w| w.network_thread)
+        .sum();
     let halo: u64 = stats.halo_bytes.iter().sum();
     let timing = Timing {
         wall: stats.stepping,
@@ -217,6 +228,8 @@ pub(super) fn run<L: ContactLaw>(
         distributed: Some(DistSummary {
             halo_bytes_per_step: halo as f64 / steps as f64,
             network_per_step: network / u32::try_from(steps).unwrap_or(u32::MAX),
+            network_thread_per_step: network_thread
+                .map(|t| t / u32::try_from(steps).unwrap_or(u32::MAX)),
             workers: stats.workers,
             placement,
             imbalance,

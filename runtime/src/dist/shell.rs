@@ -36,7 +36,8 @@ pub(crate) type Encoder<T> = fn(&T) -> Result<(FrameKind, Vec<u8>), CodecError>;
 /// How long a node waits, when it ends a run, for its last frames to reach the peers.
 pub(crate) const LINGER: Duration = Duration::from_secs(2);
 
-/// The runtime of a node's network shell: one worker thread, timers and I/O.
+/// The runtime of a node's network shell: one worker thread, timers and I/O. (One thread:
+/// a worker reads the network thread's CPU time from a task spawned on it.)
 pub(crate) fn runtime() -> Result<tokio::runtime::Runtime, std::io::Error> {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)

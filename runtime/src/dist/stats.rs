@@ -22,6 +22,10 @@ pub struct WorkerStats {
     /// Time spent on halo traffic: encoding and batching on compute threads, plus the
     /// network thread's writing (including waiting for flow-control credit) and decoding.
     pub network: Duration,
+    /// CPU time of its network thread over the stepping, as the system counts it: all of the
+    /// thread's work (grainflow's, quinn's, TLS, system calls, wake-ups), where `network`
+    /// counts grainflow's alone. `None` where the system does not tell.
+    pub network_thread: Option<Duration>,
     /// Halo payload bytes it sent, per step of the run (index 0: the run's first step),
     /// counting the messages that step consumes.
     pub halo_bytes: Vec<u64>,

@@ -390,9 +390,11 @@ impl Worker {
         let threads = self.threads.min(count).max(1);
         let mut progress = Progress::new(steps.clone(), count, DEFAULT_REDUCER_LAG + 2);
         if count > 0 && !steps.is_empty() {
+            let net_before = self.network_thread_cpu();
             let driven = run_pool(shared, threads, batcher, |events| {
                 self.drive_steps::<A>(events, &mut progress, batcher)
             });
+            totals.add_network_thread(net_before, self.network_thread_cpu());
             let (reported, t, n) = driven;
             totals.compute += t.compute;
             totals.idle += t.idle;
@@ -418,6 +420,16 @@ impl Worker {
         Ok(progress.end() < steps.end)
     }
 
+    /// The CPU time the network thread has used so far, if the system tells. The runtime has
+    /// one worker thread (see `shell::runtime`), on which every network task runs, so a
+    /// task spawned on it reads that thread's clock.
+    fn network_thread_cpu(&self) -> Option<Duration> {
+        let rt = self.runtime.as_ref()?;
+        rt.block_on(rt.spawn(async { super::thread_cpu::current_thread_cpu() }))
+            .ok()
+            .flatten()
+    }
+
     /// Ends the run on this worker: the final report and states, then waits for `Finish`.
     fn finish_run<A: Actor>(
         &mut self,
@@ -434,6 +446,7 @@ impl Worker {
             compute: totals.compute,
             idle: totals.idle,
             network,
+            network_thread: totals.network_thread,
             halo_bytes: totals.halo_bytes,
             actor_compute: totals.actor_compute.into_iter().collect(),
         };

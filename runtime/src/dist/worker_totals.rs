@@ -18,6 +18,8 @@ pub(crate) struct Totals {
     pub(crate) threads: usize,
     /// Time spent encoding and batching halos.
     pub(crate) batching: Duration,
+    /// CPU time of the network thread during the segments' stepping (`None`: unknown).
+    pub(crate) network_thread: Option<Duration>,
     /// Halo bytes per step of the run.
     pub(crate) halo_bytes: Vec<u64>,
     /// Compute time of every actor it ran, over the segments it ran it.
@@ -33,6 +35,7 @@ impl Totals {
             idle: Duration::ZERO,
             threads: 0,
             batching: Duration::ZERO,
+            network_thread: None,
             // Grown as segments end (the actors may end the run early).
             halo_bytes: Vec::new(),
             actor_compute: BTreeMap::new(),
@@ -52,6 +55,14 @@ impl Totals {
         }
         for (k, b) in bytes.into_iter().enumerate() {
             self.halo_bytes[offset + k] += b;
+        }
+    }
+
+    /// Adds the network thread's CPU time over a segment's stepping, from its readings
+    /// before and after (either unknown: the total stays unknown).
+    pub(crate) fn add_network_thread(&mut self, before: Option<Duration>, after: Option<Duration>) {
+        if let (Some(b), Some(a)) = (before, after) {
+            *self.network_thread.get_or_insert(Duration::ZERO) += a.saturating_sub(b);
         }
     }
 
