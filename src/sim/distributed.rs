@@ -213,12 +213,15 @@ pub(super) fn run<L: ContactLaw>(
     let stats = outcome.stats;
     let steps = stats.steps.max(1);
     let network: Duration = stats.workers.iter().map(|w| w.network).sum();
-    // Workers without actors in the last segment report no figure; all others must.
+    // A worker left without actors by the run's end may report no figure (it counts as
+    // zero); any other worker without one makes the total unknown.
     let network_thread: Option<Duration> = stats
         .workers
         .iter()
-        .filter(|w| w.actors > 0)
-        .map(|w| w.network_thread)
+        .map(|w| match w.network_thread {
+            None if w.actors == 0 => Some(Duration::ZERO),
+            t => t,
+        })
         .sum();
     let halo: u64 = stats.halo_bytes.iter().sum();
     let timing = Timing {
