@@ -422,10 +422,14 @@ impl Worker {
 
     /// The CPU time the network thread has used so far, if the system tells. The runtime has
     /// one worker thread (see `shell::runtime`), on which every network task runs, so a
-    /// task spawned on it reads that thread's clock.
+    /// task spawned on it reads that thread's clock. Bounded in time: a figure is not worth
+    /// a hang (a network thread too busy to answer within a second gives none).
     fn network_thread_cpu(&self) -> Option<Duration> {
         let rt = self.runtime.as_ref()?;
-        rt.block_on(rt.spawn(async { super::thread_cpu::current_thread_cpu() }))
+        let reading = rt.spawn(async { super::thread_cpu::current_thread_cpu() });
+        // The timer is made inside the runtime's context, where `block_on` polls it.
+        rt.block_on(async { tokio::time::timeout(Duration::from_secs(1), reading).await })
+            .ok()?
             .ok()
             .flatten()
     }
