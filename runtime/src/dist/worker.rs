@@ -15,7 +15,7 @@
 
 use std::net::SocketAddr;
 use std::ops::Range;
-use std::sync::mpsc::{self, Receiver};
+use std::sync::mpsc::{self, Receiver, RecvError, RecvTimeoutError};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -38,6 +38,12 @@ use super::stats::WorkerStats;
 use super::wire::WireMessage;
 use super::worker_shell::{spawn_shell, NetEvent, ShellCmd, ShellConfig, WorkerNet};
 use super::worker_totals::Totals;
+
+/// Longest a worker holds step reports back while its compute threads report nothing more:
+/// short against the reducer's lag (so compute never parks for long on a report still
+/// here), long against a step, so reports go out in batches of `STEPS_PER_MESSAGE` rather
+/// than one message (and one wake-up of every thread on the way) per step or two.
+const REPORT_DELAY: Duration = Duration::from_millis(20);
 
 /// How a worker joins a run.
 #[derive(Debug, Clone)]
@@ -487,18 +493,23 @@ impl Worker {
         A::Report: Serialize,
     {
         // Steps done but not yet reported: sent together (see `STEPS_PER_MESSAGE`), and
-        // always before waiting, so the coordinator never waits on a buffered step.
+        // at the latest `REPORT_DELAY` after the compute threads last reported, so the
+        // coordinator never waits long on a buffered step (compute parked at the reducer
+        // horizon resumes once it has them).
         let mut pending: Vec<StepReport> = Vec::new();
         let original_end = progress.end();
         while !progress.is_done() {
             let received = match events.try_recv() {
                 Ok(event) => Ok(event),
-                Err(_) => {
-                    if !pending.is_empty() {
+                Err(_) if pending.is_empty() => events.recv(),
+                Err(_) => match events.recv_timeout(REPORT_DELAY) {
+                    Ok(event) => Ok(event),
+                    Err(RecvTimeoutError::Timeout) => {
                         self.send(ToCoordinator::Steps(std::mem::take(&mut pending)))?;
+                        events.recv()
                     }
-                    events.recv()
-                }
+                    Err(RecvTimeoutError::Disconnected) => Err(RecvError),
+                },
             };
             let Ok(Event::Completed(batch)) = received else {
                 // A failure was recorded, or every compute thread is gone.
