@@ -73,9 +73,10 @@ pub(crate) struct Completion<R> {
 /// What compute threads tell the calling thread.
 #[derive(Debug)]
 pub(crate) enum Event<R> {
-    /// Actors completed steps. Completions are batched per thread (flushed before the thread
-    /// waits, and every [`COMPLETION_BATCH`] completions), so the calling thread is woken a
-    /// few times per step rather than once per actor-step.
+    /// Actors completed steps. Completions are batched per thread (flushed every
+    /// [`COMPLETION_BATCH`] completions, and when the thread waits with a report or a last
+    /// step among them or for longer than [`COMPLETION_HOLD`]), so the calling thread is
+    /// woken every few steps rather than once per actor-step.
     Completed(Vec<Completion<R>>),
     /// A failure was recorded and the run is stopping.
     Stopped,
@@ -83,6 +84,11 @@ pub(crate) enum Event<R> {
 
 /// Completions a compute thread buffers before it hands them to the calling thread.
 const COMPLETION_BATCH: usize = 64;
+
+/// Longest an idle compute thread holds completions without a report (see `work`) back
+/// from the calling thread. Short against the reducer's lag, so compute parked at the
+/// horizon resumes soon; long against the usual wait for a halo.
+const COMPLETION_HOLD: Duration = Duration::from_millis(5);
 
 /// Compute time of each actor, by ascending id.
 pub(crate) type ActorTimes = Vec<(ActorId, Duration)>;
@@ -332,12 +338,27 @@ impl<A: Actor> Shared<A> {
                 return stats;
             }
             let Some(Reverse((step, kind, _, i))) = state.ready.pop() else {
-                flush(&mut done);
                 let waiting = Instant::now();
-                state = self
-                    .work
-                    .wait(state)
-                    .unwrap_or_else(PoisonError::into_inner);
+                let urgent = done.iter().any(|c| c.last || c.report.is_some());
+                if done.is_empty() || urgent {
+                    flush(&mut done);
+                    state = self
+                        .work
+                        .wait(state)
+                        .unwrap_or_else(PoisonError::into_inner);
+                } else {
+                    // Plain completions wait for the batch to fill while this thread is
+                    // only briefly idle (the usual wait for a halo): the calling thread is
+                    // then woken every few steps, not at every wait of every thread.
+                    let (guard, waited) = self
+                        .work
+                        .wait_timeout(state, COMPLETION_HOLD)
+                        .unwrap_or_else(PoisonError::into_inner);
+                    state = guard;
+                    if waited.timed_out() {
+                        flush(&mut done);
+                    }
+                }
                 stats.idle += waiting.elapsed();
                 continue;
             };
