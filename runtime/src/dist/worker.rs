@@ -504,11 +504,13 @@ impl Worker {
                 Err(_) if pending.is_empty() => events.recv(),
                 Err(_) => match events.recv_timeout(REPORT_DELAY) {
                     Ok(event) => Ok(event),
-                    Err(RecvTimeoutError::Timeout) => {
+                    Err(quiet) => {
                         self.send(ToCoordinator::Steps(std::mem::take(&mut pending)))?;
-                        events.recv()
+                        match quiet {
+                            RecvTimeoutError::Timeout => events.recv(),
+                            RecvTimeoutError::Disconnected => Err(RecvError),
+                        }
                     }
-                    Err(RecvTimeoutError::Disconnected) => Err(RecvError),
                 },
             };
             let Ok(Event::Completed(batch)) = received else {
