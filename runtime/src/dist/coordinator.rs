@@ -14,13 +14,12 @@
 //!
 //! Failures: the first failure event (a worker's report, a lost or silent worker, malformed
 //! data, the reducer's error) opens a short grace period in which other reports of the same
-//! incident are gathered; the most telling one wins (an actor's error, lowest `(step, id)`
-//! first; then a protocol violation; then a loss the coordinator saw itself; then a loss a
-//! peer reported), every worker is told to stop, and the run returns that error.
+//! incident are gathered; the most telling one wins (see `failure` for the ranking), every
+//! worker is told to stop, and the run returns that error.
 
 use std::net::SocketAddr;
 use std::ops::Range;
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
 
 use serde::{de::DeserializeOwned, Serialize};
@@ -34,10 +33,14 @@ use super::coord_shell::{spawn_hub, CoordCmd, CoordEvent, HubConfig, Plan};
 use super::epochs::{CoordFault, Epochs, Rebalance};
 use super::error::DistError;
 use super::progress::Progress;
-use super::protocol::{Failure, ToWorker, UNASSIGNED_NODE};
+use super::protocol::ToWorker;
 use super::shell::{runtime, LINGER};
 use super::stats::{DistOutcome, DistStats, WorkerStats};
 use super::wire::WireMessage;
+
+mod failure;
+
+use failure::Candidate;
 
 /// How long, after a first failure, the coordinator gathers other reports of it.
 pub const FAILURE_GRACE: Duration = Duration::from_millis(300);
@@ -127,12 +130,6 @@ where
     F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
 {
     Coordinator::bind(cfg)?.run(actors, reduce)
-}
-
-/// A failure candidate and its rank (lower wins).
-struct Candidate {
-    rank: (u8, u64, u64, usize),
-    error: DistError,
 }
 
 impl Coordinator {
@@ -459,116 +456,6 @@ impl Coordinator {
         self.cmds
             .send(cmd)
             .map_err(|_| DistError::Shell("the network thread stopped".into()))
-    }
-
-    fn candidate(&self, error: DistError, order: usize) -> Candidate {
-        let class = match &error {
-            DistError::Actor { .. } => 0,
-            DistError::Protocol { .. } | DistError::Worker { .. } | DistError::Shell(_) => 1,
-            _ => 2,
-        };
-        Candidate {
-            rank: (class, 0, 0, order),
-            error,
-        }
-    }
-
-    /// The failure an event stands for, if it is one (`step`: the first incomplete step).
-    fn classify(&self, event: CoordEvent, step: u64, order: usize) -> Option<Candidate> {
-        let candidate = match event {
-            CoordEvent::JoinTimeout { joined, refused } => Candidate {
-                rank: (0, 0, 0, order),
-                error: DistError::JoinTimeout {
-                    joined,
-                    expected: self.cfg.workers,
-                    waited: self.cfg.join_timeout,
-                    refused,
-                },
-            },
-            CoordEvent::Lost(worker, reason) => Candidate {
-                rank: (2, 0, 0, order),
-                error: DistError::WorkerLost {
-                    worker,
-                    step,
-                    reason,
-                },
-            },
-            CoordEvent::Malformed(w, detail) => self.candidate(
-                DistError::Protocol {
-                    peer: format!("worker {w}"),
-                    detail,
-                },
-                order,
-            ),
-            CoordEvent::Failed(w, failure) => match failure {
-                Failure::Actor {
-                    actor,
-                    step,
-                    message,
-                } => Candidate {
-                    rank: (0, step, u64::from(actor), order),
-                    error: DistError::Actor {
-                        actor,
-                        step,
-                        message,
-                    },
-                },
-                Failure::Protocol { peer, detail } => {
-                    let peer = if peer == UNASSIGNED_NODE {
-                        "the coordinator".to_string()
-                    } else {
-                        format!("worker {peer}")
-                    };
-                    self.candidate(DistError::Protocol { peer, detail }, order)
-                }
-                Failure::Internal { detail } => {
-                    self.candidate(DistError::Worker { worker: w, detail }, order)
-                }
-                Failure::PeerLost { peer, reason } => Candidate {
-                    rank: (3, 0, 0, order),
-                    error: DistError::WorkerLost {
-                        worker: peer,
-                        step,
-                        reason: format!("worker {w} lost its link to it: {reason}"),
-                    },
-                },
-            },
-            _ => return None,
-        };
-        Some(candidate)
-    }
-
-    fn fail(&mut self, first: Candidate) -> DistError {
-        self.fail_at(first, 0)
-    }
-
-    /// Gathers other reports for [`FAILURE_GRACE`], keeps the best-ranked, stops every
-    /// worker and returns it.
-    fn fail_at(&mut self, first: Candidate, step: u64) -> DistError {
-        let mut best = first;
-        let deadline = Instant::now() + FAILURE_GRACE;
-        let mut order = 1;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let event = match self.events.recv_timeout(left) {
-                Ok(event) => event,
-                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => break,
-            };
-            if let Some(c) = self.classify(event, step, order) {
-                order += 1;
-                if c.rank < best.rank {
-                    best = c;
-                }
-            }
-        }
-        tracing::error!("distributed run failed: {}", best.error);
-        let (done, stopped) = mpsc::channel();
-        let reason = best.error.to_string();
-        if self.command(CoordCmd::Stop { reason, done }).is_ok() {
-            let _ = stopped.recv_timeout(3 * LINGER);
-        }
-        self.shutdown();
-        best.error
     }
 
     /// Ends a complete run: tells the workers, returns the actors and stats.
