@@ -85,8 +85,8 @@ pub(crate) enum Event<R> {
 /// Completions a compute thread buffers before it hands them to the calling thread.
 const COMPLETION_BATCH: usize = 64;
 
-/// Longest an idle compute thread holds completions without a report (see `work`) back
-/// from the calling thread. Short against the reducer's lag, so compute parked at the
+/// Longest a compute thread, once idle, holds completions without a report (see `work`)
+/// back from the calling thread. Short against the reducer's lag, so compute parked at the
 /// horizon resumes soon; long against the usual wait for a halo.
 const COMPLETION_HOLD: Duration = Duration::from_millis(5);
 
@@ -326,6 +326,9 @@ impl<A: Actor> Shared<A> {
         let (start, end) = (self.steps.start, self.steps.end);
         let mut stats = ThreadStats::default();
         let mut done: Vec<Completion<A::Report>> = Vec::new();
+        // When the completions in `done` must be handed over at the latest, once this thread
+        // went idle holding them (cleared whenever they are handed over).
+        let mut hand_over_by: Option<Instant> = None;
         let flush = |done: &mut Vec<Completion<A::Report>>| {
             if !done.is_empty() {
                 let _ = events.send(Event::Completed(std::mem::take(done)));
@@ -342,6 +345,7 @@ impl<A: Actor> Shared<A> {
                 let urgent = done.iter().any(|c| c.last || c.report.is_some());
                 if done.is_empty() || urgent {
                     flush(&mut done);
+                    hand_over_by = None;
                     state = self
                         .work
                         .wait(state)
@@ -349,14 +353,17 @@ impl<A: Actor> Shared<A> {
                 } else {
                     // Plain completions wait for the batch to fill while this thread is
                     // only briefly idle (the usual wait for a halo): the calling thread is
-                    // then woken every few steps, not at every wait of every thread.
-                    let (guard, waited) = self
+                    // then woken every few steps, not at every wait of every thread. The
+                    // deadline holds across wake-ups that bring this thread no task.
+                    let by = *hand_over_by.get_or_insert(waiting + COMPLETION_HOLD);
+                    let (guard, _) = self
                         .work
-                        .wait_timeout(state, COMPLETION_HOLD)
+                        .wait_timeout(state, by.saturating_duration_since(waiting))
                         .unwrap_or_else(PoisonError::into_inner);
                     state = guard;
-                    if waited.timed_out() {
+                    if Instant::now() >= by {
                         flush(&mut done);
+                        hand_over_by = None;
                     }
                 }
                 stats.idle += waiting.elapsed();
@@ -514,6 +521,7 @@ impl<A: Actor> Shared<A> {
                 });
                 if done.len() >= COMPLETION_BATCH {
                     flush(&mut done);
+                    hand_over_by = None;
                 }
             }
         }
