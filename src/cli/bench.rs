@@ -255,6 +255,7 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
     }
     let rates = Rates { rounds };
     println!("grainflow bench --distributed: {}", args.scene.display());
+    println!("  machine: {}", super::machine::description());
     // (what, configuration over configuration, what the ratio means)
     let ratios = [
         (
@@ -384,6 +385,7 @@ pub(super) fn bench(mut args: BenchArgs) -> anyhow::Result<()> {
         ));
     }
     println!("grainflow bench: {}", args.scene.display());
+    println!("  machine: {}", super::machine::description());
     for line in report {
         println!("  {line}");
     }

@@ -7,6 +7,7 @@ mod bench;
 mod check;
 mod cluster;
 mod lb;
+mod machine;
 mod run;
 mod stability;
 mod sweep;
