@@ -18,6 +18,7 @@ fn run(sets: &[String], threads: usize) -> RunSummary {
         threads: Some(threads),
         progress: false,
         write_output: false,
+        resume: None,
     };
     sim::run(&scene, &opts).unwrap_or_else(|e| panic!("run {sets:?}: {e}"))
 }

@@ -161,6 +161,7 @@ fn half_critical_step_runs_to_the_end() {
         threads: Some(1),
         progress: false,
         write_output: false,
+        resume: None,
     };
     let s = sim::run(&scene, &opts).unwrap_or_else(|e| panic!("run failed: {e}"));
     let first = s.first_stats.expect("first stats");

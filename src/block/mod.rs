@@ -276,6 +276,12 @@ impl<L: ContactLaw> Block<L> {
         (0..self.p.n_owned).map(|i| self.p.state(i)).collect()
     }
 
+    /// Makes the block write its VTK pieces into `dir` from now on (`None`: none), as a run
+    /// resumed from a checkpoint in another output directory, or without output, must.
+    pub fn set_frame_dir(&mut self, dir: Option<PathBuf>) {
+        self.params.frame_dir = dir;
+    }
+
     /// Actor steps run so far (time steps × the integrator's substeps, the last one
     /// included).
     pub fn steps_run(&self) -> u64 {

@@ -214,6 +214,7 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
         &args.output,
         Executor::Distributed(Box::new(setup)),
         Some(args.workers),
+        None,
     )
 }
 

@@ -45,6 +45,12 @@ pub struct RunArgs {
     worker_slowdown: Vec<String>,
     #[command(flatten)]
     output: OutputArgs,
+    /// Continue an interrupted run from its last checkpoint (`output.checkpoint_every`):
+    /// the scene's output directory's `checkpoint.gfc`, or FILE. Give the same scene and
+    /// `--set` overrides as the run that wrote it; the threads may differ.
+    #[arg(long, value_name = "FILE")]
+    #[allow(clippy::option_option)]
+    resume: Option<Option<PathBuf>>,
     /// Print the process's peak resident set size at the end (for `grainflow bench`).
     #[arg(long, hide = true)]
     report_peak_rss: bool,
@@ -61,6 +67,15 @@ pub(super) fn load_scene(args: &SceneArgs, output: &OutputArgs) -> anyhow::Resul
 
 pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Result<()> {
     let scene = load_scene(&args.scene, &args.output)?;
+    let resume = args.resume.as_ref().map(|file| match file {
+        Some(file) => file.clone(),
+        None => scene.output.dir.join(sim::checkpoint::FILE_NAME),
+    });
+    if resume.is_some() && args.workers > 0 {
+        anyhow::bail!(
+            "--resume runs in-process only: leave out --workers (the result is the same)"
+        );
+    }
     if args.workers == 0 {
         run_and_report(
             &args.scene,
@@ -68,6 +83,7 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             &args.output,
             Executor::Local,
             args.threads,
+            resume,
         )?;
     } else {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -108,6 +124,7 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             &args.output,
             Executor::Distributed(Box::new(setup)),
             Some(total_threads),
+            None,
         );
         if let Ok(spawned) = started_rx.try_recv() {
             local.adopt(spawned?);
@@ -148,19 +165,21 @@ fn parse_slowdowns(options: &[String], workers: usize) -> anyhow::Result<Vec<(us
         .collect()
 }
 
-/// Runs `scene` on `executor` (planning for `threads` compute threads in all) and prints
-/// the summary.
+/// Runs `scene` on `executor` (planning for `threads` compute threads in all; from the
+/// checkpoint `resume` if given) and prints the summary.
 pub(super) fn run_and_report(
     args: &SceneArgs,
     scene: Scene,
     output: &OutputArgs,
     executor: Executor,
     threads: Option<usize>,
+    resume: Option<PathBuf>,
 ) -> anyhow::Result<()> {
     let opts = RunOptions {
         threads,
         progress: !output.quiet,
         write_output: !output.no_output,
+        resume,
     };
     let s = sim::run_on(scene, &opts, executor)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.display()))?;
@@ -259,6 +278,19 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
             r.totals.contacts,
             r.totals.wall_contacts,
             100.0 * r.totals.max_overlap_ratio
+        );
+    }
+    let c = &s.checkpoints;
+    if let Some(step) = c.resumed_from {
+        println!("resumed from the checkpoint of step {step}");
+    }
+    if let (Some(step), Some(path)) = (c.last_step, &c.path) {
+        println!(
+            "checkpoints: {} written in {:.3} s, the last at step {step} ({:.1} MB, {})",
+            c.written,
+            c.writing.as_secs_f64(),
+            c.bytes as f64 / 1e6,
+            path.display()
         );
     }
     if let Some(dir) = &s.output_dir {

@@ -38,6 +38,7 @@ pub(super) fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         threads: args.threads,
         progress: false,
         write_output: false,
+        resume: None,
     };
     let total: usize = vary.iter().map(|v| v.values.len()).product();
     eprintln!("sweep: {total} runs of {}", args.scene.scene.display());

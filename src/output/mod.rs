@@ -10,4 +10,4 @@ pub mod vtk;
 pub use exact_sum::ExactSum;
 pub use final_state::FinalState;
 pub use stats::{StatsRow, StatsWriter};
-pub use vtk::VtkSeries;
+pub use vtk::{SeriesEntry, VtkSeries};

@@ -2,14 +2,16 @@
 //! statistics step; the energies exactly (see [`super::exact_sum`]), so a row has the same
 //! bits whatever the decomposition.
 
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::Path;
+
+use serde::{Deserialize, Serialize};
 
 use crate::block::BlockStats;
 
 /// One row of `stats.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StatsRow {
     /// Step.
     pub step: u64,
@@ -45,28 +47,79 @@ impl StatsRow {
     }
 }
 
+/// The first line of `stats.csv`.
+const HEADER: &str = "step,time,particles,ke_translational,ke_rotational,potential,contacts,wall_contacts,max_overlap_ratio";
+
 /// Writer of `stats.csv`, flushed after every row so a crash loses nothing.
 #[derive(Debug)]
 pub struct StatsWriter {
     out: BufWriter<File>,
+    /// Bytes in the file so far (all flushed).
+    len: u64,
 }
 
 impl StatsWriter {
     /// Creates `path` and writes the header.
     pub fn create(path: &Path) -> io::Result<Self> {
-        let mut out = BufWriter::new(File::create(path)?);
-        writeln!(
-            out,
-            "step,time,particles,ke_translational,ke_rotational,potential,contacts,wall_contacts,max_overlap_ratio"
-        )?;
-        Ok(StatsWriter { out })
+        let mut w = StatsWriter {
+            out: BufWriter::new(File::create(path)?),
+            len: 0,
+        };
+        w.line(format_args!("{HEADER}"))?;
+        Ok(w)
+    }
+
+    /// Reopens the `path` a run wrote before it was interrupted, cut back to its first
+    /// `len` bytes (the rows up to that run's checkpoint), to append the rows that follow.
+    /// Fails if the file is shorter than that or does not start with the header.
+    pub fn resume(path: &Path, len: u64) -> io::Result<Self> {
+        let mut file = OpenOptions::new().read(true).write(true).open(path)?;
+        let on_disk = file.metadata()?.len();
+        if on_disk < len {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{on_disk} bytes, shorter than the {len} the checkpoint recorded"),
+            ));
+        }
+        let mut head = vec![0u8; HEADER.len().min(len as usize)];
+        io::Read::read_exact(&mut file, &mut head)?;
+        if head != HEADER.as_bytes()[..head.len()] {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                "not the statistics file the checkpoint's run wrote (another header)",
+            ));
+        }
+        file.set_len(len)?;
+        file.seek(SeekFrom::Start(len))?;
+        Ok(StatsWriter {
+            out: BufWriter::new(file),
+            len,
+        })
+    }
+
+    /// Bytes written so far, every one of them flushed to the file.
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// Whether nothing was written (never: the header is written on creation).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Writes one line and flushes it.
+    fn line(&mut self, args: std::fmt::Arguments<'_>) -> io::Result<()> {
+        let text = format!("{args}\n");
+        self.out.write_all(text.as_bytes())?;
+        self.out.flush()?;
+        self.len += text.len() as u64;
+        Ok(())
     }
 
     /// Appends a row.
     pub fn write(&mut self, r: &StatsRow) -> io::Result<()> {
         let t = &r.totals;
-        writeln!(
-            self.out,
+        self.line(format_args!(
             "{},{},{},{},{},{},{},{},{}",
             r.step,
             r.time,
@@ -77,7 +130,6 @@ impl StatsWriter {
             t.contacts,
             t.wall_contacts,
             t.max_overlap_ratio
-        )?;
-        self.out.flush()
+        ))
     }
 }

@@ -8,11 +8,13 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use serde::{Deserialize, Serialize};
+
 use crate::block::BlockFrame;
 
-/// One dataset of the collection.
-#[derive(Debug, Clone, PartialEq)]
-struct Entry {
+/// One dataset of the collection: a block's piece of one frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeriesEntry {
     time: f64,
     part: u32,
     file: String,
@@ -23,7 +25,7 @@ struct Entry {
 pub struct VtkSeries {
     dir: PathBuf,
     name: String,
-    entries: Vec<Entry>,
+    entries: Vec<SeriesEntry>,
 }
 
 impl VtkSeries {
@@ -56,13 +58,28 @@ impl VtkSeries {
     /// worker holds them) at [`piece_file`] inside this series' directory.
     pub fn record_frame(&mut self, step: u64, time: f64, blocks: &[u32]) -> io::Result<()> {
         for &block in blocks {
-            self.entries.push(Entry {
+            self.entries.push(SeriesEntry {
                 time,
                 part: block,
                 file: piece_file(step, block),
             });
         }
         self.write_collection()
+    }
+
+    /// The series an interrupted run had listed up to its checkpoint, to continue: the
+    /// `.pvd` is rewritten at once with just `entries` (the pieces written after the
+    /// checkpoint are written again by the resumed run).
+    pub fn resume(dir: &Path, name: &str, entries: Vec<SeriesEntry>) -> io::Result<Self> {
+        let mut series = Self::new(dir, name)?;
+        series.entries = entries;
+        series.write_collection()?;
+        Ok(series)
+    }
+
+    /// The pieces listed so far, in order.
+    pub fn entries(&self) -> &[SeriesEntry] {
+        &self.entries
     }
 
     /// Path of the `.pvd` file.

@@ -141,6 +141,10 @@ pub struct OutputSpec {
     pub stats_every: Option<u64>,
     /// Write `final_state.csv` at the end.
     pub final_state: bool,
+    /// Write a checkpoint (`checkpoint.gfc`, the whole state of the run) every this many
+    /// steps, replacing the previous one, so that `grainflow run --resume` can continue a
+    /// run that was interrupted (0 = never, the default).
+    pub checkpoint_every: u64,
 }
 
 impl OutputSpec {

@@ -217,7 +217,13 @@ const SECTION_KEYS: &[(&str, &[&str])] = &[
     ("neighbour", &["skin", "check"]),
     (
         "output",
-        &["dir", "vtk_every", "stats_every", "final_state"],
+        &[
+            "dir",
+            "vtk_every",
+            "stats_every",
+            "final_state",
+            "checkpoint_every",
+        ],
     ),
     ("run", &["blocks", "threads", "seed"]),
     ("divergence", &["max_overlap_ratio", "energy_growth"]),

@@ -138,7 +138,13 @@ pub(crate) fn output(
 ) -> Result<OutputSpec, SceneError> {
     let o = section(root, "output")?;
     if let Some(o) = &o {
-        o.check_keys(&["dir", "vtk_every", "stats_every", "final_state"])?;
+        o.check_keys(&[
+            "dir",
+            "vtk_every",
+            "stats_every",
+            "final_state",
+            "checkpoint_every",
+        ])?;
     }
     let get = |k: &str| o.as_ref().and_then(|o| o.get(k));
     let dir = match get("dir") {
@@ -166,6 +172,7 @@ pub(crate) fn output(
             Some(f) => f.bool()?,
             None => true,
         },
+        checkpoint_every: every("checkpoint_every")?.unwrap_or(0),
     };
     if let Some(steps) = steps {
         out.fill_defaults(steps);

@@ -6,7 +6,9 @@
 //! step.
 
 pub mod balance;
+pub mod checkpoint;
 pub mod distributed;
+mod local;
 pub mod placement;
 pub mod plan;
 mod reducer;
@@ -15,18 +17,17 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use grainflow_runtime::dist::DistError;
-use grainflow_runtime::exec::{ExecError, LocalExecutor};
 
-use crate::block::{
-    AdaptiveRule, Block, BlockError, BlockGrid, BlockParams, BlockReport, StepRule,
-};
-use crate::output::{FinalState, StatsRow, StatsWriter, VtkSeries};
+use crate::block::{AdaptiveRule, Block, BlockError, BlockGrid, BlockParams, StepRule};
+use crate::output::{FinalState, StatsRow};
 use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
 use crate::scene::{InitialParticles, Scene};
 use crate::walls::{self, WallError, WallFace};
 
+pub use checkpoint::{CheckpointError, CheckpointLog};
 pub use distributed::{serve_worker, DistSetup, DistSummary, Executor, WorkerOptions};
+use local::{exec_error, run_local, run_local_segments, Timing};
 pub use plan::{plan, Plan};
 use reducer::Reducer;
 
@@ -106,6 +107,15 @@ pub enum SimError {
     /// The placement file is unusable.
     #[error(transparent)]
     Placement(#[from] placement::PlacementError),
+    /// A checkpoint cannot be read, or belongs to another run.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// Resuming from a checkpoint on an executor that cannot.
+    #[error("--resume runs in-process only, not as {executor}: resume without --workers (the result is the same)")]
+    ResumeUnsupported {
+        /// The executor that was asked for.
+        executor: &'static str,
+    },
 }
 
 /// How to run (nothing here changes the results).
@@ -115,8 +125,12 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// Show a progress bar on stderr.
     pub progress: bool,
-    /// Write VTK, statistics and the final state to the scene's output directory.
+    /// Write VTK, statistics, checkpoints and the final state to the scene's output
+    /// directory.
     pub write_output: bool,
+    /// Continue the run from this checkpoint (written by a run of the same scene) instead
+    /// of starting from the scene's initial state.
+    pub resume: Option<PathBuf>,
 }
 
 /// What a finished run reports.
@@ -157,6 +171,8 @@ pub struct RunSummary {
     pub peak_overlap_ratio: f64,
     /// Output directory, when output was written.
     pub output_dir: Option<PathBuf>,
+    /// Checkpoints written, and the one the run resumed from.
+    pub checkpoints: CheckpointLog,
 }
 
 /// Runs `scene` (a copy of it: see [`run_owned`] to save the memory of the copy).
@@ -178,6 +194,11 @@ pub fn run_on(
     executor: Executor,
 ) -> Result<RunSummary, SimError> {
     let plan = plan(&scene, opts.threads.unwrap_or(scene.run.threads))?;
+    let identity = if scene.output.checkpoint_every > 0 || opts.resume.is_some() {
+        Some(checkpoint::scene_identity(&scene)?)
+    } else {
+        None
+    };
     let faces = walls::faces(&scene.walls)?;
     let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
     let particles = std::mem::take(&mut scene.particles);
@@ -191,6 +212,7 @@ pub fn run_on(
             plan,
             faces,
             executor,
+            identity,
         },
     )
 }
@@ -202,6 +224,8 @@ struct RunWithLaw<'a> {
     plan: Plan,
     faces: Vec<WallFace>,
     executor: Executor,
+    /// The scene's identity, for a run with checkpoints or resumed from one.
+    identity: Option<[u8; 32]>,
 }
 
 impl LawVisitor for RunWithLaw<'_> {
@@ -209,13 +233,16 @@ impl LawVisitor for RunWithLaw<'_> {
 
     fn visit<L: ContactLaw>(self, law: L) -> Self::Output {
         run_with_law(
-            self.scene,
-            self.particles,
-            self.opts,
-            self.plan,
-            self.faces,
+            RunInputs {
+                scene: self.scene,
+                particles: self.particles,
+                opts: self.opts,
+                plan: self.plan,
+                faces: self.faces,
+                executor: self.executor,
+                identity: self.identity,
+            },
             law,
-            self.executor,
         )
     }
 }
@@ -254,7 +281,6 @@ struct Prepared<L: ContactLaw> {
     blocks: Vec<Block<L>>,
     /// Initial kinetic + potential energy (J).
     budget: f64,
-    moving_walls: bool,
 }
 
 /// Builds one block per block of the grid, each owning the scene's particles inside it (in
@@ -269,8 +295,7 @@ fn prepare<L: ContactLaw>(
 ) -> Prepared<L> {
     let grid = BlockGrid::new(scene.domain_min, scene.domain_max, plan.blocks);
     // Energy budget: initial kinetic + potential energy (relative to the domain's lowest
-    // point along gravity). Moving walls can add energy, so the check is off with them.
-    let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
+    // point along gravity).
     let origin = lowest_point(scene);
     let params = BlockParams {
         grid,
@@ -318,11 +343,7 @@ fn prepare<L: ContactLaw>(
         .enumerate()
         .map(|(b, p)| Block::new(b as u32, params.clone(), law.clone(), p))
         .collect();
-    Prepared {
-        blocks,
-        budget,
-        moving_walls,
-    }
+    Prepared { blocks, budget }
 }
 
 /// How the run sizes its steps: fixed, or adaptive with the scene's contact modes, particle
@@ -363,106 +384,147 @@ fn last_actor_step(scene: &Scene, plan: &Plan) -> u64 {
     steps.saturating_mul(k)
 }
 
-/// Sets up the reducer: statistics file, VTK series, progress bar, energy watch.
-fn make_reducer(
-    scene: &Scene,
-    opts: &RunOptions,
-    plan: &Plan,
-    budget: f64,
-    moving_walls: bool,
-) -> Result<Reducer, SimError> {
-    let energy_limit = if moving_walls || budget <= 0.0 {
-        f64::INFINITY
-    } else {
-        scene.divergence.energy_growth * budget
-    };
-    let out_dir = &scene.output.dir;
-    let stats_path = out_dir.join("stats.csv");
-    let (stats, vtk) = if opts.write_output {
-        std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
-        let stats = StatsWriter::create(&stats_path).map_err(io_err(&stats_path))?;
-        let name = scene.source.file_stem().map_or_else(
-            || "grainflow".to_string(),
-            |s| s.to_string_lossy().into_owned(),
-        );
-        let vtk = VtkSeries::new(out_dir, &name).map_err(io_err(out_dir))?;
-        (Some(stats), Some(vtk))
-    } else {
-        (None, None)
-    };
-    Ok(Reducer {
-        substeps: crate::block::clock::substeps(scene.time.integrator),
-        stats,
-        stats_path,
-        vtk,
-        progress: opts.progress.then(|| Reducer::progress_bar(plan.steps)),
-        energy_limit,
-        energy_budget: budget,
-        energy_growth: scene.divergence.energy_growth,
-        last_row: None,
-        contact_rows: 0,
-        peak_overlap_ratio: 0.0,
-        first_row: None,
-        io_error: None,
-    })
-}
-
-/// Where the time of a run went, whichever executor ran it.
-struct Timing {
-    wall: Duration,
-    compute: Duration,
-    idle: Duration,
-    distributed: Option<DistSummary>,
-}
-
-fn run_with_law<L: ContactLaw>(
-    scene: &Scene,
+/// What a run is made of, before the law's type is known.
+struct RunInputs<'a> {
+    scene: &'a Scene,
     particles: InitialParticles,
-    opts: &RunOptions,
+    opts: &'a RunOptions,
     plan: Plan,
     faces: Vec<WallFace>,
-    law: L,
     executor: Executor,
-) -> Result<RunSummary, SimError> {
+    identity: Option<[u8; 32]>,
+}
+
+fn run_with_law<L: ContactLaw>(inputs: RunInputs<'_>, law: L) -> Result<RunSummary, SimError> {
+    let RunInputs {
+        scene,
+        particles,
+        opts,
+        mut plan,
+        faces,
+        executor,
+        identity,
+    } = inputs;
     let model = law.describe();
-    let Prepared {
-        blocks,
-        budget,
-        moving_walls,
-    } = prepare(scene, particles, opts, &plan, faces, &law);
-    let mut reducer = make_reducer(scene, opts, &plan, budget, moving_walls)?;
-    let steps = 0..last_actor_step(scene, &plan) + 1;
-    if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
-        // In-process segments are frozen at their ends (the packing test executor).
+    let substeps = crate::block::clock::substeps(scene.time.integrator);
+    // Moving walls can add energy, so the energy watch is off with them.
+    let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
+    let with_checkpoints = identity.is_some();
+    if plan.adaptive.is_some()
+        && (with_checkpoints || matches!(executor, Executor::LocalSegments(_)))
+    {
+        // In-process segments are frozen at their ends (checkpoints, the packing test
+        // executor).
         return Err(SimError::AdaptiveUnsupported {
-            executor: "a run cut into frozen segments",
+            executor: if with_checkpoints {
+                "a run with checkpoints (output.checkpoint_every or --resume)"
+            } else {
+                "a run cut into frozen segments"
+            },
         });
     }
-    let reduce = |step, reports| reducer.reduce(step, reports);
-    let result = match executor {
-        Executor::Local => run_local(blocks, steps, plan.threads, reduce),
-        Executor::LocalSegments(cuts) => {
-            run_local_segments(blocks, steps, &cuts, plan.threads, reduce)
+    if opts.resume.is_some() {
+        match executor {
+            Executor::Local => {}
+            Executor::LocalSegments(_) => {
+                return Err(SimError::ResumeUnsupported {
+                    executor: "a run cut into frozen segments",
+                })
+            }
+            Executor::Distributed(_) => {
+                return Err(SimError::ResumeUnsupported {
+                    executor: "a run on workers",
+                })
+            }
         }
-        Executor::Distributed(setup) => {
-            distributed::run(scene, &plan, blocks, steps, setup, reduce)
+    } else if with_checkpoints && matches!(executor, Executor::Distributed(_)) {
+        tracing::warn!(
+            "output.checkpoint_every = {}: runs on workers write no checkpoints yet; run in-process for checkpoints",
+            scene.output.checkpoint_every
+        );
+    }
+    let out_dir = scene.output.dir.clone();
+    let frame_dir = opts.write_output.then(|| out_dir.clone());
+    let (start, budget, header) = match (&opts.resume, identity) {
+        (Some(path), Some(identity)) => {
+            let (header, mut frozen) = checkpoint::load::<L>(path, identity, &model)?;
+            drop(particles);
+            // `run.blocks = "auto"` may plan another decomposition for other threads.
+            plan.blocks = header.blocks;
+            for f in &mut frozen {
+                f.actor.set_frame_dir(frame_dir.clone());
+            }
+            let step = header.step;
+            let budget = header.reducer.energy_budget;
+            (
+                checkpoint::Start::Resume { frozen, step },
+                budget,
+                Some(header),
+            )
+        }
+        _ => {
+            if opts.write_output {
+                // A fresh run rewrites the output a checkpoint there would continue.
+                checkpoint::remove_stale(&out_dir.join(checkpoint::FILE_NAME))?;
+            }
+            let p = prepare(scene, particles, opts, &plan, faces, &law);
+            (checkpoint::Start::Fresh(p.blocks), p.budget, None)
+        }
+    };
+    let resumed = header.as_ref().map(|h| (&h.reducer, h.time_steps));
+    let mut reducer = Reducer::for_run(scene, opts, &plan, budget, moving_walls, resumed)?;
+    let first_step = header.as_ref().map_or(0, |h| h.step);
+    let steps = first_step..last_actor_step(scene, &plan) + 1;
+    let mut checkpoints = checkpoint::Checkpoints {
+        path: opts
+            .write_output
+            .then(|| out_dir.join(checkpoint::FILE_NAME)),
+        every: scene.output.checkpoint_every.saturating_mul(substeps),
+        substeps,
+        identity: identity.unwrap_or_default(),
+        model: model.clone(),
+        blocks: plan.blocks,
+        log: CheckpointLog {
+            resumed_from: header.as_ref().map(|h| h.time_steps),
+            ..CheckpointLog::default()
+        },
+    };
+    let result = match (start, executor) {
+        (start, Executor::Local) if with_checkpoints => {
+            checkpoint::run_local(start, steps, plan.threads, &mut checkpoints, &mut reducer)
+        }
+        (checkpoint::Start::Fresh(blocks), Executor::Local) => {
+            run_local(blocks, steps, plan.threads, |s, r| reducer.reduce(s, r))
+        }
+        (checkpoint::Start::Fresh(blocks), Executor::LocalSegments(cuts)) => {
+            run_local_segments(blocks, steps, &cuts, plan.threads, |s, r| {
+                reducer.reduce(s, r)
+            })
+        }
+        (checkpoint::Start::Fresh(blocks), Executor::Distributed(setup)) => {
+            distributed::run(scene, &plan, blocks, steps, setup, |s, r| {
+                reducer.reduce(s, r)
+            })
+        }
+        (checkpoint::Start::Resume { .. }, _) => {
+            unreachable!("grainflow bug: a resumed run on an executor that cannot resume")
         }
     };
     if let Some(bar) = &reducer.progress {
         bar.finish_and_clear();
     }
     let (actors, timing) = result?;
-    let out_dir = scene.output.dir.clone();
     if let Some(e) = reducer.io_error.take() {
         return Err(SimError::Io {
             path: out_dir,
             source: std::io::Error::other(e),
         });
     }
-    let substeps = crate::block::clock::substeps(scene.time.integrator);
     let steps_run = actors
         .first()
         .map_or(plan.steps, |b| b.steps_run().saturating_sub(1) / substeps);
+    // The steps this process ran (a resumed run's rate counts only those).
+    let steps_here = steps_run.saturating_sub(checkpoints.log.resumed_from.unwrap_or(0));
     let rebuilds = actors.iter().map(|b| b.rebuilds()).sum();
     let handoffs = actors.iter().map(|b| b.handoffs()).sum();
     // Gather the final state block by block, freeing each block as it is read.
@@ -481,7 +543,7 @@ fn run_with_law<L: ContactLaw>(
     let particles = final_state.len();
     Ok(RunSummary {
         steps: steps_run,
-        particle_steps_per_second: particles as f64 * steps_run as f64
+        particle_steps_per_second: particles as f64 * steps_here as f64
             / timing.wall.as_secs_f64().max(1e-9),
         plan,
         model,
@@ -498,85 +560,8 @@ fn run_with_law<L: ContactLaw>(
         contact_rows: reducer.contact_rows,
         peak_overlap_ratio: reducer.peak_overlap_ratio,
         output_dir: opts.write_output.then_some(out_dir),
+        checkpoints: checkpoints.log,
     })
-}
-
-fn exec_error(e: ExecError<BlockError>) -> SimError {
-    match e {
-        ExecError::Actor { source, .. } | ExecError::Reducer { source, .. } => {
-            SimError::Block(source)
-        }
-        other => SimError::Exec(other.to_string()),
-    }
-}
-
-/// Runs the blocks on the in-process executor in segments cut at `cuts`: at each cut every
-/// block is frozen with its pending halos, packed to bytes, unpacked and resumed.
-fn run_local_segments<L: ContactLaw>(
-    blocks: Vec<Block<L>>,
-    steps: std::ops::Range<u64>,
-    cuts: &[u64],
-    threads: usize,
-    mut reduce: impl FnMut(u64, Vec<(u32, BlockReport)>) -> Result<(), BlockError>,
-) -> Result<(Vec<Block<L>>, Timing), SimError> {
-    let exec = LocalExecutor::new(threads);
-    let mut bounds: Vec<u64> = cuts
-        .iter()
-        .copied()
-        .filter(|c| steps.contains(c) && *c > steps.start)
-        .collect();
-    bounds.sort_unstable();
-    bounds.dedup();
-    bounds.push(steps.end);
-    let mut timing = Timing {
-        wall: Duration::ZERO,
-        compute: Duration::ZERO,
-        idle: Duration::ZERO,
-        distributed: None,
-    };
-    let mut add = |stats: &grainflow_runtime::exec::ExecStats| {
-        timing.wall += stats.wall;
-        timing.compute += stats.compute;
-        timing.idle += stats.idle;
-    };
-    let first = exec
-        .run_frozen(blocks, steps.start..bounds[0], &mut reduce)
-        .map_err(exec_error)?;
-    add(&first.stats);
-    let mut frozen = first.frozen;
-    for w in bounds.windows(2) {
-        let bytes = grainflow_runtime::pack(&frozen)
-            .map_err(|e| SimError::Exec(format!("packing the blocks at step {}: {e}", w[0])))?;
-        drop(frozen);
-        let thawed = grainflow_runtime::unpack(&bytes)
-            .map_err(|e| SimError::Exec(format!("unpacking the blocks at step {}: {e}", w[0])))?;
-        let seg = exec
-            .resume(thawed, w[0]..w[1], &mut reduce)
-            .map_err(exec_error)?;
-        add(&seg.stats);
-        frozen = seg.frozen;
-    }
-    let blocks = frozen.into_iter().map(|f| f.actor).collect();
-    Ok((blocks, timing))
-}
-
-/// Runs the blocks on the in-process executor.
-fn run_local<L: ContactLaw>(
-    blocks: Vec<Block<L>>,
-    steps: std::ops::Range<u64>,
-    threads: usize,
-    reduce: impl FnMut(u64, Vec<(u32, BlockReport)>) -> Result<(), BlockError>,
-) -> Result<(Vec<Block<L>>, Timing), SimError> {
-    let outcome = LocalExecutor::new(threads)
-        .run(blocks, steps, reduce)
-        .map_err(exec_error)?;
-    let timing = Timing {
-        wall: outcome.stats.wall,
-        compute: outcome.stats.compute,
-        idle: outcome.stats.idle,
-        distributed: None,
-    };
-    Ok((outcome.actors, timing))
 }
 
 /// The domain corner that is lowest along gravity (reference of the potential energy, so

@@ -2,12 +2,33 @@
 //! It combines block statistics in block-id order, writes statistics rows and VTK frames,
 //! watches the kinetic energy for divergence and drives the progress bar.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
 
 use crate::block::{BlockError, BlockReport};
-use crate::output::{StatsRow, StatsWriter, VtkSeries};
+use crate::output::{SeriesEntry, StatsRow, StatsWriter, VtkSeries};
+use crate::scene::Scene;
+
+use super::{Plan, RunOptions, SimError};
+
+/// What a checkpoint keeps of the reducer: enough for a resumed run to continue the
+/// statistics file and the VTK series where the checkpoint left them, watch the energy
+/// against the same budget and report the same figures at the end.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub(crate) struct ReducerState {
+    /// Bytes of `stats.csv` at the checkpoint (`None`: the run wrote no statistics file).
+    pub(crate) stats_bytes: Option<u64>,
+    /// The VTK series' pieces so far (`None`: the run wrote no series).
+    pub(crate) series: Option<Vec<SeriesEntry>>,
+    /// Initial kinetic + potential energy (J).
+    pub(crate) energy_budget: f64,
+    pub(crate) first_row: Option<StatsRow>,
+    pub(crate) last_row: Option<StatsRow>,
+    pub(crate) contact_rows: u64,
+    pub(crate) peak_overlap_ratio: f64,
+}
 
 /// State of the reducer during a run.
 #[derive(Debug)]
@@ -33,6 +54,78 @@ pub(crate) struct Reducer {
 }
 
 impl Reducer {
+    /// Sets up the reducer of a run: statistics file, VTK series, progress bar, energy
+    /// watch against `budget` (J; none with `moving_walls`). A run resumed from a
+    /// checkpoint (`resumed`: its reducer's state and the time step) continues the files
+    /// and figures the checkpoint's run left instead of starting new ones.
+    pub(crate) fn for_run(
+        scene: &Scene,
+        opts: &RunOptions,
+        plan: &Plan,
+        budget: f64,
+        moving_walls: bool,
+        resumed: Option<(&ReducerState, u64)>,
+    ) -> Result<Reducer, SimError> {
+        let energy_limit = if moving_walls || budget <= 0.0 {
+            f64::INFINITY
+        } else {
+            scene.divergence.energy_growth * budget
+        };
+        let out_dir = &scene.output.dir;
+        let stats_path = out_dir.join("stats.csv");
+        let io_err = |path: &Path| {
+            let path = path.to_path_buf();
+            move |source| SimError::Io { path, source }
+        };
+        let state = resumed.map(|r| r.0);
+        let (stats, vtk) = if opts.write_output {
+            std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
+            let stats = match state.and_then(|s| s.stats_bytes) {
+                Some(len) => StatsWriter::resume(&stats_path, len),
+                None => StatsWriter::create(&stats_path),
+            }
+            .map_err(io_err(&stats_path))?;
+            let name = scene.source.file_stem().map_or_else(
+                || "grainflow".to_string(),
+                |s| s.to_string_lossy().into_owned(),
+            );
+            let vtk = match state.and_then(|s| s.series.clone()) {
+                Some(entries) => VtkSeries::resume(out_dir, &name, entries),
+                None => VtkSeries::new(out_dir, &name),
+            }
+            .map_err(io_err(out_dir))?;
+            (Some(stats), Some(vtk))
+        } else {
+            (None, None)
+        };
+        let progress = opts.progress.then(|| {
+            let bar = Reducer::progress_bar(plan.steps);
+            if let Some((_, step)) = resumed {
+                bar.set_position(step);
+            }
+            bar
+        });
+        let mut reducer = Reducer {
+            substeps: crate::block::clock::substeps(scene.time.integrator),
+            stats,
+            stats_path,
+            vtk,
+            progress,
+            energy_limit,
+            energy_budget: budget,
+            energy_growth: scene.divergence.energy_growth,
+            last_row: None,
+            contact_rows: 0,
+            peak_overlap_ratio: 0.0,
+            first_row: None,
+            io_error: None,
+        };
+        if let Some(state) = state {
+            reducer.restore(state);
+        }
+        Ok(reducer)
+    }
+
     pub(crate) fn progress_bar(steps: u64) -> ProgressBar {
         let bar = ProgressBar::new(steps);
         bar.set_style(
@@ -43,6 +136,28 @@ impl Reducer {
             .progress_chars("=> "),
         );
         bar
+    }
+
+    /// The state a checkpoint keeps (every report so far reduced).
+    pub(crate) fn state(&self) -> ReducerState {
+        ReducerState {
+            stats_bytes: self.stats.as_ref().map(StatsWriter::len),
+            series: self.vtk.as_ref().map(|v| v.entries().to_vec()),
+            energy_budget: self.energy_budget,
+            first_row: self.first_row,
+            last_row: self.last_row,
+            contact_rows: self.contact_rows,
+            peak_overlap_ratio: self.peak_overlap_ratio,
+        }
+    }
+
+    /// Takes over the figures of a checkpoint's reducer (the files are reopened by the
+    /// caller).
+    pub(crate) fn restore(&mut self, state: &ReducerState) {
+        self.first_row = state.first_row;
+        self.last_row = state.last_row;
+        self.contact_rows = state.contact_rows;
+        self.peak_overlap_ratio = state.peak_overlap_ratio;
     }
 
     /// Handles the reports of step `step`.

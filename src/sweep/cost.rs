@@ -75,6 +75,7 @@ fn probe_run(
         threads: Some(1),
         progress: false,
         write_output: false,
+        resume: None,
     };
     let s = sim::run_owned(scene, &opts)?;
     let ns = 1e9 / s.particle_steps_per_second.max(1e-12);

@@ -76,6 +76,7 @@ pub fn search(
         threads: Some(1),
         progress: false,
         write_output: false,
+        resume: None,
     };
     // Probes run at fixed fractions (they set time.dt_fraction below): an adaptive scene's
     // step is made fixed first. If the scene does not load, each probe says why.

@@ -37,6 +37,7 @@ pub fn opts(write_output: bool) -> RunOptions {
         threads: Some(1),
         progress: false,
         write_output,
+        resume: None,
     }
 }
 

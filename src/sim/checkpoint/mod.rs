@@ -1,0 +1,231 @@
+//! Checkpoints: a run that writes its whole state every `output.checkpoint_every` steps, and
+//! a run that resumes from such a file after a crash, a kill or a full disk.
+//!
+//! The in-process executor runs in segments that end at every checkpoint step. At the end
+//! of a segment every block is frozen between two steps with the halo messages its
+//! neighbours sent it for the next one ([`grainflow_runtime::exec::Frozen`]), the reducer has
+//! reduced every earlier step, and both go to the checkpoint file ([`file`]); the blocks then
+//! go on from where they were frozen. Freezing and resuming are bitwise neutral, so a run
+//! with checkpoints, and a run resumed from one, end in the state of a run that went straight
+//! through, and write the same statistics and VTK series.
+
+mod file;
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use grainflow_runtime::exec::{ExecStats, Frozen, LocalExecutor};
+
+use crate::block::Block;
+use crate::physics::ContactLaw;
+use crate::scene::Scene;
+
+use super::reducer::Reducer;
+use super::{exec_error, SimError, Timing};
+
+pub(crate) use file::Header;
+pub use file::{CheckpointError, FILE_NAME, VERSION};
+
+/// What a run did with checkpoints, for its summary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CheckpointLog {
+    /// The time step the run resumed from, if it did.
+    pub resumed_from: Option<u64>,
+    /// Checkpoints written.
+    pub written: u64,
+    /// The time step of the last one written.
+    pub last_step: Option<u64>,
+    /// The size of the last one (bytes).
+    pub bytes: u64,
+    /// Time spent writing them (not in the run's stepping time).
+    pub writing: Duration,
+    /// Where they go.
+    pub path: Option<PathBuf>,
+}
+
+/// The SHA-256 that identifies what a run computes: the scene with its initial particles,
+/// leaving out what does not change the results (the scene file's path, the output
+/// directory, the thread count, the checkpoint interval), so a run may resume from another
+/// directory, with other threads or another interval.
+pub(crate) fn scene_identity(scene: &Scene) -> Result<[u8; 32], SimError> {
+    let mut s = scene.clone();
+    s.source = PathBuf::new();
+    s.output.dir = PathBuf::new();
+    s.output.checkpoint_every = 0;
+    s.run.threads = 0;
+    let bytes = grainflow_runtime::pack(&s)
+        .map_err(|e| SimError::Exec(format!("hashing the scene for checkpoints: {e}")))?;
+    let mut out = [0u8; 32];
+    out.copy_from_slice(ring::digest::digest(&ring::digest::SHA256, &bytes).as_ref());
+    Ok(out)
+}
+
+/// Removes the checkpoint at `path`, if any: a run that starts afresh rewrites the
+/// statistics and the series that checkpoint would continue, so it no longer fits them.
+pub(crate) fn remove_stale(path: &Path) -> Result<(), SimError> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(CheckpointError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        }
+        .into()),
+        _ => Ok(()),
+    }
+}
+
+/// Blocks frozen between two steps, as a checkpoint holds them.
+pub(crate) type FrozenBlocks<L> = Vec<Frozen<Block<L>>>;
+
+/// Where a run's blocks start from.
+pub(crate) enum Start<L: ContactLaw> {
+    /// Built from the scene, not stepped yet.
+    Fresh(Vec<Block<L>>),
+    /// Frozen at actor step `step` by a checkpoint.
+    Resume { frozen: FrozenBlocks<L>, step: u64 },
+}
+
+/// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`.
+pub(crate) fn load<L: ContactLaw>(
+    path: &Path,
+    identity: [u8; 32],
+    model: &str,
+) -> Result<(Header, FrozenBlocks<L>), SimError> {
+    let (header, frozen) = file::read(path, |h| {
+        if h.model != model {
+            return Err(CheckpointError::OtherRun {
+                path: path.to_path_buf(),
+                detail: format!("contact law {}, this scene's is {model}", h.model),
+            });
+        }
+        if h.scene != identity {
+            return Err(CheckpointError::OtherRun {
+                path: path.to_path_buf(),
+                detail: "its scene, particles or overrides differ from this run's".into(),
+            });
+        }
+        Ok(())
+    })?;
+    Ok((header, frozen))
+}
+
+/// How a run writes checkpoints.
+pub(crate) struct Checkpoints {
+    /// The file (`None`: the run writes none, as with `--no-output`).
+    pub(crate) path: Option<PathBuf>,
+    /// Actor steps between checkpoints (0: none).
+    pub(crate) every: u64,
+    /// Actor steps per time step.
+    pub(crate) substeps: u64,
+    /// The run's identity ([`scene_identity`]).
+    pub(crate) identity: [u8; 32],
+    /// The contact law's name.
+    pub(crate) model: String,
+    /// The decomposition.
+    pub(crate) blocks: [u32; 3],
+    /// What was written so far.
+    pub(crate) log: CheckpointLog,
+}
+
+impl Checkpoints {
+    /// The first checkpoint step after `at`, or `end` (the run's last actor step, which
+    /// only completes the velocities, is no checkpoint step: the run ends there anyway).
+    fn next_cut(&self, at: u64, end: u64) -> u64 {
+        match self.path {
+            Some(_) if self.every > 0 => {
+                let cut = (at / self.every + 1).saturating_mul(self.every);
+                if cut.saturating_add(1) >= end {
+                    end
+                } else {
+                    cut
+                }
+            }
+            _ => end,
+        }
+    }
+
+    /// Writes the checkpoint of `frozen` at actor step `step`. A failure is recorded as the
+    /// run's output error (the run goes on, and tries again at the next checkpoint).
+    fn write<L: ContactLaw>(&mut self, step: u64, frozen: &[Frozen<Block<L>>], r: &mut Reducer) {
+        let Some(path) = &self.path else { return };
+        let began = Instant::now();
+        let header = Header {
+            scene: self.identity,
+            model: self.model.clone(),
+            blocks: self.blocks,
+            step,
+            time_steps: step / self.substeps.max(1),
+            reducer: r.state(),
+        };
+        match file::write(path, &header, frozen) {
+            Ok(bytes) => {
+                self.log.written += 1;
+                self.log.last_step = Some(header.time_steps);
+                self.log.bytes = bytes;
+                self.log.path = Some(path.clone());
+                tracing::info!(step = header.time_steps, bytes, "checkpoint written");
+            }
+            Err(e) => {
+                tracing::error!("{e}");
+                r.io_error.get_or_insert_with(|| e.to_string());
+            }
+        }
+        self.log.writing += began.elapsed();
+    }
+}
+
+/// Runs the blocks from `start` through `steps` on the in-process executor, writing a
+/// checkpoint at every checkpoint step strictly inside the range.
+pub(crate) fn run_local<L: ContactLaw>(
+    start: Start<L>,
+    steps: Range<u64>,
+    threads: usize,
+    checkpoints: &mut Checkpoints,
+    reducer: &mut Reducer,
+) -> Result<(Vec<Block<L>>, Timing), SimError> {
+    let exec = LocalExecutor::new(threads);
+    let mut timing = Timing {
+        wall: Duration::ZERO,
+        compute: Duration::ZERO,
+        idle: Duration::ZERO,
+        distributed: None,
+    };
+    let mut add = |stats: &ExecStats| {
+        timing.wall += stats.wall;
+        timing.compute += stats.compute;
+        timing.idle += stats.idle;
+    };
+    let (mut frozen, mut at) = match start {
+        Start::Resume { frozen, step } => (frozen, step),
+        Start::Fresh(blocks) if steps.is_empty() => {
+            let outcome = exec
+                .run(blocks, steps, |s, r| reducer.reduce(s, r))
+                .map_err(exec_error)?;
+            add(&outcome.stats);
+            return Ok((outcome.actors, timing));
+        }
+        Start::Fresh(blocks) => {
+            let end = checkpoints.next_cut(steps.start, steps.end);
+            let seg = exec
+                .run_frozen(blocks, steps.start..end, |s, r| reducer.reduce(s, r))
+                .map_err(exec_error)?;
+            add(&seg.stats);
+            if end < steps.end {
+                checkpoints.write(end, &seg.frozen, reducer);
+            }
+            (seg.frozen, end)
+        }
+    };
+    while at < steps.end {
+        let end = checkpoints.next_cut(at, steps.end);
+        let seg = exec
+            .resume(frozen, at..end, |s, r| reducer.reduce(s, r))
+            .map_err(exec_error)?;
+        add(&seg.stats);
+        if end < steps.end {
+            checkpoints.write(end, &seg.frozen, reducer);
+        }
+        (frozen, at) = (seg.frozen, end);
+    }
+    Ok((frozen.into_iter().map(|f| f.actor).collect(), timing))
+}

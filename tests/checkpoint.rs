@@ -1,0 +1,224 @@
+//! Checkpoint and restart through the command line. A run killed with SIGKILL after it
+//! wrote a checkpoint, then resumed with `--resume` on another thread count, must end in
+//! the state of a run that went straight through without checkpoints, and leave the same
+//! statistics file, VTK series and final state, byte for byte. A checkpoint must be refused
+//! for another scene, when damaged or when missing, with a message that says so; and a
+//! fresh run must remove the checkpoint its output directory held.
+
+mod common;
+use common::{grainflow, pour_scene};
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The pour scene (hand-offs between blocks, friction and rolling histories) run long
+/// enough to be killed mid-way, with a checkpoint every 1000 of its 20 000 steps.
+fn scene(dir: &Path) -> String {
+    let text = pour_scene("hertz", "constant")
+        .replace("steps = 3000", "steps = 20000")
+        .replace(
+            "[run]\nseed = 11",
+            "[run]\nseed = 11\nblocks = [2, 2, 1]\n\n[output]\nvtk_every = 2500\nstats_every = 100\ncheckpoint_every = 1000",
+        );
+    assert!(
+        text.contains("checkpoint_every"),
+        "the scene was not rewritten"
+    );
+    let path = dir.join("pour.toml");
+    std::fs::write(&path, text).expect("write the scene");
+    path.to_string_lossy().into_owned()
+}
+
+fn run_ok(args: &[&str], cwd: &Path) -> String {
+    let out = grainflow(args, cwd);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{args:?} failed: {}\n{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+fn run_err(args: &[&str], cwd: &Path) -> String {
+    let out = grainflow(args, cwd);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    stderr
+}
+
+/// Every file of `dir` and `dir/frames` but the checkpoint, as (name, bytes), sorted.
+fn output_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files = Vec::new();
+    for sub in [dir.to_path_buf(), dir.join("frames")] {
+        for entry in std::fs::read_dir(&sub).expect("list the output") {
+            let path = entry.expect("entry").path();
+            let name = path
+                .strip_prefix(dir)
+                .expect("inside")
+                .display()
+                .to_string();
+            if path.is_file() && !name.ends_with(".gfc") {
+                files.push((name, std::fs::read(&path).expect("read")));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+#[test]
+fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let cwd = tmp.path();
+    let scene = scene(cwd);
+    run_ok(
+        &[
+            "run",
+            &scene,
+            "-q",
+            "--threads",
+            "1",
+            "--out",
+            "straight",
+            "--set",
+            "output.checkpoint_every=0",
+        ],
+        cwd,
+    );
+    assert!(!cwd.join("straight/checkpoint.gfc").exists());
+
+    // Killed once its first checkpoint is on disk.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(["run", &scene, "-q", "--threads", "2", "--out", "killed"])
+        .current_dir(cwd)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start grainflow");
+    let checkpoint = cwd.join("killed/checkpoint.gfc");
+    let began = Instant::now();
+    while !checkpoint.exists() {
+        assert!(
+            began.elapsed() < Duration::from_secs(120),
+            "no checkpoint after two minutes"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let running = child.try_wait().expect("poll the run").is_none();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(
+        running,
+        "the run ended before it could be killed: raise its steps"
+    );
+    let rows = |dir: &str| {
+        std::fs::read_to_string(cwd.join(dir).join("stats.csv")).map_or(0, |t| t.lines().count())
+    };
+    assert!(
+        rows("killed") < rows("straight"),
+        "the killed run wrote all its statistics"
+    );
+
+    let summary = run_ok(
+        &[
+            "run",
+            &scene,
+            "-q",
+            "--threads",
+            "1",
+            "--out",
+            "killed",
+            "--resume",
+        ],
+        cwd,
+    );
+    assert!(
+        summary.contains("resumed from the checkpoint of step"),
+        "{summary}"
+    );
+    let (straight, resumed) = (
+        output_files(&cwd.join("straight")),
+        output_files(&cwd.join("killed")),
+    );
+    let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&straight), names(&resumed), "the same files");
+    assert!(straight.iter().any(|(n, _)| n == "final_state.csv"));
+    assert!(straight.iter().any(|(n, _)| n.ends_with(".vtp")));
+    for ((name, a), (_, b)) in straight.iter().zip(&resumed) {
+        assert!(
+            a == b,
+            "{name} differs between the straight and the resumed run"
+        );
+    }
+
+    // The checkpoint of another scene, a damaged one, a missing one.
+    let other = run_err(
+        &[
+            "run",
+            &scene,
+            "-q",
+            "--out",
+            "killed",
+            "--resume",
+            "--set",
+            "materials.glass.friction=0.3",
+        ],
+        cwd,
+    );
+    assert!(other.contains("another scene"), "{other}");
+    let bytes = std::fs::read(&checkpoint).expect("read the checkpoint");
+    let cut = cwd.join("cut.gfc");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let cut = cut.to_string_lossy().into_owned();
+    let damaged = run_err(
+        &["run", &scene, "-q", "--out", "killed", "--resume", &cut],
+        cwd,
+    );
+    assert!(damaged.contains("damaged"), "{damaged}");
+    let missing = run_err(&["run", &scene, "-q", "--out", "nowhere", "--resume"], cwd);
+    assert!(missing.contains("no checkpoint at"), "{missing}");
+
+    // A fresh run into the directory drops the checkpoint it no longer fits.
+    run_ok(
+        &[
+            "run",
+            &scene,
+            "-q",
+            "--out",
+            "killed",
+            "--set",
+            "output.checkpoint_every=0",
+            "--set",
+            "time.steps=10",
+        ],
+        cwd,
+    );
+    assert!(!checkpoint.exists(), "the stale checkpoint is still there");
+}
+
+#[test]
+fn adaptive_steps_with_checkpoints_are_refused_with_the_reason() {
+    let sets: Vec<String> = [
+        "time.dt=\"adaptive\"",
+        "time.end=0.01",
+        "output.checkpoint_every=100",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let scene = grainflow::scene::parse_str(
+        &pour_scene("hooke", "none"),
+        Path::new("adaptive.toml"),
+        &sets,
+    )
+    .expect("scene");
+    let err = grainflow::sim::run(&scene, &common::opts(false)).expect_err("refused");
+    assert!(
+        matches!(err, grainflow::sim::SimError::AdaptiveUnsupported { .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("checkpoints"), "{err}");
+}
