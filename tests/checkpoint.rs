@@ -30,6 +30,13 @@ fn scene(dir: &Path) -> String {
     path.to_string_lossy().into_owned()
 }
 
+/// `grainflow run SCENE -q --out OUT` with `extra` arguments.
+fn run_args<'a>(scene: &'a str, out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["run", scene, "-q", "--out", out];
+    args.extend_from_slice(extra);
+    args
+}
+
 fn run_ok(args: &[&str], cwd: &Path) -> String {
     let out = grainflow(args, cwd);
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -74,25 +81,13 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     let tmp = tempfile::tempdir().expect("temporary directory");
     let cwd = tmp.path();
     let scene = scene(cwd);
-    run_ok(
-        &[
-            "run",
-            &scene,
-            "-q",
-            "--threads",
-            "1",
-            "--out",
-            "straight",
-            "--set",
-            "output.checkpoint_every=0",
-        ],
-        cwd,
-    );
+    let straight = ["--threads", "1", "--set", "output.checkpoint_every=0"];
+    run_ok(&run_args(&scene, "straight", &straight), cwd);
     assert!(!cwd.join("straight/checkpoint.gfc").exists());
 
     // Killed once its first checkpoint is on disk.
     let mut child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(["run", &scene, "-q", "--threads", "2", "--out", "killed"])
+        .args(run_args(&scene, "killed", &["--threads", "2"]))
         .current_dir(cwd)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -123,16 +118,7 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     );
 
     let summary = run_ok(
-        &[
-            "run",
-            &scene,
-            "-q",
-            "--threads",
-            "1",
-            "--out",
-            "killed",
-            "--resume",
-        ],
+        &run_args(&scene, "killed", &["--threads", "1", "--resume"]),
         cwd,
     );
     assert!(
@@ -155,47 +141,26 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     }
 
     // The checkpoint of another scene, a damaged one, a missing one.
-    let other = run_err(
-        &[
-            "run",
-            &scene,
-            "-q",
-            "--out",
-            "killed",
-            "--resume",
-            "--set",
-            "materials.glass.friction=0.3",
-        ],
-        cwd,
-    );
+    let other_scene = ["--resume", "--set", "materials.glass.friction=0.3"];
+    let other = run_err(&run_args(&scene, "killed", &other_scene), cwd);
     assert!(other.contains("another scene"), "{other}");
     let bytes = std::fs::read(&checkpoint).expect("read the checkpoint");
     let cut = cwd.join("cut.gfc");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
     let cut = cut.to_string_lossy().into_owned();
-    let damaged = run_err(
-        &["run", &scene, "-q", "--out", "killed", "--resume", &cut],
-        cwd,
-    );
+    let damaged = run_err(&run_args(&scene, "killed", &["--resume", &cut]), cwd);
     assert!(damaged.contains("damaged"), "{damaged}");
-    let missing = run_err(&["run", &scene, "-q", "--out", "nowhere", "--resume"], cwd);
+    let missing = run_err(&run_args(&scene, "nowhere", &["--resume"]), cwd);
     assert!(missing.contains("no checkpoint at"), "{missing}");
 
     // A fresh run into the directory drops the checkpoint it no longer fits.
-    run_ok(
-        &[
-            "run",
-            &scene,
-            "-q",
-            "--out",
-            "killed",
-            "--set",
-            "output.checkpoint_every=0",
-            "--set",
-            "time.steps=10",
-        ],
-        cwd,
-    );
+    let fresh = [
+        "--set",
+        "output.checkpoint_every=0",
+        "--set",
+        "time.steps=10",
+    ];
+    run_ok(&run_args(&scene, "killed", &fresh), cwd);
     assert!(!checkpoint.exists(), "the stale checkpoint is still there");
 }
 
