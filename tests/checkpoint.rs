@@ -76,6 +76,20 @@ fn output_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     files
 }
 
+/// Copies the output directory `from` (its files and `frames/`) to `to`.
+fn copy_output(from: &Path, to: &Path) {
+    for sub in ["", "frames"] {
+        std::fs::create_dir_all(to.join(sub)).expect("create the copy");
+        for entry in std::fs::read_dir(from.join(sub)).expect("list") {
+            let path = entry.expect("entry").path();
+            if path.is_file() {
+                let name = path.file_name().expect("a name");
+                std::fs::copy(&path, to.join(sub).join(name)).expect("copy");
+            }
+        }
+    }
+}
+
 #[test]
 fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     let tmp = tempfile::tempdir().expect("temporary directory");
@@ -85,7 +99,8 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     run_ok(&run_args(&scene, "straight", &straight), cwd);
     assert!(!cwd.join("straight/checkpoint.gfc").exists());
 
-    // Killed once its first checkpoint is on disk.
+    // Killed once it has written statistics rows and a VTK frame (step 2500) past its
+    // checkpoint of step 2000, which the resumed run must cut back.
     let mut child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
         .args(run_args(&scene, "killed", &["--threads", "2"]))
         .current_dir(cwd)
@@ -94,13 +109,14 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
         .spawn()
         .expect("start grainflow");
     let checkpoint = cwd.join("killed/checkpoint.gfc");
+    let frame = cwd.join("killed/frames/step000002500_block00003.vtp");
     let began = Instant::now();
-    while !checkpoint.exists() {
+    while !frame.exists() {
         assert!(
             began.elapsed() < Duration::from_secs(120),
-            "no checkpoint after two minutes"
+            "no frame of step 2500 after two minutes"
         );
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(Duration::from_millis(2));
     }
     let running = child.try_wait().expect("poll the run").is_none();
     let _ = child.kill();
@@ -109,37 +125,26 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
         running,
         "the run ended before it could be killed: raise its steps"
     );
+    assert!(checkpoint.exists(), "no checkpoint by step 2500");
     let rows = |dir: &str| {
         std::fs::read_to_string(cwd.join(dir).join("stats.csv")).map_or(0, |t| t.lines().count())
     };
+    // A header, a row every 100 steps from step 0: more than the 21 rows up to step 2000.
+    assert!(rows("killed") > 21, "no statistics row past the checkpoint");
     assert!(
         rows("killed") < rows("straight"),
-        "the killed run wrote all its statistics"
+        "the killed run wrote all its rows"
     );
+    copy_output(&cwd.join("killed"), &cwd.join("copied"));
+    copy_output(&cwd.join("killed"), &cwd.join("reused"));
 
-    let summary = run_ok(
-        &run_args(&scene, "killed", &["--threads", "1", "--resume"]),
-        cwd,
-    );
+    // Rerunning without --resume would destroy the interrupted run's state: refused.
+    let rerun = run_err(&run_args(&scene, "killed", &[]), cwd);
     assert!(
-        summary.contains("resumed from the checkpoint of step"),
-        "{summary}"
+        rerun.contains("--resume") && rerun.contains("step 2000"),
+        "{rerun}"
     );
-    let (straight, resumed) = (
-        output_files(&cwd.join("straight")),
-        output_files(&cwd.join("killed")),
-    );
-    let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&straight), names(&resumed), "the same files");
-    assert!(straight.iter().any(|(n, _)| n == "final_state.csv"));
-    assert!(straight.iter().any(|(n, _)| n.ends_with(".vtp")));
-    for ((name, a), (_, b)) in straight.iter().zip(&resumed) {
-        assert!(
-            a == b,
-            "{name} differs between the straight and the resumed run"
-        );
-    }
-
+    assert!(checkpoint.exists());
     // The checkpoint of another scene, a damaged one, a missing one.
     let other_scene = ["--resume", "--set", "materials.glass.friction=0.3"];
     let other = run_err(&run_args(&scene, "killed", &other_scene), cwd);
@@ -147,29 +152,57 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     let bytes = std::fs::read(&checkpoint).expect("read the checkpoint");
     let cut = cwd.join("cut.gfc");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
-    let cut = cut.to_string_lossy().into_owned();
-    let damaged = run_err(&run_args(&scene, "killed", &["--resume", &cut]), cwd);
+    let cut = format!("--resume={}", cut.display());
+    let damaged = run_err(&run_args(&scene, "killed", &[&cut]), cwd);
     assert!(damaged.contains("damaged"), "{damaged}");
     let missing = run_err(&run_args(&scene, "nowhere", &["--resume"]), cwd);
     assert!(missing.contains("no checkpoint at"), "{missing}");
 
-    // A fresh run into the directory drops the checkpoint it no longer fits.
-    let fresh = [
-        "--set",
-        "output.checkpoint_every=0",
-        "--set",
-        "time.steps=10",
-    ];
-    run_ok(&run_args(&scene, "killed", &fresh), cwd);
-    assert!(!checkpoint.exists(), "the stale checkpoint is still there");
+    // Resumed in place on one thread, and from a copy of the directory on two.
+    for (dir, threads) in [("killed", "1"), ("copied", "2")] {
+        let summary = run_ok(
+            &run_args(&scene, dir, &["--threads", threads, "--resume"]),
+            cwd,
+        );
+        assert!(
+            summary.contains("resumed from the checkpoint of step 2000"),
+            "{summary}"
+        );
+        let (a, b) = (
+            output_files(&cwd.join("straight")),
+            output_files(&cwd.join(dir)),
+        );
+        let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+        assert_eq!(names(&a), names(&b), "the same files in {dir}");
+        assert!(a.iter().any(|(n, _)| n == "final_state.csv"));
+        assert!(a.iter().any(|(n, _)| n.ends_with(".vtp")));
+        for ((name, x), (_, y)) in a.iter().zip(&b) {
+            assert!(x == y, "{name} differs between the straight run and {dir}");
+        }
+        assert!(
+            !cwd.join(dir).join("checkpoint.gfc").exists(),
+            "a finished run keeps its checkpoint"
+        );
+    }
+
+    // A fresh run of another scene into a directory drops the checkpoint there.
+    let fresh = ["--set", "time.steps=10"];
+    run_ok(&run_args(&scene, "reused", &fresh), cwd);
+    assert!(
+        !cwd.join("reused/checkpoint.gfc").exists(),
+        "the stale checkpoint is still there"
+    );
 }
 
 #[test]
 fn adaptive_steps_with_checkpoints_are_refused_with_the_reason() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let out = format!("output.dir=\"{}\"", tmp.path().join("out").display());
     let sets: Vec<String> = [
         "time.dt=\"adaptive\"",
         "time.end=0.01",
         "output.checkpoint_every=100",
+        &out,
     ]
     .iter()
     .map(|s| s.to_string())
@@ -180,10 +213,12 @@ fn adaptive_steps_with_checkpoints_are_refused_with_the_reason() {
         &sets,
     )
     .expect("scene");
-    let err = grainflow::sim::run(&scene, &common::opts(false)).expect_err("refused");
+    let err = grainflow::sim::run(&scene, &common::opts(true)).expect_err("refused");
     assert!(
         matches!(err, grainflow::sim::SimError::AdaptiveUnsupported { .. }),
         "{err}"
     );
     assert!(err.to_string().contains("checkpoints"), "{err}");
+    // Without output no checkpoint is written, so nothing stands in the way.
+    grainflow::sim::run(&scene, &common::opts(false)).expect("runs without output");
 }

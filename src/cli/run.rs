@@ -46,9 +46,9 @@ pub struct RunArgs {
     #[command(flatten)]
     output: OutputArgs,
     /// Continue an interrupted run from its last checkpoint (`output.checkpoint_every`):
-    /// the scene's output directory's `checkpoint.gfc`, or FILE. Give the same scene and
-    /// `--set` overrides as the run that wrote it; the threads may differ.
-    #[arg(long, value_name = "FILE")]
+    /// the output directory's `checkpoint.gfc`, or `--resume=FILE`. Give the same scene
+    /// and `--set` overrides as the run that wrote it; the threads may differ.
+    #[arg(long, value_name = "FILE", require_equals = true)]
     #[allow(clippy::option_option)]
     resume: Option<Option<PathBuf>>,
     /// Print the process's peak resident set size at the end (for `grainflow bench`).
@@ -292,6 +292,9 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
             c.bytes as f64 / 1e6,
             path.display()
         );
+    }
+    if let Some(failed) = &c.failed {
+        println!("checkpoint failed {failed} (the previous one stays in place)");
     }
     if let Some(dir) = &s.output_dir {
         println!("output in {}", dir.display());

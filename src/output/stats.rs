@@ -97,6 +97,13 @@ impl StatsWriter {
         })
     }
 
+    /// Makes the rows written so far durable (a checkpoint about to record their length
+    /// must not outlive them in a power loss).
+    pub fn sync(&mut self) -> io::Result<()> {
+        self.out.flush()?;
+        self.out.get_ref().sync_data()
+    }
+
     /// Bytes written so far, every one of them flushed to the file.
     pub fn len(&self) -> u64 {
         self.len

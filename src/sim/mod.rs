@@ -194,14 +194,20 @@ pub fn run_on(
     executor: Executor,
 ) -> Result<RunSummary, SimError> {
     let plan = plan(&scene, opts.threads.unwrap_or(scene.run.threads))?;
-    let identity = if scene.output.checkpoint_every > 0 || opts.resume.is_some() {
-        Some(checkpoint::scene_identity(&scene)?)
-    } else {
-        None
-    };
     let faces = walls::faces(&scene.walls)?;
     let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
     let particles = std::mem::take(&mut scene.particles);
+    // Checkpoints are identified by the scene: needed to write them, to resume from one,
+    // and to judge one left in the output directory.
+    let checkpoint_file = scene.output.dir.join(checkpoint::FILE_NAME);
+    let identity = if writes_checkpoints(&scene, opts, &executor)
+        || opts.resume.is_some()
+        || (opts.write_output && checkpoint_file.exists())
+    {
+        Some(checkpoint::scene_identity(&scene, &particles)?)
+    } else {
+        None
+    };
     dispatch(
         &scene.model,
         &props,
@@ -215,6 +221,11 @@ pub fn run_on(
             identity,
         },
     )
+}
+
+/// Whether a run writes checkpoints: in-process, with output, `output.checkpoint_every > 0`.
+fn writes_checkpoints(scene: &Scene, opts: &RunOptions, executor: &Executor) -> bool {
+    scene.output.checkpoint_every > 0 && opts.write_output && matches!(executor, Executor::Local)
 }
 
 struct RunWithLaw<'a> {
@@ -409,7 +420,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunInputs<'_>, law: L) -> Result<RunSumma
     let substeps = crate::block::clock::substeps(scene.time.integrator);
     // Moving walls can add energy, so the energy watch is off with them.
     let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
-    let with_checkpoints = identity.is_some();
+    let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
     if plan.adaptive.is_some()
         && (with_checkpoints || matches!(executor, Executor::LocalSegments(_)))
     {
@@ -437,7 +448,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunInputs<'_>, law: L) -> Result<RunSumma
                 })
             }
         }
-    } else if with_checkpoints && matches!(executor, Executor::Distributed(_)) {
+    } else if scene.output.checkpoint_every > 0 && matches!(executor, Executor::Distributed(_)) {
         tracing::warn!(
             "output.checkpoint_every = {}: runs on workers write no checkpoints yet; run in-process for checkpoints",
             scene.output.checkpoint_every
@@ -463,9 +474,9 @@ fn run_with_law<L: ContactLaw>(inputs: RunInputs<'_>, law: L) -> Result<RunSumma
             )
         }
         _ => {
-            if opts.write_output {
+            if let (true, Some(identity)) = (opts.write_output, identity) {
                 // A fresh run rewrites the output a checkpoint there would continue.
-                checkpoint::remove_stale(&out_dir.join(checkpoint::FILE_NAME))?;
+                checkpoint::before_fresh_run(&out_dir.join(checkpoint::FILE_NAME), identity)?;
             }
             let p = prepare(scene, particles, opts, &plan, faces, &law);
             (checkpoint::Start::Fresh(p.blocks), p.budget, None)
@@ -539,6 +550,10 @@ fn run_with_law<L: ContactLaw>(inputs: RunInputs<'_>, law: L) -> Result<RunSumma
     if opts.write_output && scene.output.final_state {
         let path = out_dir.join("final_state.csv");
         final_state.write_csv(&path).map_err(io_err(&path))?;
+    }
+    if let (true, Some(path)) = (with_checkpoints, &checkpoints.path) {
+        // The run is complete: its checkpoint would only resume what is done.
+        checkpoint::remove(path)?;
     }
     let particles = final_state.len();
     Ok(RunSummary {

@@ -81,10 +81,17 @@ impl Reducer {
         let (stats, vtk) = if opts.write_output {
             std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
             let stats = match state.and_then(|s| s.stats_bytes) {
-                Some(len) => StatsWriter::resume(&stats_path, len),
-                None => StatsWriter::create(&stats_path),
-            }
-            .map_err(io_err(&stats_path))?;
+                Some(len) => StatsWriter::resume(&stats_path, len).map_err(|e| SimError::Io {
+                    path: stats_path.clone(),
+                    source: std::io::Error::new(
+                        e.kind(),
+                        format!(
+                            "cannot continue it ({e}): a resumed run continues the files of the output directory the checkpoint's run wrote (give that directory, or a whole copy of it, as --out)"
+                        ),
+                    ),
+                })?,
+                None => StatsWriter::create(&stats_path).map_err(io_err(&stats_path))?,
+            };
             let name = scene.source.file_stem().map_or_else(
                 || "grainflow".to_string(),
                 |s| s.to_string_lossy().into_owned(),
@@ -148,6 +155,14 @@ impl Reducer {
             last_row: self.last_row,
             contact_rows: self.contact_rows,
             peak_overlap_ratio: self.peak_overlap_ratio,
+        }
+    }
+
+    /// Makes the statistics written so far durable, before a checkpoint records them.
+    pub(crate) fn sync_files(&mut self) -> Result<(), String> {
+        match self.stats.as_mut().map(StatsWriter::sync) {
+            Some(Err(e)) => Err(format!("{}: {e}", self.stats_path.display())),
+            _ => Ok(()),
         }
     }
 

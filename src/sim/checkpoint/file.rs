@@ -31,12 +31,20 @@ const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 /// The format version this build writes and reads.
 pub const VERSION: u32 = 1;
 
+/// What [`Header::writer`] says of this build.
+pub(crate) fn this_writer() -> String {
+    format!("grainflow {}", env!("CARGO_PKG_VERSION"))
+}
+
 /// Largest header accepted (the VTK series' entries are its bulk).
 const MAX_HEADER_BYTES: u64 = 1 << 30;
 
 /// What identifies the run a checkpoint belongs to, and where it stopped.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Header {
+    /// The program that wrote it (`grainflow` and its version): a block layout of another
+    /// build may not decode.
+    pub writer: String,
     /// SHA-256 of the scene as run (see [`super::scene_identity`]).
     pub scene: [u8; 32],
     /// The composed contact law's name (a second check that the block type matches).
@@ -97,6 +105,24 @@ pub enum CheckpointError {
         path: PathBuf,
         /// What differs.
         detail: String,
+    },
+    /// A fresh run would overwrite the checkpoint of an interrupted run of the same scene.
+    #[error("{path} holds this run's state at step {step} (the run was interrupted): continue it with --resume, or delete the file to start afresh")]
+    Unfinished {
+        /// The checkpoint.
+        path: PathBuf,
+        /// Its time step.
+        step: u64,
+    },
+    /// The blocks do not decode: written by another build.
+    #[error("checkpoint {path} was written by {writer}, whose block layout this {this} cannot read: resume it with the grainflow that wrote it")]
+    OtherBuild {
+        /// The file.
+        path: PathBuf,
+        /// Who wrote it.
+        writer: String,
+        /// This build.
+        this: String,
     },
     /// The state could not be packed.
     #[error("checkpoint {path}: {detail}")]
@@ -168,42 +194,147 @@ pub(super) fn write<T: Serialize>(
         .file_name()
         .map_or_else(|| FILE_NAME.into(), |n| n.to_string_lossy().into_owned());
     let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let written = write_to(&tmp, header, blocks, io_err, pack_err).and_then(|size| {
+        std::fs::rename(&tmp, path).map_err(io_err)?;
+        Ok(size)
+    });
+    if written.is_err() {
+        // A partial file (a full disk) is no checkpoint; the previous one is intact.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    let size = written?;
+    // The rename itself is durable once the directory is synced (best effort: not every
+    // system can open a directory).
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(size)
+}
+
+/// Writes the whole checkpoint to `tmp` and syncs it; returns its size.
+fn write_to<T: Serialize>(
+    tmp: &Path,
+    header: &Header,
+    blocks: &[T],
+    io_err: impl Fn(io::Error) -> CheckpointError,
+    pack_err: impl Fn(String) -> CheckpointError,
+) -> Result<u64, CheckpointError> {
     let header_bytes =
         grainflow_runtime::pack(header).map_err(|e| pack_err(format!("the header: {e}")))?;
-    let file = File::create(&tmp).map_err(io_err)?;
+    let file = File::create(tmp).map_err(&io_err)?;
     let mut out = Hashing::new(BufWriter::with_capacity(1 << 20, file));
     let mut size = 0u64;
     let mut put = |out: &mut Hashing<BufWriter<File>>, bytes: &[u8]| {
         size += bytes.len() as u64;
         out.write_all(bytes)
     };
-    put(&mut out, MAGIC).map_err(io_err)?;
-    put(&mut out, &VERSION.to_le_bytes()).map_err(io_err)?;
-    put(&mut out, &(header_bytes.len() as u64).to_le_bytes()).map_err(io_err)?;
-    put(&mut out, &header_bytes).map_err(io_err)?;
+    put(&mut out, MAGIC).map_err(&io_err)?;
+    put(&mut out, &VERSION.to_le_bytes()).map_err(&io_err)?;
+    put(&mut out, &(header_bytes.len() as u64).to_le_bytes()).map_err(&io_err)?;
+    put(&mut out, &header_bytes).map_err(&io_err)?;
     drop(header_bytes);
     let count = u32::try_from(blocks.len()).map_err(|_| pack_err("too many blocks".into()))?;
-    put(&mut out, &count.to_le_bytes()).map_err(io_err)?;
+    put(&mut out, &count.to_le_bytes()).map_err(&io_err)?;
     for (k, block) in blocks.iter().enumerate() {
         let bytes =
             grainflow_runtime::pack(block).map_err(|e| pack_err(format!("block {k}: {e}")))?;
-        put(&mut out, &(bytes.len() as u64).to_le_bytes()).map_err(io_err)?;
-        put(&mut out, &bytes).map_err(io_err)?;
+        put(&mut out, &(bytes.len() as u64).to_le_bytes()).map_err(&io_err)?;
+        put(&mut out, &bytes).map_err(&io_err)?;
     }
     let (buffered, sum) = out.finish();
     let mut file = buffered.into_inner().map_err(|e| io_err(e.into_error()))?;
-    file.write_all(&sum).map_err(io_err)?;
-    file.sync_all().map_err(io_err)?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(io_err)?;
-    // The rename itself is durable once the directory is synced (best effort: not every
-    // system can open a directory).
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if let Ok(d) = File::open(dir) {
-            let _ = d.sync_all();
+    file.write_all(&sum).map_err(&io_err)?;
+    file.sync_all().map_err(&io_err)?;
+    Ok(size + sum.len() as u64)
+}
+
+/// A checkpoint being read: the file, its size, how much was read, the running hash.
+struct Input<'a> {
+    path: &'a Path,
+    total: u64,
+    consumed: u64,
+    input: Hashing<BufReader<File>>,
+}
+
+impl Input<'_> {
+    fn damaged(&self, detail: String) -> CheckpointError {
+        CheckpointError::Damaged {
+            path: self.path.to_path_buf(),
+            detail,
         }
     }
-    Ok(size + sum.len() as u64)
+
+    /// The next `n` bytes, which must leave the 32 checksum bytes after them.
+    fn take(&mut self, n: u64, what: &str) -> Result<Vec<u8>, CheckpointError> {
+        if self.consumed.saturating_add(n).saturating_add(32) > self.total {
+            return Err(self.damaged(format!("it ends inside {what}")));
+        }
+        let mut buf = vec![0u8; n as usize];
+        self.input
+            .read_exact(&mut buf)
+            .map_err(|source| CheckpointError::Io {
+                path: self.path.to_path_buf(),
+                source,
+            })?;
+        self.consumed += n;
+        Ok(buf)
+    }
+}
+
+/// Opens the checkpoint at `path` and reads up to its header.
+fn open_header(path: &Path) -> Result<(Input<'_>, Header), CheckpointError> {
+    let io_err = |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = File::open(path).map_err(|e| match e.kind() {
+        io::ErrorKind::NotFound => CheckpointError::Missing {
+            path: path.to_path_buf(),
+        },
+        _ => io_err(e),
+    })?;
+    let total = file.metadata().map_err(io_err)?.len();
+    let mut input = Input {
+        path,
+        total,
+        consumed: 0,
+        input: Hashing::new(BufReader::with_capacity(1 << 20, file)),
+    };
+    let not_one = || CheckpointError::NotACheckpoint {
+        path: path.to_path_buf(),
+    };
+    let magic = input
+        .take(MAGIC.len() as u64, "the magic line")
+        .map_err(|_| not_one())?;
+    if magic != MAGIC {
+        return Err(not_one());
+    }
+    let version = u32_le(&input.take(4, "the version")?);
+    if version != VERSION {
+        return Err(CheckpointError::Version {
+            path: path.to_path_buf(),
+            found: version,
+        });
+    }
+    let header_len = u64_le(&input.take(8, "the header's length")?);
+    if header_len > MAX_HEADER_BYTES {
+        return Err(input.damaged(format!("a header of {header_len} bytes")));
+    }
+    let header: Header = grainflow_runtime::unpack(&input.take(header_len, "the header")?)
+        .map_err(|e| input.damaged(format!("the header: {e}")))?;
+    if header.blocks.contains(&0) {
+        return Err(input.damaged(format!("a decomposition {:?}", header.blocks)));
+    }
+    Ok((input, header))
+}
+
+/// Reads only the header of the checkpoint at `path` (its checksum unverified).
+pub(super) fn read_header(path: &Path) -> Result<Header, CheckpointError> {
+    open_header(path).map(|(_, header)| header)
 }
 
 /// Reads the checkpoint at `path`: its header, which `check` judges before any block is
@@ -213,87 +344,59 @@ pub(super) fn read<T: DeserializeOwned>(
     path: &Path,
     check: impl FnOnce(&Header) -> Result<(), CheckpointError>,
 ) -> Result<(Header, Vec<T>), CheckpointError> {
-    let io_err = |source| CheckpointError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let damaged = |detail: String| CheckpointError::Damaged {
-        path: path.to_path_buf(),
-        detail,
-    };
-    let file = File::open(path).map_err(|e| match e.kind() {
-        io::ErrorKind::NotFound => CheckpointError::Missing {
-            path: path.to_path_buf(),
-        },
-        _ => io_err(e),
-    })?;
-    let total = file.metadata().map_err(io_err)?.len();
-    let mut input = Hashing::new(BufReader::with_capacity(1 << 20, file));
-    let mut consumed = 0u64;
-    let mut take = |input: &mut Hashing<BufReader<File>>, n: u64, what: &str| {
-        // The 32 checksum bytes must remain after every piece.
-        if consumed + n + 32 > total {
-            return Err(damaged(format!("it ends inside {what}")));
-        }
-        let mut buf = vec![0u8; n as usize];
-        input.read_exact(&mut buf).map_err(io_err)?;
-        consumed += n;
-        Ok(buf)
-    };
-    let magic = take(&mut input, MAGIC.len() as u64, "the magic line").map_err(|_| {
-        CheckpointError::NotACheckpoint {
-            path: path.to_path_buf(),
-        }
-    })?;
-    if magic != MAGIC {
-        return Err(CheckpointError::NotACheckpoint {
-            path: path.to_path_buf(),
-        });
-    }
-    let version = u32_le(&take(&mut input, 4, "the version")?);
-    if version != VERSION {
-        return Err(CheckpointError::Version {
-            path: path.to_path_buf(),
-            found: version,
-        });
-    }
-    let header_len = u64_le(&take(&mut input, 8, "the header's length")?);
-    if header_len > MAX_HEADER_BYTES {
-        return Err(damaged(format!("a header of {header_len} bytes")));
-    }
-    let header: Header = grainflow_runtime::unpack(&take(&mut input, header_len, "the header")?)
-        .map_err(|e| damaged(format!("the header: {e}")))?;
+    let (mut input, header) = open_header(path)?;
     check(&header)?;
-    let count = u32_le(&take(&mut input, 4, "the block count")?);
-    let expected: u64 = header.blocks.iter().map(|&b| u64::from(b)).product();
-    if u64::from(count) != expected {
-        return Err(damaged(format!(
+    let count = u32_le(&input.take(4, "the block count")?);
+    let expected = header
+        .blocks
+        .iter()
+        .try_fold(1u64, |n, &b| n.checked_mul(u64::from(b)));
+    if expected != Some(u64::from(count)) {
+        return Err(input.damaged(format!(
             "{count} blocks for a decomposition {:?}",
             header.blocks
         )));
     }
-    let mut blocks = Vec::with_capacity(count as usize);
+    // Each block takes at least its 8-byte length: no more can fit in the file.
+    let room = (input.total - input.consumed) / 8;
+    let mut blocks = Vec::with_capacity((count as u64).min(room) as usize);
     for k in 0..count {
-        let len = u64_le(&take(&mut input, 8, "a block's length")?);
+        let len = u64_le(&input.take(8, "a block's length")?);
         if len > grainflow_runtime::snapshot::MAX_SNAPSHOT_BYTES as u64 {
-            return Err(damaged(format!("block {k} of {len} bytes")));
+            return Err(input.damaged(format!("block {k} of {len} bytes")));
         }
-        let bytes = take(&mut input, len, "a block")?;
-        let block =
-            grainflow_runtime::unpack(&bytes).map_err(|e| damaged(format!("block {k}: {e}")))?;
-        blocks.push(block);
+        let bytes = input.take(len, "a block")?;
+        match grainflow_runtime::unpack(&bytes) {
+            Ok(block) => blocks.push(block),
+            Err(_) if header.writer != this_writer() => {
+                return Err(CheckpointError::OtherBuild {
+                    path: path.to_path_buf(),
+                    writer: header.writer.clone(),
+                    this: this_writer(),
+                })
+            }
+            Err(e) => return Err(input.damaged(format!("block {k}: {e}"))),
+        }
     }
-    let (mut rest, sum) = input.finish();
+    let (total, consumed) = (input.total, input.consumed);
+    let (mut rest, sum) = input.input.finish();
     if consumed + 32 != total {
-        return Err(damaged(format!(
-            "{} bytes after the last block",
-            total - consumed
-        )));
+        return Err(CheckpointError::Damaged {
+            path: path.to_path_buf(),
+            detail: format!("{} bytes after the last block", total - consumed - 32),
+        });
     }
     let mut stored = [0u8; 32];
-    rest.read_exact(&mut stored).map_err(io_err)?;
+    rest.read_exact(&mut stored)
+        .map_err(|source| CheckpointError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
     if stored != sum {
-        return Err(damaged("its checksum does not match its content".into()));
+        return Err(CheckpointError::Damaged {
+            path: path.to_path_buf(),
+            detail: "its checksum does not match its content".into(),
+        });
     }
     Ok((header, blocks))
 }
@@ -316,6 +419,7 @@ mod tests {
 
     fn header() -> Header {
         Header {
+            writer: this_writer(),
             scene: [7; 32],
             model: "hooke".into(),
             blocks: [1, 1, 3],

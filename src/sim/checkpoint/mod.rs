@@ -19,7 +19,7 @@ use grainflow_runtime::exec::{ExecStats, Frozen, LocalExecutor};
 
 use crate::block::Block;
 use crate::physics::ContactLaw;
-use crate::scene::Scene;
+use crate::scene::{InitialParticles, Scene};
 
 use super::reducer::Reducer;
 use super::{exec_error, SimError, Timing};
@@ -42,28 +42,70 @@ pub struct CheckpointLog {
     pub writing: Duration,
     /// Where they go.
     pub path: Option<PathBuf>,
+    /// The last checkpoint that could not be written, and why.
+    pub failed: Option<String>,
 }
 
-/// The SHA-256 that identifies what a run computes: the scene with its initial particles,
-/// leaving out what does not change the results (the scene file's path, the output
-/// directory, the thread count, the checkpoint interval), so a run may resume from another
-/// directory, with other threads or another interval.
-pub(crate) fn scene_identity(scene: &Scene) -> Result<[u8; 32], SimError> {
+/// The SHA-256 that identifies what a run computes: the scene (given without its particles)
+/// and its initial `particles`, leaving out what does not change the results (the scene
+/// file's path, the output directory, the thread count, the checkpoint interval), so a run
+/// may resume from another directory, with other threads or another interval. The
+/// particles are hashed as they are encoded, without a copy.
+pub(crate) fn scene_identity(
+    scene: &Scene,
+    particles: &InitialParticles,
+) -> Result<[u8; 32], SimError> {
     let mut s = scene.clone();
     s.source = PathBuf::new();
     s.output.dir = PathBuf::new();
     s.output.checkpoint_every = 0;
     s.run.threads = 0;
-    let bytes = grainflow_runtime::pack(&s)
-        .map_err(|e| SimError::Exec(format!("hashing the scene for checkpoints: {e}")))?;
+    let mut sink = HashSink(ring::digest::Context::new(&ring::digest::SHA256));
+    let config = bincode::config::standard();
+    let hashed = bincode::serde::encode_into_std_write(&s, &mut sink, config)
+        .and_then(|_| bincode::serde::encode_into_std_write(particles, &mut sink, config));
+    hashed.map_err(|e| SimError::Exec(format!("hashing the scene for checkpoints: {e}")))?;
     let mut out = [0u8; 32];
-    out.copy_from_slice(ring::digest::digest(&ring::digest::SHA256, &bytes).as_ref());
+    out.copy_from_slice(sink.0.finish().as_ref());
     Ok(out)
 }
 
-/// Removes the checkpoint at `path`, if any: a run that starts afresh rewrites the
-/// statistics and the series that checkpoint would continue, so it no longer fits them.
-pub(crate) fn remove_stale(path: &Path) -> Result<(), SimError> {
+/// A `Write` that only hashes.
+struct HashSink(ring::digest::Context);
+
+impl std::io::Write for HashSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.update(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Before a fresh run into an output directory: a checkpoint of this very run there (an
+/// interrupted run: a finished one removes its own) is refused to be overwritten, with the
+/// way to continue it; one of another scene is removed, since the run rewrites the
+/// statistics and the series it would continue.
+pub(crate) fn before_fresh_run(path: &Path, identity: [u8; 32]) -> Result<(), SimError> {
+    if !path.exists() {
+        return Ok(());
+    }
+    if let Ok(header) = file::read_header(path) {
+        if header.scene == identity {
+            return Err(CheckpointError::Unfinished {
+                path: path.to_path_buf(),
+                step: header.time_steps,
+            }
+            .into());
+        }
+    }
+    remove(path)
+}
+
+/// Removes the checkpoint at `path`, if any.
+pub(crate) fn remove(path: &Path) -> Result<(), SimError> {
     match std::fs::remove_file(path) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(CheckpointError::Io {
             path: path.to_path_buf(),
@@ -101,7 +143,7 @@ pub(crate) fn load<L: ContactLaw>(
         if h.scene != identity {
             return Err(CheckpointError::OtherRun {
                 path: path.to_path_buf(),
-                detail: "its scene, particles or overrides differ from this run's".into(),
+                detail: "its scene, particles or overrides differ from this run's, time.steps and time.end included: a run cannot be extended yet".into(),
             });
         }
         Ok(())
@@ -144,12 +186,22 @@ impl Checkpoints {
         }
     }
 
-    /// Writes the checkpoint of `frozen` at actor step `step`. A failure is recorded as the
-    /// run's output error (the run goes on, and tries again at the next checkpoint).
+    /// Writes the checkpoint of `frozen` at actor step `step`, once the statistics written
+    /// so far are on disk. A failure is logged and kept for the summary; the run goes on
+    /// (the previous checkpoint stays whole) and tries again at the next checkpoint. After
+    /// an output error no checkpoint is written: it could not continue the broken files.
     fn write<L: ContactLaw>(&mut self, step: u64, frozen: &[Frozen<Block<L>>], r: &mut Reducer) {
         let Some(path) = &self.path else { return };
+        if r.io_error.is_some() {
+            return;
+        }
         let began = Instant::now();
+        if let Err(e) = r.sync_files() {
+            r.io_error.get_or_insert(e);
+            return;
+        }
         let header = Header {
+            writer: file::this_writer(),
             scene: self.identity,
             model: self.model.clone(),
             blocks: self.blocks,
@@ -167,7 +219,7 @@ impl Checkpoints {
             }
             Err(e) => {
                 tracing::error!("{e}");
-                r.io_error.get_or_insert_with(|| e.to_string());
+                self.log.failed = Some(format!("at step {}: {e}", header.time_steps));
             }
         }
         self.log.writing += began.elapsed();
