@@ -185,6 +185,15 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
         );
     }
 
+    // Statistics that are not the checkpoint's run's (a reused directory) are refused.
+    let stats = cwd.join("reused/stats.csv");
+    let text = std::fs::read_to_string(&stats).expect("read the statistics");
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.swap(2, 3);
+    std::fs::write(&stats, lines.join("\n") + "\n").expect("write");
+    let foreign = run_err(&run_args(&scene, "reused", &["--resume"]), cwd);
+    assert!(foreign.contains("not the statistics"), "{foreign}");
+
     // A fresh run of another scene into a directory drops the checkpoint there.
     let fresh = ["--set", "time.steps=10"];
     run_ok(&run_args(&scene, "reused", &fresh), cwd);

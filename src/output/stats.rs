@@ -51,11 +51,24 @@ impl StatsRow {
 const HEADER: &str = "step,time,particles,ke_translational,ke_rotational,potential,contacts,wall_contacts,max_overlap_ratio";
 
 /// Writer of `stats.csv`, flushed after every row so a crash loses nothing.
-#[derive(Debug)]
 pub struct StatsWriter {
     out: BufWriter<File>,
     /// Bytes in the file so far (all flushed).
     len: u64,
+    /// SHA-256 of those bytes so far (a checkpoint records it, to recognise the file).
+    digest: ring::digest::Context,
+}
+
+impl std::fmt::Debug for StatsWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StatsWriter")
+            .field("len", &self.len)
+            .finish()
+    }
+}
+
+fn sha256() -> ring::digest::Context {
+    ring::digest::Context::new(&ring::digest::SHA256)
 }
 
 impl StatsWriter {
@@ -64,6 +77,7 @@ impl StatsWriter {
         let mut w = StatsWriter {
             out: BufWriter::new(File::create(path)?),
             len: 0,
+            digest: sha256(),
         };
         w.line(format_args!("{HEADER}"))?;
         Ok(w)
@@ -71,8 +85,9 @@ impl StatsWriter {
 
     /// Reopens the `path` a run wrote before it was interrupted, cut back to its first
     /// `len` bytes (the rows up to that run's checkpoint), to append the rows that follow.
-    /// Fails if the file is shorter than that or does not start with the header.
-    pub fn resume(path: &Path, len: u64) -> io::Result<Self> {
+    /// Fails if the file is shorter than that, or if those bytes are not the ones whose
+    /// SHA-256 the checkpoint recorded (`digest`, see [`StatsWriter::digest`]).
+    pub fn resume(path: &Path, len: u64, digest: &[u8; 32]) -> io::Result<Self> {
         let mut file = OpenOptions::new().read(true).write(true).open(path)?;
         let on_disk = file.metadata()?.len();
         if on_disk < len {
@@ -81,12 +96,19 @@ impl StatsWriter {
                 format!("{on_disk} bytes, shorter than the {len} the checkpoint recorded"),
             ));
         }
-        let mut head = vec![0u8; HEADER.len().min(len as usize)];
-        io::Read::read_exact(&mut file, &mut head)?;
-        if head != HEADER.as_bytes()[..head.len()] {
+        let mut hash = sha256();
+        let mut left = len;
+        let mut buf = vec![0u8; 1 << 16];
+        while left > 0 {
+            let n = (buf.len() as u64).min(left) as usize;
+            io::Read::read_exact(&mut file, &mut buf[..n])?;
+            hash.update(&buf[..n]);
+            left -= n as u64;
+        }
+        if hash.clone().finish().as_ref() != digest {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidData,
-                "not the statistics file the checkpoint's run wrote (another header)",
+                "not the statistics the checkpoint's run wrote (its rows up to the checkpoint differ)",
             ));
         }
         file.set_len(len)?;
@@ -94,7 +116,15 @@ impl StatsWriter {
         Ok(StatsWriter {
             out: BufWriter::new(file),
             len,
+            digest: hash,
         })
+    }
+
+    /// SHA-256 of everything written so far.
+    pub fn digest(&self) -> [u8; 32] {
+        let mut out = [0u8; 32];
+        out.copy_from_slice(self.digest.clone().finish().as_ref());
+        out
     }
 
     /// Makes the rows written so far durable (a checkpoint about to record their length
@@ -120,6 +150,7 @@ impl StatsWriter {
         self.out.write_all(text.as_bytes())?;
         self.out.flush()?;
         self.len += text.len() as u64;
+        self.digest.update(text.as_bytes());
         Ok(())
     }
 

@@ -77,6 +77,11 @@ impl VtkSeries {
         Ok(series)
     }
 
+    /// The series' name (its `.pvd` is `name.pvd`).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
     /// The pieces listed so far, in order.
     pub fn entries(&self) -> &[SeriesEntry] {
         &self.entries

@@ -18,10 +18,11 @@ use super::{Plan, RunOptions, SimError};
 /// against the same budget and report the same figures at the end.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub(crate) struct ReducerState {
-    /// Bytes of `stats.csv` at the checkpoint (`None`: the run wrote no statistics file).
-    pub(crate) stats_bytes: Option<u64>,
-    /// The VTK series' pieces so far (`None`: the run wrote no series).
-    pub(crate) series: Option<Vec<SeriesEntry>>,
+    /// Bytes of `stats.csv` at the checkpoint and their SHA-256 (`None`: the run wrote no
+    /// statistics file).
+    pub(crate) stats: Option<(u64, [u8; 32])>,
+    /// The VTK series' name and pieces so far (`None`: the run wrote no series).
+    pub(crate) series: Option<(String, Vec<SeriesEntry>)>,
     /// Initial kinetic + potential energy (J).
     pub(crate) energy_budget: f64,
     pub(crate) first_row: Option<StatsRow>,
@@ -80,8 +81,8 @@ impl Reducer {
         let state = resumed.map(|r| r.0);
         let (stats, vtk) = if opts.write_output {
             std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
-            let stats = match state.and_then(|s| s.stats_bytes) {
-                Some(len) => StatsWriter::resume(&stats_path, len).map_err(|e| SimError::Io {
+            let stats = match state.and_then(|s| s.stats) {
+                Some((len, digest)) => StatsWriter::resume(&stats_path, len, &digest).map_err(|e| SimError::Io {
                     path: stats_path.clone(),
                     source: std::io::Error::new(
                         e.kind(),
@@ -97,7 +98,8 @@ impl Reducer {
                 |s| s.to_string_lossy().into_owned(),
             );
             let vtk = match state.and_then(|s| s.series.clone()) {
-                Some(entries) => VtkSeries::resume(out_dir, &name, entries),
+                // The name of the series being continued, whatever the scene file is called.
+                Some((name, entries)) => VtkSeries::resume(out_dir, &name, entries),
                 None => VtkSeries::new(out_dir, &name),
             }
             .map_err(io_err(out_dir))?;
@@ -148,8 +150,11 @@ impl Reducer {
     /// The state a checkpoint keeps (every report so far reduced).
     pub(crate) fn state(&self) -> ReducerState {
         ReducerState {
-            stats_bytes: self.stats.as_ref().map(StatsWriter::len),
-            series: self.vtk.as_ref().map(|v| v.entries().to_vec()),
+            stats: self.stats.as_ref().map(|w| (w.len(), w.digest())),
+            series: self
+                .vtk
+                .as_ref()
+                .map(|v| (v.name().to_string(), v.entries().to_vec())),
             energy_budget: self.energy_budget,
             first_row: self.first_row,
             last_row: self.last_row,
