@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use grainflow_runtime::exec::{ExecError, LocalExecutor};
+use grainflow_runtime::exec::{ExecError, ExecStats, LocalExecutor};
 
 use crate::block::{Block, BlockError, BlockReport};
 use crate::physics::ContactLaw;
@@ -12,11 +12,21 @@ use crate::physics::ContactLaw;
 use super::{DistSummary, SimError};
 
 /// Where the time of a run went, whichever executor ran it.
+#[derive(Default)]
 pub(crate) struct Timing {
     pub(crate) wall: Duration,
     pub(crate) compute: Duration,
     pub(crate) idle: Duration,
     pub(crate) distributed: Option<DistSummary>,
+}
+
+impl Timing {
+    /// Adds the time of one in-process run or segment.
+    pub(crate) fn add(&mut self, stats: &ExecStats) {
+        self.wall += stats.wall;
+        self.compute += stats.compute;
+        self.idle += stats.idle;
+    }
 }
 
 /// The run's error for an executor's.
@@ -47,21 +57,11 @@ pub(crate) fn run_local_segments<L: ContactLaw>(
     bounds.sort_unstable();
     bounds.dedup();
     bounds.push(steps.end);
-    let mut timing = Timing {
-        wall: Duration::ZERO,
-        compute: Duration::ZERO,
-        idle: Duration::ZERO,
-        distributed: None,
-    };
-    let mut add = |stats: &grainflow_runtime::exec::ExecStats| {
-        timing.wall += stats.wall;
-        timing.compute += stats.compute;
-        timing.idle += stats.idle;
-    };
+    let mut timing = Timing::default();
     let first = exec
         .run_frozen(blocks, steps.start..bounds[0], &mut reduce)
         .map_err(exec_error)?;
-    add(&first.stats);
+    timing.add(&first.stats);
     let mut frozen = first.frozen;
     for w in bounds.windows(2) {
         let bytes = grainflow_runtime::pack(&frozen)
@@ -72,7 +72,7 @@ pub(crate) fn run_local_segments<L: ContactLaw>(
         let seg = exec
             .resume(thawed, w[0]..w[1], &mut reduce)
             .map_err(exec_error)?;
-        add(&seg.stats);
+        timing.add(&seg.stats);
         frozen = seg.frozen;
     }
     let blocks = frozen.into_iter().map(|f| f.actor).collect();
@@ -89,11 +89,7 @@ pub(crate) fn run_local<L: ContactLaw>(
     let outcome = LocalExecutor::new(threads)
         .run(blocks, steps, reduce)
         .map_err(exec_error)?;
-    let timing = Timing {
-        wall: outcome.stats.wall,
-        compute: outcome.stats.compute,
-        idle: outcome.stats.idle,
-        distributed: None,
-    };
+    let mut timing = Timing::default();
+    timing.add(&outcome.stats);
     Ok((outcome.actors, timing))
 }

@@ -228,6 +228,7 @@ fn writes_checkpoints(scene: &Scene, opts: &RunOptions, executor: &Executor) -> 
     scene.output.checkpoint_every > 0 && opts.write_output && matches!(executor, Executor::Local)
 }
 
+/// What a run is made of, before the law's type is known.
 struct RunWithLaw<'a> {
     scene: &'a Scene,
     particles: InitialParticles,
@@ -243,18 +244,7 @@ impl LawVisitor for RunWithLaw<'_> {
     type Output = Result<RunSummary, SimError>;
 
     fn visit<L: ContactLaw>(self, law: L) -> Self::Output {
-        run_with_law(
-            RunInputs {
-                scene: self.scene,
-                particles: self.particles,
-                opts: self.opts,
-                plan: self.plan,
-                faces: self.faces,
-                executor: self.executor,
-                identity: self.identity,
-            },
-            law,
-        )
+        run_with_law(self, law)
     }
 }
 
@@ -395,19 +385,8 @@ fn last_actor_step(scene: &Scene, plan: &Plan) -> u64 {
     steps.saturating_mul(k)
 }
 
-/// What a run is made of, before the law's type is known.
-struct RunInputs<'a> {
-    scene: &'a Scene,
-    particles: InitialParticles,
-    opts: &'a RunOptions,
-    plan: Plan,
-    faces: Vec<WallFace>,
-    executor: Executor,
-    identity: Option<[u8; 32]>,
-}
-
-fn run_with_law<L: ContactLaw>(inputs: RunInputs<'_>, law: L) -> Result<RunSummary, SimError> {
-    let RunInputs {
+fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSummary, SimError> {
+    let RunWithLaw {
         scene,
         particles,
         opts,

@@ -114,7 +114,10 @@ impl Reducer {
             }
             bar
         });
-        let mut reducer = Reducer {
+        // A resumed run takes over the figures of the checkpoint's reducer.
+        let fresh = ReducerState::default();
+        let figures = state.unwrap_or(&fresh);
+        Ok(Reducer {
             substeps: crate::block::clock::substeps(scene.time.integrator),
             stats,
             stats_path,
@@ -123,16 +126,12 @@ impl Reducer {
             energy_limit,
             energy_budget: budget,
             energy_growth: scene.divergence.energy_growth,
-            last_row: None,
-            contact_rows: 0,
-            peak_overlap_ratio: 0.0,
-            first_row: None,
+            last_row: figures.last_row,
+            contact_rows: figures.contact_rows,
+            peak_overlap_ratio: figures.peak_overlap_ratio,
+            first_row: figures.first_row,
             io_error: None,
-        };
-        if let Some(state) = state {
-            reducer.restore(state);
-        }
-        Ok(reducer)
+        })
     }
 
     pub(crate) fn progress_bar(steps: u64) -> ProgressBar {
@@ -169,15 +168,6 @@ impl Reducer {
             Some(Err(e)) => Err(format!("{}: {e}", self.stats_path.display())),
             _ => Ok(()),
         }
-    }
-
-    /// Takes over the figures of a checkpoint's reducer (the files are reopened by the
-    /// caller).
-    pub(crate) fn restore(&mut self, state: &ReducerState) {
-        self.first_row = state.first_row;
-        self.last_row = state.last_row;
-        self.contact_rows = state.contact_rows;
-        self.peak_overlap_ratio = state.peak_overlap_ratio;
     }
 
     /// Handles the reports of step `step`.

@@ -134,21 +134,21 @@ pub enum CheckpointError {
     },
 }
 
-/// A writer or reader that hashes what goes through it.
-struct Hashing<T> {
+/// A writer or reader that hashes (SHA-256) what goes through it.
+pub(super) struct Hashing<T> {
     inner: T,
     digest: ring::digest::Context,
 }
 
 impl<T> Hashing<T> {
-    fn new(inner: T) -> Self {
+    pub(super) fn new(inner: T) -> Self {
         Self {
             inner,
             digest: ring::digest::Context::new(&ring::digest::SHA256),
         }
     }
 
-    fn finish(self) -> (T, [u8; 32]) {
+    pub(super) fn finish(self) -> (T, [u8; 32]) {
         let mut out = [0u8; 32];
         out.copy_from_slice(self.digest.finish().as_ref());
         (self.inner, out)

@@ -15,7 +15,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use grainflow_runtime::exec::{ExecStats, Frozen, LocalExecutor};
+use grainflow_runtime::exec::{Frozen, LocalExecutor};
 
 use crate::block::Block;
 use crate::physics::ContactLaw;
@@ -60,28 +60,12 @@ pub(crate) fn scene_identity(
     s.output.dir = PathBuf::new();
     s.output.checkpoint_every = 0;
     s.run.threads = 0;
-    let mut sink = HashSink(ring::digest::Context::new(&ring::digest::SHA256));
+    let mut sink = file::Hashing::new(std::io::sink());
     let config = bincode::config::standard();
     let hashed = bincode::serde::encode_into_std_write(&s, &mut sink, config)
         .and_then(|_| bincode::serde::encode_into_std_write(particles, &mut sink, config));
     hashed.map_err(|e| SimError::Exec(format!("hashing the scene for checkpoints: {e}")))?;
-    let mut out = [0u8; 32];
-    out.copy_from_slice(sink.0.finish().as_ref());
-    Ok(out)
-}
-
-/// A `Write` that only hashes.
-struct HashSink(ring::digest::Context);
-
-impl std::io::Write for HashSink {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.update(buf);
-        Ok(buf.len())
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
+    Ok(sink.finish().1)
 }
 
 /// Before a fresh run into an output directory: a checkpoint of this very run there (an
@@ -236,24 +220,14 @@ pub(crate) fn run_local<L: ContactLaw>(
     reducer: &mut Reducer,
 ) -> Result<(Vec<Block<L>>, Timing), SimError> {
     let exec = LocalExecutor::new(threads);
-    let mut timing = Timing {
-        wall: Duration::ZERO,
-        compute: Duration::ZERO,
-        idle: Duration::ZERO,
-        distributed: None,
-    };
-    let mut add = |stats: &ExecStats| {
-        timing.wall += stats.wall;
-        timing.compute += stats.compute;
-        timing.idle += stats.idle;
-    };
+    let mut timing = Timing::default();
     let (mut frozen, mut at) = match start {
         Start::Resume { frozen, step } => (frozen, step),
         Start::Fresh(blocks) if steps.is_empty() => {
             let outcome = exec
                 .run(blocks, steps, |s, r| reducer.reduce(s, r))
                 .map_err(exec_error)?;
-            add(&outcome.stats);
+            timing.add(&outcome.stats);
             return Ok((outcome.actors, timing));
         }
         Start::Fresh(blocks) => {
@@ -261,7 +235,7 @@ pub(crate) fn run_local<L: ContactLaw>(
             let seg = exec
                 .run_frozen(blocks, steps.start..end, |s, r| reducer.reduce(s, r))
                 .map_err(exec_error)?;
-            add(&seg.stats);
+            timing.add(&seg.stats);
             if end < steps.end {
                 checkpoints.write(end, &seg.frozen, reducer);
             }
@@ -273,7 +247,7 @@ pub(crate) fn run_local<L: ContactLaw>(
         let seg = exec
             .resume(frozen, at..end, |s, r| reducer.reduce(s, r))
             .map_err(exec_error)?;
-        add(&seg.stats);
+        timing.add(&seg.stats);
         if end < steps.end {
             checkpoints.write(end, &seg.frozen, reducer);
         }
