@@ -76,6 +76,51 @@ fn output_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     files
 }
 
+/// Asserts that the output directories `want` and `got` hold the same files, byte for
+/// byte (the checkpoint aside, which a finished run removes).
+fn assert_same_output(cwd: &Path, want: &str, got: &str) {
+    let (a, b) = (output_files(&cwd.join(want)), output_files(&cwd.join(got)));
+    let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b), "the same files in {got}");
+    assert!(a.iter().any(|(n, _)| n == "final_state.csv"));
+    assert!(a.iter().any(|(n, _)| n.ends_with(".vtp")));
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name} differs between {want} and {got}");
+    }
+    assert!(
+        !cwd.join(got).join("checkpoint.gfc").exists(),
+        "a finished run keeps its checkpoint"
+    );
+}
+
+/// Starts `grainflow` with `args` in `cwd` and kills it with SIGKILL once `frame` exists
+/// (within two minutes), asserting that it was still running then.
+fn kill_after(args: &[&str], cwd: &Path, frame: &Path) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(args)
+        .current_dir(cwd)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start grainflow");
+    let began = Instant::now();
+    while !frame.exists() {
+        assert!(
+            began.elapsed() < Duration::from_secs(120),
+            "no frame {} after two minutes",
+            frame.display()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let running = child.try_wait().expect("poll the run").is_none();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(
+        running,
+        "the run ended before it could be killed: raise its steps"
+    );
+}
+
 /// Copies the output directory `from` (its files and `frames/`) to `to`.
 fn copy_output(from: &Path, to: &Path) {
     for sub in ["", "frames"] {
@@ -101,30 +146,13 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
 
     // Killed once it has written statistics rows and a VTK frame (step 2500) past its
     // checkpoint of step 2000, which the resumed run must cut back.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(run_args(&scene, "killed", &["--threads", "2"]))
-        .current_dir(cwd)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start grainflow");
-    let checkpoint = cwd.join("killed/checkpoint.gfc");
     let frame = cwd.join("killed/frames/step000002500_block00003.vtp");
-    let began = Instant::now();
-    while !frame.exists() {
-        assert!(
-            began.elapsed() < Duration::from_secs(120),
-            "no frame of step 2500 after two minutes"
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    let running = child.try_wait().expect("poll the run").is_none();
-    let _ = child.kill();
-    let _ = child.wait();
-    assert!(
-        running,
-        "the run ended before it could be killed: raise its steps"
+    kill_after(
+        &run_args(&scene, "killed", &["--threads", "2"]),
+        cwd,
+        &frame,
     );
+    let checkpoint = cwd.join("killed/checkpoint.gfc");
     assert!(checkpoint.exists(), "no checkpoint by step 2500");
     let rows = |dir: &str| {
         std::fs::read_to_string(cwd.join(dir).join("stats.csv")).map_or(0, |t| t.lines().count())
@@ -158,31 +186,20 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     let missing = run_err(&run_args(&scene, "nowhere", &["--resume"]), cwd);
     assert!(missing.contains("no checkpoint at"), "{missing}");
 
-    // Resumed in place on one thread, and from a copy of the directory on two.
-    for (dir, threads) in [("killed", "1"), ("copied", "2")] {
-        let summary = run_ok(
-            &run_args(&scene, dir, &["--threads", threads, "--resume"]),
-            cwd,
-        );
+    // Resumed in place on one thread, and from a copy of the directory on two workers.
+    let on = [
+        ("killed", &["--threads", "1"][..]),
+        ("copied", &["--workers", "2"][..]),
+    ];
+    for (dir, how) in on {
+        let mut extra = how.to_vec();
+        extra.push("--resume");
+        let summary = run_ok(&run_args(&scene, dir, &extra), cwd);
         assert!(
             summary.contains("resumed from the checkpoint of step 2000"),
             "{summary}"
         );
-        let (a, b) = (
-            output_files(&cwd.join("straight")),
-            output_files(&cwd.join(dir)),
-        );
-        let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
-        assert_eq!(names(&a), names(&b), "the same files in {dir}");
-        assert!(a.iter().any(|(n, _)| n == "final_state.csv"));
-        assert!(a.iter().any(|(n, _)| n.ends_with(".vtp")));
-        for ((name, x), (_, y)) in a.iter().zip(&b) {
-            assert!(x == y, "{name} differs between the straight run and {dir}");
-        }
-        assert!(
-            !cwd.join(dir).join("checkpoint.gfc").exists(),
-            "a finished run keeps its checkpoint"
-        );
+        assert_same_output(cwd, "straight", dir);
     }
 
     // Statistics that are not the checkpoint's run's (a reused directory) are refused.
@@ -201,6 +218,40 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
         !cwd.join("reused/checkpoint.gfc").exists(),
         "the stale checkpoint is still there"
     );
+}
+
+#[test]
+fn a_killed_run_on_workers_resumes_on_other_workers_and_in_process() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let cwd = tmp.path();
+    let scene = scene(cwd);
+    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
+    run_ok(&run_args(&scene, "straight", &straight), cwd);
+
+    // The coordinator killed past its checkpoint of step 2000: its workers lose it and
+    // stop; the checkpoint holds the blocks they had frozen there.
+    let frame = cwd.join("killed/frames/step000002500_block00003.vtp");
+    let on_workers = ["--workers", "2", "--threads", "1"];
+    kill_after(&run_args(&scene, "killed", &on_workers), cwd, &frame);
+    assert!(cwd.join("killed/checkpoint.gfc").exists(), "no checkpoint");
+    copy_output(&cwd.join("killed"), &cwd.join("copied"));
+
+    // On three workers in place (other placements, 4 blocks on 3 workers), and in-process
+    // from a copy: both as if the run had never stopped.
+    let on = [
+        ("killed", &["--workers", "3"][..]),
+        ("copied", &["--threads", "2"][..]),
+    ];
+    for (dir, how) in on {
+        let mut extra = how.to_vec();
+        extra.push("--resume");
+        let summary = run_ok(&run_args(&scene, dir, &extra), cwd);
+        assert!(
+            summary.contains("resumed from the checkpoint of step 2000"),
+            "{dir}: {summary}"
+        );
+        assert_same_output(cwd, "straight", dir);
+    }
 }
 
 #[test]

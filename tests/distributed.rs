@@ -413,13 +413,11 @@ fn json_logs_are_one_object_per_line_from_coordinator_and_workers() {
     assert!(stderr.contains("joined the run"), "{stderr}");
 }
 
-/// The number in a summary line `load balancing: N block migrations over E …`.
+/// The numbers in a summary line `segments: N block migrations over E …`.
 fn migrations(summary: &str) -> Option<(u64, u64)> {
-    let line = summary
-        .lines()
-        .find(|l| l.starts_with("load balancing: "))?;
+    let line = summary.lines().find(|l| l.starts_with("segments: "))?;
     let mut words = line.split_whitespace();
-    let n = words.nth(2)?.parse().ok()?;
+    let n = words.nth(1)?.parse().ok()?;
     let e = words.nth(3)?.parse().ok()?;
     Some((n, e))
 }
@@ -451,7 +449,7 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
             ],
         ),
         (
-            "rotate on 3 workers",
+            "rotate on 3 workers, checkpoints",
             vec![
                 "--workers",
                 "3",
@@ -459,6 +457,8 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
                 "rotate",
                 "--balance-every",
                 "250",
+                "--set",
+                "output.checkpoint_every=400",
             ],
         ),
         (
@@ -484,11 +484,22 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
             let (moved, epochs) =
                 migrations(&summary).unwrap_or_else(|| panic!("{what}: {summary}"));
             assert!(epochs >= 9, "{what}: {epochs} epochs");
-            assert_eq!(
-                moved,
-                24 * epochs,
-                "{what}: every block moves at every boundary"
-            );
+            if what.ends_with("checkpoints") {
+                // Checkpoints cut the windows without moving anything.
+                assert_eq!(moved % 24, 0, "{what}: whole windows move");
+                assert!(moved >= 24 * 9 && moved < 24 * epochs, "{what}: {moved}");
+                let dir = &out;
+                assert!(
+                    !dir.join("checkpoint.gfc").exists(),
+                    "{what}: left a checkpoint"
+                );
+            } else {
+                assert_eq!(
+                    moved,
+                    24 * epochs,
+                    "{what}: every block moves at every boundary"
+                );
+            }
         }
         assert_same_files(&files(&out), &reference, what);
     }

@@ -177,6 +177,8 @@ pub struct CoordinatorArgs {
     coordinator: CoordinatorOptions,
     #[command(flatten)]
     output: super::run::OutputArgs,
+    #[command(flatten)]
+    resume: super::run::ResumeArg,
 }
 
 /// Runs `grainflow coordinator`.
@@ -195,6 +197,7 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     let text = read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
     let scene = super::run::load_scene(&args.scene, &args.output)?;
+    let resume = args.resume.path(&scene);
     let listen = args.listen;
     let announce: sim::distributed::OnListening = Box::new(move |addr| {
         eprintln!("coordinator listening on {addr} (asked for {listen}): start the workers with `grainflow worker --join {addr}`");
@@ -214,7 +217,7 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
         &args.output,
         Executor::Distributed(Box::new(setup)),
         Some(args.workers),
-        None,
+        resume,
     )
 }
 
@@ -305,6 +308,36 @@ fn route_ip(peer: SocketAddr) -> anyhow::Result<IpAddr> {
     Ok(socket.local_addr()?.ip())
 }
 
+/// Makes the process `cmd` starts get SIGKILL when this process dies, on Linux: local
+/// workers must not outlive a coordinator killed with SIGKILL (which runs no destructor),
+/// or they would go on writing VTK pieces into the output directory for a few seconds,
+/// until they find the coordinator lost, while the user may already be resuming the run.
+/// Elsewhere they stop at that point on their own.
+fn die_with_this_process(cmd: &mut Command) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::process::CommandExt;
+        let parent = std::process::id();
+        // SAFETY: between fork and exec the closure calls only `prctl` and `getppid`, both
+        // async-signal-safe, and allocates nothing. The signal is tied to the thread that
+        // forks: the spawner runs on the thread that runs the whole distributed run.
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) == -1 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // This process may have died before the call: then the signal never comes.
+                if libc::getppid() as u32 != parent {
+                    return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+                }
+                Ok(())
+            });
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = cmd;
+}
+
 /// Worker processes of a local cluster, and the ephemeral credentials they share.
 ///
 /// Dropping it kills the workers still running and removes the credentials.
@@ -334,6 +367,7 @@ impl Spawner {
         let mut children = Vec::with_capacity(workers);
         for k in 0..workers {
             let mut cmd = Command::new(&exe);
+            die_with_this_process(&mut cmd);
             if log_json {
                 cmd.arg("--log-json");
             }

@@ -45,15 +45,33 @@ pub struct RunArgs {
     worker_slowdown: Vec<String>,
     #[command(flatten)]
     output: OutputArgs,
-    /// Continue an interrupted run from its last checkpoint (`output.checkpoint_every`):
-    /// the output directory's `checkpoint.gfc`, or `--resume=FILE`. Give the same scene
-    /// and `--set` overrides as the run that wrote it; the threads may differ.
-    #[arg(long, value_name = "FILE", require_equals = true)]
-    #[allow(clippy::option_option)]
-    resume: Option<Option<PathBuf>>,
+    #[command(flatten)]
+    resume: ResumeArg,
     /// Print the process's peak resident set size at the end (for `grainflow bench`).
     #[arg(long, hide = true)]
     report_peak_rss: bool,
+}
+
+/// `--resume[=FILE]`, of `run` and `coordinator`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ResumeArg {
+    /// Continue an interrupted run from its last checkpoint (`output.checkpoint_every`):
+    /// the output directory's `checkpoint.gfc`, or `--resume=FILE`. Give the same scene
+    /// and `--set` overrides as the run that wrote it; the threads, the workers and
+    /// in-process or not may differ.
+    #[arg(long, value_name = "FILE", require_equals = true)]
+    #[allow(clippy::option_option)]
+    resume: Option<Option<PathBuf>>,
+}
+
+impl ResumeArg {
+    /// The checkpoint to resume `scene` from, if asked.
+    pub(super) fn path(&self, scene: &Scene) -> Option<PathBuf> {
+        self.resume.as_ref().map(|file| match file {
+            Some(file) => file.clone(),
+            None => scene.output.dir.join(sim::checkpoint::FILE_NAME),
+        })
+    }
 }
 
 /// Loads the scene of `args`, with the output directory of `output`.
@@ -67,15 +85,7 @@ pub(super) fn load_scene(args: &SceneArgs, output: &OutputArgs) -> anyhow::Resul
 
 pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Result<()> {
     let scene = load_scene(&args.scene, &args.output)?;
-    let resume = args.resume.as_ref().map(|file| match file {
-        Some(file) => file.clone(),
-        None => scene.output.dir.join(sim::checkpoint::FILE_NAME),
-    });
-    if resume.is_some() && args.workers > 0 {
-        anyhow::bail!(
-            "--resume runs in-process only: leave out --workers (the result is the same)"
-        );
-    }
+    let resume = args.resume.path(&scene);
     if args.workers == 0 {
         run_and_report(
             &args.scene,
@@ -124,7 +134,7 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             &args.output,
             Executor::Distributed(Box::new(setup)),
             Some(total_threads),
-            None,
+            resume,
         );
         if let Ok(spawned) = started_rx.try_recv() {
             local.adopt(spawned?);
@@ -241,8 +251,9 @@ fn print_summary(args: &SceneArgs, s: &RunSummary) {
             );
         }
         if d.epochs > 0 {
+            // Boundaries of load-balancing windows and of checkpoints alike.
             println!(
-                "load balancing: {} block migrations over {} window boundaries",
+                "segments: {} block migrations over {} segment boundaries",
                 d.migrations, d.epochs
             );
         }

@@ -11,21 +11,25 @@
 //! Results are bitwise those of an in-process run: a block's step is a pure function of its
 //! state and its id-sorted inbox wherever it runs, and halos cross the network as exact bytes.
 
+use std::cell::RefCell;
 use std::net::SocketAddr;
 use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use grainflow_runtime::dist::{
-    connect_worker, Coordinator, CoordinatorConfig, DistError, WorkerConfig, WorkerStats,
+    connect_worker, Coordinator, CoordinatorConfig, DistError, Start, WorkerConfig, WorkerStats,
 };
+use grainflow_runtime::exec::Frozen;
 use grainflow_runtime::net::{CaCertificate, NodeCredential, ANY_SCENE};
 use serde::{Deserialize, Serialize};
 
 use super::balance::{rebalancer, BalanceSetup};
+use super::checkpoint;
 use super::placement;
+use super::reducer::Reducer;
 use super::{Plan, SimError, Timing};
-use crate::block::{Block, BlockError, BlockReport};
+use crate::block::{Block, BlockReport};
 use crate::physics::{dispatch, ContactLaw, LawVisitor, MaterialProps, ModelSpec};
 use crate::scene::Scene;
 
@@ -124,26 +128,36 @@ pub fn scene_hash(text: &str, overrides: &[String]) -> [u8; 32] {
 
 /// Estimated cost of each block before anything ran: its particles, plus a fixed overhead
 /// that makes empty blocks cost something.
-fn initial_loads<L: ContactLaw>(blocks: &[Block<L>]) -> Vec<f64> {
+fn initial_loads<L: ContactLaw>(blocks: &[&Block<L>]) -> Vec<f64> {
     blocks
         .iter()
         .map(|b| 64.0 + b.particles().n_owned as f64)
         .collect()
 }
 
-/// Runs the blocks on the workers of `setup` (the coordinator's side).
+/// Runs the blocks of `start` on the workers of `setup` (the coordinator's side), writing
+/// `checkpoints` at their steps: the coordinator gathers every block frozen there.
 pub(super) fn run<L: ContactLaw>(
     scene: &Scene,
     plan: &Plan,
-    blocks: Vec<Block<L>>,
+    start: checkpoint::Start<L>,
     steps: Range<u64>,
     setup: Box<DistSetup>,
-    reduce: impl FnMut(u64, Vec<(u32, BlockReport)>) -> Result<(), BlockError>,
+    checkpoints: &mut checkpoint::Checkpoints,
+    reducer: &mut Reducer,
 ) -> Result<(Vec<Block<L>>, Timing), SimError> {
     let setup = *setup;
     let workers = setup.workers;
     let worker_count = u32::try_from(workers)
         .map_err(|_| SimError::Distributed(DistError::Config("too many workers".into())))?;
+    let start = match start {
+        checkpoint::Start::Fresh(blocks) => Start::Fresh(blocks),
+        checkpoint::Start::Resume { frozen, .. } => Start::Resume(frozen),
+    };
+    let blocks: Vec<&Block<L>> = match &start {
+        Start::Fresh(blocks) => blocks.iter().collect(),
+        Start::Resume(frozen) => frozen.iter().map(|f| &f.actor).collect(),
+    };
     let loads = initial_loads(&blocks);
     let placement = match &setup.placement_file {
         Some(path) => placement::read_placement_file(path, blocks.len(), worker_count)?,
@@ -152,7 +166,7 @@ pub(super) fn run<L: ContactLaw>(
     let imbalance = placement::imbalance(&loads, &placement, worker_count);
     let neighbours: Vec<&[u32]> = blocks
         .iter()
-        .map(grainflow_runtime::Actor::neighbours)
+        .map(|b| grainflow_runtime::Actor::neighbours(*b))
         .collect();
     let interior = placement::interior_shares(&loads, &placement, worker_count, &neighbours);
     let job = Job {
@@ -174,9 +188,11 @@ pub(super) fn run<L: ContactLaw>(
         }
         None => (0, None, None),
     };
-    let mut reduce = reduce;
+    // The reducer is shared by the reduction of every step and the checkpoints (both on
+    // this thread, one after the other).
+    let reducer = RefCell::new(reducer);
     // The balancer weighs blocks by their particles and contacts: keep the latest counts.
-    let reduce = move |step: u64, reports: Vec<(u32, BlockReport)>| {
+    let reduce = |step: u64, reports: Vec<(u32, BlockReport)>| {
         let has_stats = reports.iter().any(|(_, r)| r.stats.is_some());
         if let Some(counts) = counts.as_ref().filter(|_| has_stats) {
             let mut c = counts
@@ -188,7 +204,11 @@ pub(super) fn run<L: ContactLaw>(
                 }
             }
         }
-        reduce(step, reports)
+        reducer.borrow_mut().reduce(step, reports)
+    };
+    let every = checkpoints.interval();
+    let mut save = |at: u64, frozen: Vec<Frozen<Block<L>>>| {
+        checkpoints.write(at, &frozen, &mut reducer.borrow_mut());
     };
     let cfg = CoordinatorConfig {
         listen: setup.listen,
@@ -202,6 +222,7 @@ pub(super) fn run<L: ContactLaw>(
         join_timeout: setup.join_timeout,
         failure_timeout: setup.failure_timeout,
         segment,
+        checkpoint_every: every,
         rebalance,
     };
     let coordinator = Coordinator::bind(cfg)?;
@@ -209,7 +230,7 @@ pub(super) fn run<L: ContactLaw>(
     if let Some(started) = setup.on_listening {
         started(coordinator.local_addr());
     }
-    let outcome = coordinator.run(blocks, reduce)?;
+    let outcome = coordinator.run_from(start, reduce, Some(&mut save))?;
     let stats = outcome.stats;
     let steps = stats.steps.max(1);
     let network: Duration = stats.workers.iter().map(|w| w.network).sum();

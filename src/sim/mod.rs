@@ -111,7 +111,7 @@ pub enum SimError {
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     /// Resuming from a checkpoint on an executor that cannot.
-    #[error("--resume runs in-process only, not as {executor}: resume without --workers (the result is the same)")]
+    #[error("--resume cannot continue {executor}: resume in-process or on workers (the result is the same)")]
     ResumeUnsupported {
         /// The executor that was asked for.
         executor: &'static str,
@@ -223,9 +223,12 @@ pub fn run_on(
     )
 }
 
-/// Whether a run writes checkpoints: in-process, with output, `output.checkpoint_every > 0`.
+/// Whether a run writes checkpoints: in-process or on workers, with output,
+/// `output.checkpoint_every > 0`.
 fn writes_checkpoints(scene: &Scene, opts: &RunOptions, executor: &Executor) -> bool {
-    scene.output.checkpoint_every > 0 && opts.write_output && matches!(executor, Executor::Local)
+    scene.output.checkpoint_every > 0
+        && opts.write_output
+        && matches!(executor, Executor::Local | Executor::Distributed(_))
 }
 
 /// What a run is made of, before the law's type is known.
@@ -413,25 +416,10 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
             },
         });
     }
-    if opts.resume.is_some() {
-        match executor {
-            Executor::Local => {}
-            Executor::LocalSegments(_) => {
-                return Err(SimError::ResumeUnsupported {
-                    executor: "a run cut into frozen segments",
-                })
-            }
-            Executor::Distributed(_) => {
-                return Err(SimError::ResumeUnsupported {
-                    executor: "a run on workers",
-                })
-            }
-        }
-    } else if scene.output.checkpoint_every > 0 && matches!(executor, Executor::Distributed(_)) {
-        tracing::warn!(
-            "output.checkpoint_every = {}: runs on workers write no checkpoints yet; run in-process for checkpoints",
-            scene.output.checkpoint_every
-        );
+    if opts.resume.is_some() && matches!(executor, Executor::LocalSegments(_)) {
+        return Err(SimError::ResumeUnsupported {
+            executor: "a run cut into frozen segments",
+        });
     }
     let out_dir = scene.output.dir.clone();
     let frame_dir = opts.write_output.then(|| out_dir.clone());
@@ -491,12 +479,16 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
                 reducer.reduce(s, r)
             })
         }
-        (checkpoint::Start::Fresh(blocks), Executor::Distributed(setup)) => {
-            distributed::run(scene, &plan, blocks, steps, setup, |s, r| {
-                reducer.reduce(s, r)
-            })
-        }
-        (checkpoint::Start::Resume { .. }, _) => {
+        (start, Executor::Distributed(setup)) => distributed::run(
+            scene,
+            &plan,
+            start,
+            steps,
+            setup,
+            &mut checkpoints,
+            &mut reducer,
+        ),
+        (checkpoint::Start::Resume { .. }, Executor::Local | Executor::LocalSegments(_)) => {
             unreachable!("grainflow bug: a resumed run on an executor that cannot resume")
         }
     };

@@ -54,6 +54,8 @@ pub(crate) enum CoordEvent {
     SegmentDone(u32, SegmentDone),
     /// A worker sent an actor that leaves it.
     Migrant(u32, Migrant),
+    /// A worker sent a copy of one of its frozen actors (a checkpoint).
+    Saved(u32, Migrant),
     /// A worker set up the next segment of an epoch.
     Installed(u32, u64),
     /// A worker reported a failure.
@@ -96,16 +98,20 @@ pub(crate) enum CoordCmd {
 pub(crate) struct Plan {
     /// The job description.
     pub(crate) job: Vec<u8>,
-    /// Packed actors, per worker.
-    pub(crate) actors: Vec<Vec<Vec<u8>>>,
+    /// The actors' messages (`Actor`s, or `Migrant`s of a resumed run), per worker.
+    pub(crate) actors: Vec<Vec<ToWorker>>,
     /// Every actor's worker, by ascending id.
     pub(crate) table: Vec<(crate::ActorId, u32)>,
     /// Steps of the run.
     pub(crate) steps: std::ops::Range<u64>,
     /// Initial horizon.
     pub(crate) horizon: u64,
-    /// Steps per segment (0: one segment).
+    /// Steps per load-balancing window (0: none).
     pub(crate) segment: u64,
+    /// Steps between checkpoints (0: none).
+    pub(crate) checkpoint_every: u64,
+    /// The actors resume from a checkpoint (they are `Migrant`s).
+    pub(crate) resume: bool,
 }
 
 /// How the hub admits and watches workers.
@@ -354,11 +360,13 @@ fn hand_out(members: &[Member], plan: Plan) {
             listen: listen.clone(),
             actors: actors.len() as u32,
             segment: plan.segment,
+            checkpoint_every: plan.checkpoint_every,
+            resume: plan.resume,
         };
         let _ = member.tx.send(ToWorker::Assign(assignment));
         let _ = member.tx.send(ToWorker::Job(plan.job.clone()));
         for actor in actors {
-            let _ = member.tx.send(ToWorker::Actor(actor));
+            let _ = member.tx.send(actor);
         }
     }
 }
@@ -449,6 +457,7 @@ async fn worker_reader(
             ToCoordinator::Failed(failure) => CoordEvent::Failed(worker, failure),
             ToCoordinator::SegmentDone(done) => CoordEvent::SegmentDone(worker, done),
             ToCoordinator::Migrant(migrant) => CoordEvent::Migrant(worker, migrant),
+            ToCoordinator::Saved(copy) => CoordEvent::Saved(worker, copy),
             ToCoordinator::Installed(epoch) => CoordEvent::Installed(worker, epoch),
             ToCoordinator::Final(report) if last.is_none() => {
                 if report.actors > 0 {
@@ -491,6 +500,7 @@ fn kind_of(message: &ToCoordinator) -> &'static str {
         ToCoordinator::Actor(_) => "Actor",
         ToCoordinator::SegmentDone(_) => "SegmentDone",
         ToCoordinator::Migrant(_) => "Migrant",
+        ToCoordinator::Saved(_) => "Saved",
         ToCoordinator::Installed(_) => "Installed",
         ToCoordinator::Failed(_) => "Failed",
         ToCoordinator::Heartbeat => "Heartbeat",

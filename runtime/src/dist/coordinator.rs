@@ -30,17 +30,21 @@ use crate::exec::{Topology, DEFAULT_REDUCER_LAG};
 use crate::net::{CaCertificate, NodeCredential};
 
 use super::coord_shell::{spawn_hub, CoordCmd, CoordEvent, HubConfig, Plan};
-use super::epochs::{CoordFault, Epochs, Rebalance};
+use super::epochs::{CoordFault, Epochs, Rebalance, SegmentLoads};
 use super::error::DistError;
 use super::progress::Progress;
 use super::protocol::ToWorker;
+use super::segment::Cuts;
 use super::shell::{runtime, LINGER};
 use super::stats::{DistOutcome, DistStats, WorkerStats};
 use super::wire::WireMessage;
 
 mod failure;
+mod saving;
 
 use failure::Candidate;
+use saving::Saving;
+pub use saving::{OnCheckpoint, Start};
 
 /// How long, after a first failure, the coordinator gathers other reports of it.
 pub const FAILURE_GRACE: Duration = Duration::from_millis(300);
@@ -68,9 +72,13 @@ pub struct CoordinatorConfig {
     /// Silence after which a worker (or, on a worker, the coordinator) is presumed lost;
     /// heartbeats go every quarter of it.
     pub failure_timeout: Duration,
-    /// Steps per segment: the run is cut into segments of this many steps (the last one
-    /// possibly shorter), at whose boundaries actors may migrate. 0: one segment.
+    /// Steps per load-balancing window: the run is cut into segments of this many steps
+    /// (the last one possibly shorter), at whose boundaries actors may migrate. 0: none.
     pub segment: u64,
+    /// Steps between checkpoints: the run is also cut at every multiple of this step (but
+    /// its last two), where the coordinator gathers every frozen actor for the checkpoint
+    /// callback of [`Coordinator::run_from`]. 0: none.
+    pub checkpoint_every: u64,
     /// Picks the placement of the next segment at each boundary, from the segment's
     /// measured loads; `None` keeps the placement.
     pub rebalance: Option<Rebalance>,
@@ -87,6 +95,7 @@ impl std::fmt::Debug for CoordinatorConfig {
             .field("join_timeout", &self.join_timeout)
             .field("failure_timeout", &self.failure_timeout)
             .field("segment", &self.segment)
+            .field("checkpoint_every", &self.checkpoint_every)
             .field("rebalance", &self.rebalance.is_some())
             .finish_non_exhaustive()
     }
@@ -182,7 +191,31 @@ impl Coordinator {
     /// [`DistError::JoinTimeout`] if workers are missing; then the first failure of the
     /// run: [`DistError::Actor`], [`DistError::Reducer`], [`DistError::Protocol`],
     /// [`DistError::Worker`] or [`DistError::WorkerLost`]. Every worker is told to stop.
-    pub fn run<A, F>(mut self, actors: Vec<A>, mut reduce: F) -> Result<DistOutcome<A>, DistError>
+    pub fn run<A, F>(self, actors: Vec<A>, reduce: F) -> Result<DistOutcome<A>, DistError>
+    where
+        A: Actor,
+        A::Message: WireMessage,
+        A::Report: Serialize + DeserializeOwned,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        self.run_from(Start::Fresh(actors), reduce, None)
+    }
+
+    /// Runs the actors of `start` (fresh, or frozen at the run's first step by a
+    /// checkpoint) as [`Coordinator::run`] does, calling `on_checkpoint` at every
+    /// checkpoint boundary ([`CoordinatorConfig::checkpoint_every`]) with every actor
+    /// frozen there. The placement applies to resumed actors as to fresh ones.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`Coordinator::run`]; [`DistError::Config`] if a resumed actor is frozen
+    /// at another step than the run's first.
+    pub fn run_from<A, F>(
+        mut self,
+        start: Start<A>,
+        mut reduce: F,
+        mut on_checkpoint: Option<OnCheckpoint<'_, A>>,
+    ) -> Result<DistOutcome<A>, DistError>
     where
         A: Actor,
         A::Message: WireMessage,
@@ -190,8 +223,8 @@ impl Coordinator {
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
     {
         let workers = self.cfg.workers;
-        let mut actors = actors;
-        actors.sort_by_key(Actor::id);
+        let resume = matches!(start, Start::Resume(_));
+        let (actors, messages) = saving::hand_out(start, self.cfg.steps.start)?;
         let placement = std::mem::take(&mut self.cfg.placement);
         if placement.len() != actors.len() {
             return Err(DistError::Config(format!(
@@ -211,9 +244,9 @@ impl Coordinator {
             .map(Actor::id)
             .zip(placement.iter().copied())
             .collect();
-        let mut packed = vec![Vec::new(); workers];
-        for (actor, &w) in actors.iter().zip(&placement) {
-            packed[w as usize].push(crate::pack(actor)?);
+        let mut packed: Vec<Vec<ToWorker>> = (0..workers).map(|_| Vec::new()).collect();
+        for (message, &w) in messages.into_iter().zip(&placement) {
+            packed[w as usize].push(message);
         }
         let total = actors.len();
         drop(actors);
@@ -226,10 +259,20 @@ impl Coordinator {
             steps: steps.clone(),
             horizon: steps.start.saturating_add(lag),
             segment: self.cfg.segment,
+            checkpoint_every: self.cfg.checkpoint_every,
+            resume,
         };
         self.command(CoordCmd::Begin(plan))?;
 
-        let mut epochs = Epochs::new(table, workers, steps.clone(), self.cfg.segment);
+        let cuts = Cuts {
+            origin: steps.start,
+            segment: self.cfg.segment,
+            checkpoint: self.cfg.checkpoint_every,
+        };
+        let mut epochs = Epochs::new(table, workers, steps.clone(), cuts);
+        let mut saving = Saving::<A>::new();
+        // The loads of the current window's segments so far, when checkpoints cut it.
+        let mut window: Option<SegmentLoads> = None;
         let mut rebalance = self.cfg.rebalance.take();
         let mut progress: Progress<A::Report> = Progress::new(steps.clone(), total, lag + 2);
         let mut next = vec![steps.start; workers];
@@ -351,7 +394,23 @@ impl Coordinator {
                         Ok(None) => continue,
                         Ok(Some(loads)) => loads,
                     };
-                    let placement = rebalance.as_mut().and_then(|choose| choose(&loads));
+                    // Checkpoints cut the run too: the placement changes only at the end of
+                    // a window, from the loads of all its segments.
+                    let loads = match window.take() {
+                        Some(mut earlier) => {
+                            earlier.absorb(loads);
+                            earlier
+                        }
+                        None => loads,
+                    };
+                    let placement = match rebalance.as_mut() {
+                        Some(choose) if epochs.ends_window() => choose(&loads),
+                        Some(_) => {
+                            window = Some(loads.clone());
+                            None
+                        }
+                        None => None,
+                    };
                     let mut table = match epochs.next_epoch(placement) {
                         Ok(table) => table,
                         Err(detail) => break self.candidate(DistError::Config(detail), 0),
@@ -386,10 +445,23 @@ impl Coordinator {
                     }
                     self.command(CoordCmd::Relay(to, ToWorker::Migrant(migrant)))?;
                 }
+                CoordEvent::Saved(w, copy) => {
+                    let at = epochs.current().end;
+                    let checked = epochs.saved(w, &copy).and_then(|()| saving.add(&copy, at));
+                    if let Err(detail) = checked {
+                        break self.candidate(protocol(w, detail), 0);
+                    }
+                }
                 CoordEvent::Installed(w, epoch) => match epochs.installed(w, epoch) {
                     Err(detail) => break self.candidate(protocol(w, detail), 0),
                     Ok(false) => {}
                     Ok(true) => {
+                        if let Some(at) = epochs.take_checkpoint() {
+                            let frozen = saving.take();
+                            if let Some(save) = on_checkpoint.as_mut() {
+                                save(at, frozen);
+                            }
+                        }
                         let segment = epochs.current();
                         tracing::debug!(epoch, ?segment, "every worker installed: starting");
                         self.command(CoordCmd::Start)?;

@@ -16,7 +16,7 @@ use std::time::Duration;
 use crate::actor::ActorId;
 
 use super::protocol::{EpochTable, Migrant, SegmentDone};
-use super::segment::segment_end;
+use super::segment::Cuts;
 
 /// One actor's figures over a segment, as the rebalance callback sees them.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -42,6 +42,21 @@ pub struct SegmentLoads {
     pub placement: Vec<u32>,
     /// Every actor's figures over the segment, by ascending id.
     pub actors: Vec<ActorLoad>,
+}
+
+impl SegmentLoads {
+    /// Adds the loads of the segment that followed this one with the same placement (cut
+    /// by a checkpoint, not a window boundary): one window's figures, over both.
+    pub(crate) fn absorb(&mut self, later: SegmentLoads) {
+        self.steps = self.steps.start..later.steps.end;
+        self.epoch = later.epoch;
+        for (mine, theirs) in self.actors.iter_mut().zip(later.actors) {
+            if mine.id == theirs.id {
+                mine.compute += theirs.compute;
+                mine.worker = theirs.worker;
+            }
+        }
+    }
 }
 
 /// Picks the placement of the next segment at a boundary: the worker of each actor, by
@@ -101,6 +116,8 @@ enum Phase {
         relayed: BTreeSet<ActorId>,
         /// Workers that installed the next segment.
         installed: Vec<bool>,
+        /// At a checkpoint: the actors whose frozen copy came in so far.
+        saved: Option<BTreeSet<ActorId>>,
     },
 }
 
@@ -110,11 +127,13 @@ pub(crate) struct Epochs {
     epoch: u64,
     table: Vec<(ActorId, u32)>,
     counts: Vec<usize>,
-    segment: u64,
+    cuts: Cuts,
     run_end: u64,
     current: Range<u64>,
     phase: Phase,
     migrations: u64,
+    /// The last checkpoint boundary, once every copy came in, until taken.
+    checkpoint: Option<u64>,
 }
 
 /// Actors per worker in `table`.
@@ -130,26 +149,44 @@ fn counts(table: &[(ActorId, u32)], workers: usize) -> Vec<usize> {
 
 impl Epochs {
     /// The bookkeeping of a run over `steps` of `workers` workers, with the initial
-    /// `table` (checked by the caller) and `segment` steps per segment (0: one segment).
+    /// `table` (checked by the caller), cut into segments at `cuts`.
     pub(crate) fn new(
         table: Vec<(ActorId, u32)>,
         workers: usize,
         steps: Range<u64>,
-        segment: u64,
+        cuts: Cuts,
     ) -> Self {
-        let end = segment_end(steps.start, segment, steps.end);
+        let end = cuts.next(steps.start, steps.end);
         Self {
             epoch: 0,
             counts: counts(&table, workers),
             table,
-            segment,
+            cuts,
             run_end: steps.end,
             current: steps.start..end,
             phase: Phase::Running {
                 done: vec![None; workers],
             },
             migrations: 0,
+            checkpoint: None,
         }
+    }
+
+    /// Whether the current segment's end closes a load-balancing window (where the
+    /// rebalance callback is asked for the next placement).
+    pub(crate) fn ends_window(&self) -> bool {
+        self.cuts.is_window(self.current.end)
+    }
+
+    /// Whether the current segment's end is a checkpoint.
+    pub(crate) fn ends_at_checkpoint(&self) -> bool {
+        self.cuts.is_checkpoint(self.current.end, self.run_end)
+    }
+
+    /// The checkpoint boundary every worker installed last, with a copy of every actor
+    /// frozen there received, once.
+    pub(crate) fn take_checkpoint(&mut self) -> Option<u64> {
+        self.checkpoint.take()
     }
 
     /// The worker of actor `id` in the current table.
@@ -278,16 +315,19 @@ impl Epochs {
         self.counts = counts(&self.table, workers);
         self.epoch += 1;
         self.migrations += moving as u64;
+        let save = self.ends_at_checkpoint();
         self.phase = Phase::Migrating {
             old,
             moving,
             relayed: BTreeSet::new(),
             installed: vec![false; workers],
+            saved: save.then(BTreeSet::new),
         };
         Ok(EpochTable {
             epoch: self.epoch,
             at: self.current.end,
             table: self.table.clone(),
+            save,
         })
     }
 
@@ -323,6 +363,40 @@ impl Epochs {
         }
     }
 
+    /// Worker `w` sent a copy of an actor it froze at a checkpoint boundary.
+    pub(crate) fn saved(&mut self, w: u32, copy: &Migrant) -> Result<(), String> {
+        let (epoch, id) = (self.epoch, copy.actor);
+        let Phase::Migrating {
+            old,
+            saved: Some(saved),
+            installed,
+            ..
+        } = &mut self.phase
+        else {
+            return Err(format!(
+                "sent a copy of actor {id} outside a checkpoint boundary"
+            ));
+        };
+        if copy.epoch != epoch {
+            return Err(format!(
+                "sent a copy of actor {id} for epoch {}, during epoch {epoch}",
+                copy.epoch
+            ));
+        }
+        let froze_here = old
+            .binary_search_by_key(&id, |(a, _)| *a)
+            .is_ok_and(|k| old[k].1 == w);
+        if !froze_here || installed.get(w as usize) != Some(&false) {
+            return Err(format!(
+                "sent a copy of actor {id}, which it did not freeze at this checkpoint"
+            ));
+        }
+        if !saved.insert(id) {
+            return Err(format!("sent a copy of actor {id} twice in epoch {epoch}"));
+        }
+        Ok(())
+    }
+
     /// Worker `w` installed the next segment of `epoch`. Returns whether every worker
     /// did, and then starts the next segment.
     pub(crate) fn installed(&mut self, w: u32, epoch: u64) -> Result<bool, String> {
@@ -330,6 +404,7 @@ impl Epochs {
             installed,
             relayed,
             moving,
+            saved,
             ..
         } = &mut self.phase
         else {
@@ -356,8 +431,18 @@ impl Epochs {
                 relayed.len()
             ));
         }
+        if let Some(saved) = saved.take() {
+            if saved.len() != self.table.len() {
+                return Err(format!(
+                    "every worker installed epoch {epoch} with copies of {} of {} actors saved",
+                    saved.len(),
+                    self.table.len()
+                ));
+            }
+            self.checkpoint = Some(self.current.end);
+        }
         let start = self.current.end;
-        self.current = start..segment_end(start, self.segment, self.run_end);
+        self.current = start..self.cuts.next(start, self.run_end);
         self.phase = Phase::Running {
             done: vec![None; self.counts.len()],
         };
@@ -380,7 +465,12 @@ mod tests {
 
     #[test]
     fn a_boundary_checks_every_claim() {
-        let mut e = Epochs::new(vec![(1, 0), (4, 0), (7, 1)], 2, 0..20, 7);
+        let cuts = Cuts {
+            origin: 0,
+            segment: 7,
+            checkpoint: 0,
+        };
+        let mut e = Epochs::new(vec![(1, 0), (4, 0), (7, 1)], 2, 0..20, cuts);
         assert_eq!(e.current(), 0..7);
         let done = |end, ids: &[ActorId]| SegmentDone {
             end,
@@ -410,5 +500,52 @@ mod tests {
         assert!(e.installed(0, 2).is_err(), "future epoch");
         assert_eq!(e.installed(0, 1), Ok(false));
         assert!(e.installed(1, 1).is_err(), "actor 7's migrant is missing");
+    }
+
+    #[test]
+    fn a_checkpoint_boundary_gathers_every_actor_once() {
+        let cuts = Cuts {
+            origin: 0,
+            segment: 0,
+            checkpoint: 5,
+        };
+        let mut e = Epochs::new(vec![(1, 0), (4, 0), (7, 1)], 2, 0..12, cuts);
+        assert_eq!(e.current(), 0..5);
+        assert!(e.ends_at_checkpoint() && !e.ends_window());
+        assert!(e.saved(0, &migrant(0, 1)).is_err(), "before the boundary");
+        let done = |ids: &[ActorId]| SegmentDone {
+            end: 5,
+            actor_compute: ids.iter().map(|&id| (id, Duration::ZERO)).collect(),
+        };
+        assert_eq!(e.segment_done(0, done(&[1, 4])), Ok(None));
+        assert!(e.segment_done(1, done(&[7])).unwrap().is_some());
+        let t = e.next_epoch(None).unwrap();
+        assert!(t.save);
+        assert!(
+            e.saved(1, &migrant(1, 1)).is_err(),
+            "actor 1 froze on worker 0"
+        );
+        assert!(e.saved(0, &migrant(0, 1)).is_err(), "stale epoch");
+        assert_eq!(e.saved(0, &migrant(1, 4)), Ok(()));
+        assert!(e.saved(0, &migrant(1, 4)).is_err(), "twice");
+        assert_eq!(e.saved(0, &migrant(1, 1)), Ok(()));
+        assert_eq!(e.installed(0, 1), Ok(false));
+        assert!(e.saved(0, &migrant(1, 1)).is_err(), "after installing");
+        assert!(e.take_checkpoint().is_none());
+        assert!(e.installed(1, 1).is_err(), "actor 7's copy is missing");
+
+        let mut e = Epochs::new(vec![(1, 0), (7, 1)], 2, 0..12, cuts);
+        e.segment_done(0, done(&[1])).unwrap();
+        e.segment_done(1, done(&[7])).unwrap();
+        e.next_epoch(None).unwrap();
+        e.saved(1, &migrant(1, 7)).unwrap();
+        e.saved(0, &migrant(1, 1)).unwrap();
+        e.installed(0, 1).unwrap();
+        assert_eq!(e.installed(1, 1), Ok(true));
+        assert_eq!(e.take_checkpoint(), Some(5));
+        assert_eq!(e.take_checkpoint(), None, "once");
+        // 10 is a checkpoint; 11, the last step, is not.
+        assert_eq!(e.current(), 5..10);
+        assert!(e.ends_at_checkpoint());
     }
 }

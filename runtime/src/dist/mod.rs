@@ -60,9 +60,12 @@ mod worker_peers;
 mod worker_shell;
 mod worker_totals;
 
-pub use coordinator::{run_coordinator, Coordinator, CoordinatorConfig, FAILURE_GRACE};
+pub use coordinator::{
+    run_coordinator, Coordinator, CoordinatorConfig, OnCheckpoint, Start, FAILURE_GRACE,
+};
 pub use epochs::{ActorLoad, CoordFault, Rebalance, SegmentLoads};
 pub use error::{DistError, Refusals};
+pub use segment::{next_checkpoint, Cuts};
 pub use stats::{DistOutcome, DistStats, WorkerStats};
 pub use wire::{WireError, WireMessage};
 pub use worker::{connect_worker, Fault, Worker, WorkerConfig};

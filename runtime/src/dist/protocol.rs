@@ -42,6 +42,13 @@
 //!                          <-    Start                 (once every worker installed)
 //! ```
 //!
+//! A boundary that is a checkpoint (`EpochTable::save`; the run is cut at every multiple of
+//! `Assignment::checkpoint_every` too) adds one step to the epoch change: each worker first
+//! sends a copy of every actor it froze (`Saved`, with its inbox, as a migrant), and the
+//! coordinator hands the whole set to its checkpoint callback once every worker installed
+//! the next segment, before it starts it. A run resumed from a checkpoint
+//! (`Assignment::resume`) receives its actors as migrants of epoch 0 instead of `Actor`s.
+//!
 //! Epochs count from 0 (the initial placement) and grow by one per boundary; a worker
 //! takes only the epoch after its own at the step it froze at, and only the migrants the
 //! old and new tables send it; the coordinator relays only migrants of the current epoch
@@ -87,8 +94,14 @@ pub struct Assignment {
     pub listen: Vec<SocketAddr>,
     /// How many `Actor` messages follow the job.
     pub actors: u32,
-    /// Steps per segment (0: the run is one segment, no migration).
+    /// Steps per load-balancing window (0: no migration).
     pub segment: u64,
+    /// Steps between checkpoints (0: none): the run is also cut at their multiples, where
+    /// every worker sends the coordinator a copy of each of its frozen actors.
+    pub checkpoint_every: u64,
+    /// The actors are resumed from a checkpoint: they come as `Migrant`s of epoch 0, frozen
+    /// at `steps.start` with their inboxes for it, instead of `Actor`s.
+    pub resume: bool,
 }
 
 /// A worker's actors all reached the end of a segment and are frozen there.
@@ -109,9 +122,13 @@ pub struct EpochTable {
     pub at: u64,
     /// Every actor of the run and the worker that runs it from `at`, by ascending id.
     pub table: Vec<(ActorId, u32)>,
+    /// The boundary is a checkpoint: every worker sends a copy of each actor it froze
+    /// (`Saved`) before anything else of the epoch change.
+    pub save: bool,
 }
 
-/// A frozen actor moving to another worker at an epoch change.
+/// A frozen actor moving to another worker at an epoch change, or a copy of one saved at a
+/// checkpoint, or one resumed from a checkpoint at the start of a run.
 ///
 /// The state is packed with [`crate::pack`]; the inbox uses the halo payload layout of
 /// [`super::wire`] (step `at`, one entry per neighbour, `to` the actor), since actor
@@ -246,6 +263,8 @@ pub enum ToCoordinator {
     SegmentDone(SegmentDone),
     /// An actor that leaves it at the current epoch change (bulk).
     Migrant(Migrant),
+    /// A copy of one of its frozen actors, at a checkpoint boundary (bulk).
+    Saved(Migrant),
     /// Its migrants arrived and the next segment is set up, for this epoch.
     Installed(u64),
     /// It failed and stops.
@@ -296,6 +315,7 @@ impl Bulky for ToCoordinator {
                 | Self::Actor(_)
                 | Self::SegmentDone(_)
                 | Self::Migrant(_)
+                | Self::Saved(_)
         )
     }
 }
@@ -375,6 +395,8 @@ mod tests {
             listen: vec!["127.0.0.1:4000".parse().unwrap(); 2],
             actors: 1,
             segment: 7,
+            checkpoint_every: 5,
+            resume: true,
         });
         let (kind, bytes) = encode_to_worker(&assign).unwrap();
         assert_eq!(kind, FrameKind::Snapshot);

@@ -18,6 +18,7 @@ use std::sync::mpsc::TryRecvError;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use serde::{Deserialize, Serialize};
 use tokio::sync::mpsc::{Receiver, Sender};
 
 use crate::actor::{Actor, ActorId, Inbox};
@@ -42,13 +43,61 @@ pub(crate) fn boundary_wait(failure_timeout: Duration) -> Duration {
     failure_timeout.saturating_mul(10).max(MIN_BOUNDARY_WAIT)
 }
 
-/// The end of the segment starting at `start`: `segment` steps later (0: the run's end),
-/// never past `end`.
-pub(crate) fn segment_end(start: u64, segment: u64, end: u64) -> u64 {
-    if segment == 0 {
+/// Where a run is cut into segments: load-balancing windows of `segment` steps from the
+/// run's first step `origin`, and checkpoints at every multiple of `checkpoint` (0: none of
+/// either kind). A checkpoint is never cut at the run's last step, nor at the one before
+/// it: that last step only completes the velocities, and the run ends there anyway.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Cuts {
+    /// The run's first step, where windows start.
+    pub origin: u64,
+    /// Steps per load-balancing window (0: no windows).
+    pub segment: u64,
+    /// Steps between checkpoints (0: no checkpoints).
+    pub checkpoint: u64,
+}
+
+impl Cuts {
+    /// The end of the segment starting at `start` of a run ending at `end`: the next cut of
+    /// either kind, or `end`.
+    pub fn next(&self, start: u64, end: u64) -> u64 {
+        let window = match self.segment {
+            0 => end,
+            w => {
+                let k = start.saturating_sub(self.origin) / w + 1;
+                self.origin.saturating_add(k.saturating_mul(w))
+            }
+        };
+        window
+            .min(next_checkpoint(start, self.checkpoint, end))
+            .min(end)
+            .max(start)
+    }
+
+    /// Whether the boundary at `at` ends a load-balancing window.
+    pub fn is_window(&self, at: u64) -> bool {
+        self.segment > 0 && at > self.origin && (at - self.origin) % self.segment == 0
+    }
+
+    /// Whether the boundary at `at`, in a run ending at `end`, is a checkpoint.
+    pub fn is_checkpoint(&self, at: u64, end: u64) -> bool {
+        self.checkpoint > 0
+            && at % self.checkpoint == 0
+            && next_checkpoint(at.saturating_sub(1), self.checkpoint, end) == at
+    }
+}
+
+/// The first checkpoint step after `at` for checkpoints every `every` steps (0: none) in a
+/// run ending at `end`, or `end` if none comes before the run's last step.
+pub fn next_checkpoint(at: u64, every: u64, end: u64) -> u64 {
+    if every == 0 {
+        return end;
+    }
+    let cut = (at / every).saturating_add(1).saturating_mul(every);
+    if cut.saturating_add(1) >= end {
         end
     } else {
-        start.saturating_add(segment).min(end).max(start)
+        cut
     }
 }
 
@@ -284,29 +333,20 @@ impl Worker {
         self.check_epoch(&next, at, run)
             .map_err(|detail| self.coordinator_error(detail))?;
         let (node, epoch) = (self.node(), next.epoch);
+        if next.save {
+            // A checkpoint: a copy of every frozen actor first, the leaving ones included.
+            for (actor, inbox) in &frozen {
+                self.send(ToCoordinator::Saved(to_migrant(epoch, at, actor, inbox)?))?;
+            }
+        }
         let mut actors = Vec::with_capacity(frozen.len());
         let mut left = 0usize;
         for (actor, inbox) in frozen {
-            let id = actor.id();
-            if locate(&next.table, id) == Some(node) {
+            if locate(&next.table, actor.id()) == Some(node) {
                 actors.push((actor, inbox));
                 continue;
             }
-            let mut writer = HaloWriter::new(at);
-            let mut bytes = Vec::new();
-            for (from, message) in &inbox {
-                bytes.clear();
-                message.encode(&mut bytes);
-                writer
-                    .push(*from, id, &bytes)
-                    .map_err(|e| DistError::Topology(format!("actor {id}'s inbox: {e}")))?;
-            }
-            let migrant = Migrant {
-                epoch,
-                actor: id,
-                state: crate::pack(&actor)?,
-                inbox: writer.finish(),
-            };
+            let migrant = to_migrant(epoch, at, &actor, &inbox)?;
             self.send(ToCoordinator::Migrant(migrant))?;
             left += 1;
         }
@@ -396,9 +436,38 @@ impl Worker {
     }
 }
 
+/// An actor frozen at step `at` with its `inbox` for it, as a migrant of `epoch`.
+pub(crate) fn to_migrant<A>(
+    epoch: u64,
+    at: u64,
+    actor: &A,
+    inbox: &Inbox<A::Message>,
+) -> Result<Migrant, DistError>
+where
+    A: Actor,
+    A::Message: WireMessage,
+{
+    let id = actor.id();
+    let mut writer = HaloWriter::new(at);
+    let mut bytes = Vec::new();
+    for (from, message) in inbox {
+        bytes.clear();
+        message.encode(&mut bytes);
+        writer
+            .push(*from, id, &bytes)
+            .map_err(|e| DistError::Topology(format!("actor {id}'s inbox: {e}")))?;
+    }
+    Ok(Migrant {
+        epoch,
+        actor: id,
+        state: crate::pack(actor)?,
+        inbox: writer.finish(),
+    })
+}
+
 /// A migrant's actor and inbox, checked: its state decodes to the actor it claims, and its
 /// inbox is for step `at` and addressed to it (the scheduler checks senders on resume).
-fn thaw<A>(migrant: &Migrant, at: u64) -> Result<(A, Inbox<A::Message>), String>
+pub(crate) fn thaw<A>(migrant: &Migrant, at: u64) -> Result<(A, Inbox<A::Message>), String>
 where
     A: Actor,
     A::Message: WireMessage,
@@ -429,10 +498,47 @@ mod tests {
 
     #[test]
     fn segments_cover_the_run() {
-        assert_eq!(segment_end(0, 0, 40), 40);
-        assert_eq!(segment_end(0, 7, 40), 7);
-        assert_eq!(segment_end(35, 7, 40), 40);
-        assert_eq!(segment_end(40, 7, 40), 40);
-        assert_eq!(segment_end(5, 7, 5), 5);
+        let windows = |segment| Cuts {
+            origin: 0,
+            segment,
+            checkpoint: 0,
+        };
+        assert_eq!(windows(0).next(0, 40), 40);
+        assert_eq!(windows(7).next(0, 40), 7);
+        assert_eq!(windows(7).next(35, 40), 40);
+        assert_eq!(windows(7).next(40, 40), 40);
+        assert_eq!(windows(7).next(5, 5), 5);
+    }
+
+    #[test]
+    fn checkpoints_and_windows_interleave() {
+        let cuts = Cuts {
+            origin: 3,
+            segment: 10,
+            checkpoint: 6,
+        };
+        let mut at = 3;
+        let mut ends = Vec::new();
+        while at < 40 {
+            at = cuts.next(at, 40);
+            ends.push(at);
+        }
+        // Windows at 13, 23, 33; checkpoints at 6, 12, …, 36 (not 39: the last step).
+        assert_eq!(ends, [6, 12, 13, 18, 23, 24, 30, 33, 36, 40]);
+        let windows: Vec<u64> = ends
+            .iter()
+            .copied()
+            .filter(|&e| cuts.is_window(e))
+            .collect();
+        assert_eq!(windows, [13, 23, 33]);
+        let saved: Vec<u64> = ends
+            .iter()
+            .copied()
+            .filter(|&e| cuts.is_checkpoint(e, 40))
+            .collect();
+        assert_eq!(saved, [6, 12, 18, 24, 30, 36]);
+        assert!(!cuts.is_checkpoint(36, 37), "the run's last step");
+        assert_eq!(next_checkpoint(30, 6, 37), 37);
+        assert_eq!(next_checkpoint(29, 6, 37), 30);
     }
 }

@@ -23,7 +23,7 @@ use std::time::Duration;
 use serde::Serialize;
 use tokio::sync::mpsc::UnboundedSender;
 
-use crate::actor::Actor;
+use crate::actor::{Actor, Inbox};
 use crate::exec::{run_pool, ExecError, Shared, DEFAULT_REDUCER_LAG};
 use crate::net::{CaCertificate, NodeCredential};
 
@@ -31,7 +31,7 @@ use super::error::DistError;
 use super::halo::Batcher;
 use super::progress::Progress;
 use super::protocol::{Assignment, Failure, FinalReport, ToCoordinator};
-use super::segment::{build_segment, segment_end, RunState};
+use super::segment::{build_segment, thaw, Cuts, RunState};
 use super::shell::{runtime, LINGER};
 use super::stats::WorkerStats;
 use super::wire::WireMessage;
@@ -102,6 +102,10 @@ impl Fault {
         }
     }
 }
+
+/// A worker's actors at the start of a run, by ascending id, with their inboxes for its
+/// first step if they resume from a checkpoint.
+type Received<A> = (Vec<A>, Option<Vec<Inbox<<A as Actor>::Message>>>);
 
 /// A worker that joined a run and holds its assignment; [`Worker::run`] runs it.
 ///
@@ -176,6 +180,8 @@ pub fn connect_worker(cfg: WorkerConfig) -> Result<(Worker, Vec<u8>), DistError>
             listen: Vec::new(),
             actors: 0,
             segment: 0,
+            checkpoint_every: 0,
+            resume: false,
         },
         events,
         ctl,
@@ -308,21 +314,18 @@ impl Worker {
         A::Report: Serialize,
     {
         let a = self.assignment.clone();
-        let mut actors = Vec::with_capacity(a.actors as usize);
-        for _ in 0..a.actors {
-            match self.next_event()? {
-                NetEvent::Actor(bytes) => actors.push(crate::unpack::<A>(&bytes)?),
-                other => return Err(self.unexpected(&other, "an actor")),
-            }
-        }
-        actors.sort_by_key(Actor::id);
+        let (mut actors, mut inboxes) = self.receive_actors::<A>(&a)?;
         let mut run = RunState::new(&a);
         run.slowdown = self.slowdown;
         let mut totals = Totals::new(&a);
-        let mut inboxes = None;
         let mut first = a.steps.start;
+        let cuts = Cuts {
+            origin: a.steps.start,
+            segment: a.segment,
+            checkpoint: a.checkpoint_every,
+        };
         loop {
-            let end = segment_end(first, a.segment, a.steps.end);
+            let end = cuts.next(first, a.steps.end);
             let last = end >= a.steps.end;
             let horizon = self.net.horizon().max(a.horizon);
             let seg = build_segment(a.node, actors, inboxes, first..end, horizon, last, &mut run)?;
@@ -371,6 +374,34 @@ impl Worker {
             };
             (actors, inboxes, first) = (next, Some(next_inboxes), end);
         }
+    }
+
+    /// Receives the worker's actors after the job, by ascending id: packed ones, or frozen
+    /// ones with their inboxes for the first step in a run resumed from a checkpoint.
+    fn receive_actors<A>(&mut self, a: &Assignment) -> Result<Received<A>, DistError>
+    where
+        A: Actor,
+        A::Message: WireMessage,
+    {
+        let mut actors = Vec::with_capacity(a.actors as usize);
+        for _ in 0..a.actors {
+            let event = self.next_event()?;
+            match event {
+                NetEvent::Actor(bytes) if !a.resume => {
+                    actors.push((crate::unpack::<A>(&bytes)?, Vec::new()))
+                }
+                NetEvent::Migrant(m) if a.resume && m.epoch == 0 => {
+                    let frozen = thaw::<A>(&m, a.steps.start).map_err(|detail| {
+                        self.coordinator_error(format!("resumed actor {}: {detail}", m.actor))
+                    })?;
+                    actors.push(frozen);
+                }
+                other => return Err(self.unexpected(&other, "an actor")),
+            }
+        }
+        actors.sort_by_key(|(actor, _)| actor.id());
+        let (actors, inboxes) = actors.into_iter().unzip();
+        Ok((actors, a.resume.then_some(inboxes)))
     }
 
     /// Runs one segment's steps on the compute pool, reporting each step. Returns whether

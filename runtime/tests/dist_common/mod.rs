@@ -11,9 +11,9 @@ use std::time::Duration;
 
 use grainflow_runtime::dist::{
     connect_worker, CoordFault, Coordinator, CoordinatorConfig, DistError, DistOutcome, Fault,
-    Rebalance, WireError, WireMessage, WorkerConfig,
+    Rebalance, Start, WireError, WireMessage, WorkerConfig,
 };
-use grainflow_runtime::exec::LocalExecutor;
+use grainflow_runtime::exec::{Frozen, LocalExecutor};
 use grainflow_runtime::net::{ClusterCa, NodeCredential};
 use grainflow_runtime::{Actor, ActorId, Inbox, Outbox, StepOutput};
 use serde::{Deserialize, Serialize};
@@ -269,6 +269,10 @@ pub struct Setup {
     pub rebalance: Option<Rebalance>,
     /// Misbehaviours of the coordinator.
     pub coord_faults: Vec<CoordFault>,
+    /// Steps between checkpoints (0: none).
+    pub checkpoint_every: u64,
+    /// Cells frozen at `steps.start` to resume from, instead of the fresh ones given.
+    pub resume: Option<Vec<Frozen<Cell>>>,
 }
 
 impl Setup {
@@ -284,6 +288,8 @@ impl Setup {
             segment: 0,
             rebalance: None,
             coord_faults: Vec::new(),
+            checkpoint_every: 0,
+            resume: None,
         }
     }
 }
@@ -295,6 +301,8 @@ pub struct Ran {
     pub reduced: Vec<Reduced>,
     pub workers: Vec<Result<u32, String>>,
     pub elapsed: Duration,
+    /// What the checkpoint callback was given: the step and the frozen cells.
+    pub checkpoints: Vec<(u64, Vec<Frozen<Cell>>)>,
 }
 
 /// A credential for `name` from `ca`.
@@ -316,6 +324,7 @@ pub fn coordinator_config(ca: &ClusterCa, setup: &Setup) -> CoordinatorConfig {
         join_timeout: Duration::from_secs(20),
         failure_timeout: setup.failure_timeout,
         segment: 0,
+        checkpoint_every: 0,
         rebalance: None,
     }
 }
@@ -364,6 +373,7 @@ pub fn run_cluster(cells: Vec<Cell>, mut setup: Setup) -> Ran {
         let mut cfg = coordinator_config(&ca, &setup);
         cfg.segment = setup.segment;
         cfg.rebalance = setup.rebalance.take();
+        cfg.checkpoint_every = setup.checkpoint_every;
         let mut coordinator = Coordinator::bind(cfg).expect("bind");
         for fault in std::mem::take(&mut setup.coord_faults) {
             coordinator.inject_fault(fault);
@@ -376,11 +386,18 @@ pub fn run_cluster(cells: Vec<Cell>, mut setup: Setup) -> Ran {
         }
         drop(done);
         let mut reduced = Vec::new();
-        let outcome = coordinator.run(cells, |step, reports: Vec<(ActorId, Report)>| {
+        let mut checkpoints = Vec::new();
+        let mut save = |at, frozen| checkpoints.push((at, frozen));
+        let start = match setup.resume.take() {
+            Some(frozen) => Start::Resume(frozen),
+            None => Start::Fresh(cells),
+        };
+        let reduce = |step, reports: Vec<(ActorId, Report)>| {
             let ids = reports.iter().map(|(id, _)| *id).collect();
             reduced.push((step, ids, sum(&reports)));
             Ok(())
-        });
+        };
+        let outcome = coordinator.run_from(start, reduce, Some(&mut save));
         let elapsed = began.elapsed();
         let workers = (0..setup.workers)
             .map(|_| {
@@ -394,6 +411,7 @@ pub fn run_cluster(cells: Vec<Cell>, mut setup: Setup) -> Ran {
             reduced,
             workers,
             elapsed,
+            checkpoints,
         }
     })
 }

@@ -154,27 +154,32 @@ pub(crate) struct Checkpoints {
 }
 
 impl Checkpoints {
+    /// Actor steps between the checkpoints this run writes (0: none, as without output).
+    pub(crate) fn interval(&self) -> u64 {
+        if self.path.is_some() {
+            self.every
+        } else {
+            0
+        }
+    }
+
     /// The first checkpoint step after `at`, or `end` (the run's last actor step, which
     /// only completes the velocities, is no checkpoint step: the run ends there anyway).
+    /// The rule is the distributed runtime's, so both cut a run at the same steps.
     fn next_cut(&self, at: u64, end: u64) -> u64 {
-        match self.path {
-            Some(_) if self.every > 0 => {
-                let cut = (at / self.every + 1).saturating_mul(self.every);
-                if cut.saturating_add(1) >= end {
-                    end
-                } else {
-                    cut
-                }
-            }
-            _ => end,
-        }
+        grainflow_runtime::dist::next_checkpoint(at, self.interval(), end)
     }
 
     /// Writes the checkpoint of `frozen` at actor step `step`, once the statistics written
     /// so far are on disk. A failure is logged and kept for the summary; the run goes on
     /// (the previous checkpoint stays whole) and tries again at the next checkpoint. After
     /// an output error no checkpoint is written: it could not continue the broken files.
-    fn write<L: ContactLaw>(&mut self, step: u64, frozen: &[Frozen<Block<L>>], r: &mut Reducer) {
+    pub(crate) fn write<L: ContactLaw>(
+        &mut self,
+        step: u64,
+        frozen: &[Frozen<Block<L>>],
+        r: &mut Reducer,
+    ) {
         let Some(path) = &self.path else { return };
         if r.io_error.is_some() {
             return;
