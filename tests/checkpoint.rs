@@ -6,7 +6,7 @@
 //! fresh run must remove the checkpoint its output directory held.
 
 mod common;
-use common::{grainflow, pour_scene};
+use common::{children_of, grainflow, pour_scene};
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -93,16 +93,40 @@ fn assert_same_output(cwd: &Path, want: &str, got: &str) {
     );
 }
 
+/// A child process killed when dropped, so that a failed assertion leaves no run behind.
+struct KillOnDrop(Option<std::process::Child>);
+
+impl KillOnDrop {
+    fn child(&mut self) -> &mut std::process::Child {
+        self.0.as_mut().expect("the child is held until dropped")
+    }
+
+    /// The child, no longer killed on drop.
+    fn release(mut self) -> std::process::Child {
+        self.0.take().expect("the child is held until released")
+    }
+}
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        if let Some(child) = self.0.as_mut() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
 /// Starts `grainflow` with `args` in `cwd` and kills it with SIGKILL once `frame` exists
 /// (within two minutes), asserting that it was still running then.
 fn kill_after(args: &[&str], cwd: &Path, frame: &Path) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+    let child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
         .args(args)
         .current_dir(cwd)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .expect("start grainflow");
+    let mut child = KillOnDrop(Some(child));
     let began = Instant::now();
     while !frame.exists() {
         assert!(
@@ -112,9 +136,8 @@ fn kill_after(args: &[&str], cwd: &Path, frame: &Path) {
         );
         std::thread::sleep(Duration::from_millis(2));
     }
-    let running = child.try_wait().expect("poll the run").is_none();
-    let _ = child.kill();
-    let _ = child.wait();
+    let running = child.child().try_wait().expect("poll the run").is_none();
+    drop(child);
     assert!(
         running,
         "the run ended before it could be killed: raise its steps"
@@ -220,6 +243,9 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     );
 }
 
+// Linux only: elsewhere local workers outlive a coordinator killed with SIGKILL by a few
+// seconds and would write into the directory being copied.
+#[cfg(target_os = "linux")]
 #[test]
 fn a_killed_run_on_workers_resumes_on_other_workers_and_in_process() {
     let tmp = tempfile::tempdir().expect("temporary directory");
@@ -252,6 +278,59 @@ fn a_killed_run_on_workers_resumes_on_other_workers_and_in_process() {
         );
         assert_same_output(cwd, "straight", dir);
     }
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let cwd = tmp.path();
+    let scene = scene(cwd);
+    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
+    run_ok(&run_args(&scene, "straight", &straight), cwd);
+
+    // One worker process killed past the checkpoint of step 2000, as a crash would.
+    let on_workers = ["--workers", "2", "--threads", "1"];
+    let run = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(run_args(&scene, "lossy", &on_workers))
+        .current_dir(cwd)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start grainflow");
+    let mut run = KillOnDrop(Some(run));
+    let frame = cwd.join("lossy/frames/step000002500_block00003.vtp");
+    let began = Instant::now();
+    while !frame.exists() {
+        assert!(began.elapsed() < Duration::from_secs(120), "no frame 2500");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let workers = children_of(run.child().id());
+    assert_eq!(workers.len(), 2, "two worker processes: {workers:?}");
+    let killed = Command::new("kill")
+        .args(["-9", &workers[1].to_string()])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let out = run.release().wait_with_output().expect("wait for the run");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "the run failed: {stderr}\n{stdout}");
+    assert!(
+        stdout.contains("recovered: worker") && stdout.contains("lost at step"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("resumed from the checkpoint of step 2000"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("new worker processes resume from"),
+        "{stderr}"
+    );
+    assert_same_output(cwd, "straight", "lossy");
 }
 
 #[test]

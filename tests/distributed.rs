@@ -287,32 +287,6 @@ fn cluster_commands_refuse_foreign_credentials_and_other_scenes_then_run() {
     );
 }
 
-/// Process ids of the children of `parent` (Linux: from /proc).
-fn children_of(parent: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return out;
-    };
-    for e in entries.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        // pid (comm) state ppid ...: comm may hold spaces, so split after the last ')'.
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(parent) {
-            out.push(pid);
-        }
-    }
-    out.sort_unstable();
-    out
-}
-
 #[cfg(target_os = "linux")]
 #[test]
 fn killing_a_worker_stops_the_run_within_seconds_naming_it() {
@@ -329,7 +303,7 @@ fn killing_a_worker_stops_the_run_within_seconds_naming_it() {
         .expect("start run");
     let began = Instant::now();
     let workers = loop {
-        let kids = children_of(run.id());
+        let kids = common::children_of(run.id());
         if kids.len() == 2 {
             break kids;
         }
@@ -488,6 +462,10 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
                 // Checkpoints cut the windows without moving anything.
                 assert_eq!(moved % 24, 0, "{what}: whole windows move");
                 assert!(moved >= 24 * 9 && moved < 24 * epochs, "{what}: {moved}");
+                assert!(
+                    summary.contains("checkpoints: 7 written"),
+                    "{what}: checkpoints at 400, 800, …, 2800: {summary}"
+                );
                 let dir = &out;
                 assert!(
                     !dir.join("checkpoint.gfc").exists(),

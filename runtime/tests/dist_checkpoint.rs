@@ -65,6 +65,13 @@ fn checkpoints_hold_what_the_local_executor_freezes() {
     assert!(stats.migrations > 0, "{what}: actors moved");
     let steps: Vec<u64> = ran.checkpoints.iter().map(|(at, _)| *at).collect();
     assert_eq!(steps, [6, 12, 18, 24, 30, 36], "{what}");
+    // Every step before a checkpoint is reduced when it is handed over (its statistics
+    // are in the file the checkpoint continues).
+    assert_eq!(
+        ran.reduced_before_checkpoints,
+        [6, 12, 18, 24, 30, 36],
+        "{what}"
+    );
     for (at, frozen) in &ran.checkpoints {
         let ids: Vec<ActorId> = frozen.iter().map(|f| f.actor.id).collect();
         let mut all: Vec<ActorId> = grid(W, H).iter().map(|c| c.id).collect();

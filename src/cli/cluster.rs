@@ -323,7 +323,7 @@ fn die_with_this_process(cmd: &mut Command) {
         // forks: the spawner runs on the thread that runs the whole distributed run.
         unsafe {
             cmd.pre_exec(move || {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) == -1 {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong) == -1 {
                     return Err(std::io::Error::last_os_error());
                 }
                 // This process may have died before the call: then the signal never comes.
@@ -353,7 +353,9 @@ pub(super) struct Spawner {
 
 impl Spawner {
     /// Starts `workers` worker processes of this executable joining `join`, with `threads`
-    /// compute threads each. On failure the processes already started are killed.
+    /// compute threads each. On failure the processes already started are killed. On
+    /// Linux they get SIGKILL when the calling *thread* ends (`PR_SET_PDEATHSIG` follows
+    /// the thread that forked): call it from a thread that lives as long as the run.
     pub(super) fn spawn(
         self,
         join: SocketAddr,
@@ -417,10 +419,38 @@ impl Spawner {
 /// Credential name of every node of a local cluster.
 const LOCAL_NAME: &str = "127.0.0.1";
 
+/// Removes the credentials left in the temporary directory by local clusters whose process
+/// is gone (killed with SIGKILL, which runs no destructor): they hold a private key. Linux
+/// only (a process is known alive by `/proc`); best effort.
+fn remove_stale_clusters() {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(rest) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix("grainflow-cluster-"))
+        else {
+            continue;
+        };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+}
+
 impl LocalCluster {
     /// An ephemeral CA in a private temporary directory, with one credential for all nodes.
     /// Returns the cluster (no workers yet), the coordinator's credential and the CA.
     pub(super) fn new() -> anyhow::Result<(Self, NodeCredential, CaCertificate)> {
+        remove_stale_clusters();
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos());
@@ -440,8 +470,8 @@ impl LocalCluster {
         Ok((cluster, credential, ca_cert))
     }
 
-    /// What starts this cluster's worker processes (from another thread, once the
-    /// coordinator listens).
+    /// What starts this cluster's worker processes once the coordinator listens (from the
+    /// thread that runs the coordinator: see [`Spawner::spawn`]).
     pub(super) fn spawner(&self) -> Spawner {
         Spawner {
             dir: self.dir.clone(),

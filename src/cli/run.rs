@@ -47,6 +47,11 @@ pub struct RunArgs {
     output: OutputArgs,
     #[command(flatten)]
     resume: ResumeArg,
+    /// With --workers and checkpoints (`output.checkpoint_every`): when a worker process is
+    /// lost, start new ones and resume from the last checkpoint, at most this many times
+    /// (0: stop at the first loss, with an error naming the worker).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    max_recoveries: u32,
     /// Print the process's peak resident set size at the end (for `grainflow bench`).
     #[arg(long, hide = true)]
     report_peak_rss: bool,
@@ -96,21 +101,47 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             resume,
         )?;
     } else {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let per_worker = match args.threads {
-            Some(0) | None => cores.checked_div(args.workers).unwrap_or(1).max(1),
-            Some(t) => t,
-        };
-        let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
+        run_on_local_workers(&args, scene, resume, log_level, log_json)?;
+    }
+    if args.report_peak_rss {
+        if let Some(rss) = super::bench::own_peak_rss() {
+            println!("peak_rss_bytes {rss}");
+        }
+    }
+    Ok(())
+}
+
+/// Runs the scene of `args` on `args.workers` local worker processes and prints the
+/// summary. A run that writes checkpoints and loses a worker process starts new ones and
+/// resumes from its last checkpoint (`--max-recoveries` times at most): the determinism
+/// contract makes the result that of a run that lost nothing.
+fn run_on_local_workers(
+    args: &RunArgs,
+    scene: Scene,
+    mut resume: Option<PathBuf>,
+    log_level: &str,
+    log_json: bool,
+) -> anyhow::Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per_worker = match args.threads {
+        Some(0) | None => cores.checked_div(args.workers).unwrap_or(1).max(1),
+        Some(t) => t,
+    };
+    let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
+    let text = cluster::read_scene_text(&args.scene.scene)?;
+    let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
+    let checkpoint = scene.output.dir.join(sim::checkpoint::FILE_NAME);
+    let recovers = scene.output.checkpoint_every > 0 && !args.output.no_output;
+    let mut recoveries: Vec<String> = Vec::new();
+    loop {
+        // Fresh credentials and processes each time; dropping `local` kills those left.
         let (mut local, credential, ca) = LocalCluster::new()?;
-        let text = cluster::read_scene_text(&args.scene.scene)?;
-        let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
-        let total_threads = args.workers * per_worker;
         // The workers start once the coordinator listens; their handles come back here.
         let (started_tx, started_rx) = std::sync::mpsc::channel();
         let workers = args.workers;
         let level = log_level.to_string();
         let mut spawner = Some(local.spawner());
+        let slowdowns = slowdowns.clone();
         let on_listening: sim::distributed::OnListening = Box::new(move |addr| {
             if let Some(spawner) = spawner.take() {
                 let spawned =
@@ -128,30 +159,49 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
             hash,
             Some(on_listening),
         )?;
-        let result = run_and_report(
-            &args.scene,
-            scene,
+        let result = run_scene(
+            scene.clone(),
             &args.output,
             Executor::Distributed(Box::new(setup)),
-            Some(total_threads),
-            resume,
+            Some(args.workers * per_worker),
+            resume.clone(),
         );
         if let Ok(spawned) = started_rx.try_recv() {
             local.adopt(spawned?);
         }
         match result {
-            // Workers finish right after the coordinator; a failed one is worth knowing.
-            Ok(()) => local.wait(Duration::from_secs(10))?,
+            Ok(summary) => {
+                print_summary(&args.scene, &summary);
+                for line in &recoveries {
+                    println!("recovered: {line}");
+                }
+                // Workers finish right after the coordinator; a failed one is worth knowing.
+                return local.wait(Duration::from_secs(10));
+            }
+            Err(sim::SimError::Distributed(grainflow_runtime::dist::DistError::WorkerLost {
+                worker,
+                step,
+                reason,
+            })) if recovers && recoveries.len() < args.max_recoveries as usize => {
+                drop(local);
+                // From the last checkpoint; before the first one, from where this run began.
+                if checkpoint.exists() {
+                    resume = Some(checkpoint.clone());
+                }
+                let from = match &resume {
+                    Some(file) => format!("from {}", file.display()),
+                    None => "from the start (no checkpoint yet)".to_string(),
+                };
+                let line = format!(
+                    "worker {worker} lost at step {step} ({reason}); new worker processes resume {from}"
+                );
+                tracing::warn!("{line}");
+                recoveries.push(line);
+            }
             // The run's error names the worker; the processes are killed on drop.
-            Err(e) => return Err(e),
+            Err(e) => return Err(anyhow::anyhow!("{}: {e}", args.scene.scene.display())),
         }
     }
-    if args.report_peak_rss {
-        if let Some(rss) = super::bench::own_peak_rss() {
-            println!("peak_rss_bytes {rss}");
-        }
-    }
-    Ok(())
 }
 
 /// Parses `--worker-slowdown K:F` options for `workers` local workers.
@@ -185,16 +235,27 @@ pub(super) fn run_and_report(
     threads: Option<usize>,
     resume: Option<PathBuf>,
 ) -> anyhow::Result<()> {
+    let s = run_scene(scene, output, executor, threads, resume)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.display()))?;
+    print_summary(args, &s);
+    Ok(())
+}
+
+/// Runs `scene` on `executor` with the options of `output`.
+fn run_scene(
+    scene: Scene,
+    output: &OutputArgs,
+    executor: Executor,
+    threads: Option<usize>,
+    resume: Option<PathBuf>,
+) -> Result<RunSummary, sim::SimError> {
     let opts = RunOptions {
         threads,
         progress: !output.quiet,
         write_output: !output.no_output,
         resume,
     };
-    let s = sim::run_on(scene, &opts, executor)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.scene.display()))?;
-    print_summary(args, &s);
-    Ok(())
+    sim::run_on(scene, &opts, executor)
 }
 
 fn print_summary(args: &SceneArgs, s: &RunSummary) {

@@ -173,7 +173,7 @@ pub(super) fn rebalancer(
         }
         if !moves.is_empty() {
             tracing::info!(
-                window = loads.epoch,
+                epoch = loads.epoch,
                 at = loads.steps.end,
                 moves = moves.len(),
                 strategy = strategy.name(),

@@ -45,7 +45,9 @@ pub enum Executor {
     Distributed(Box<DistSetup>),
 }
 
-/// Called with the coordinator's address once it listens (to start local workers).
+/// Called with the coordinator's address once it listens (to start local workers), on the
+/// thread that runs the distributed run: local workers started there die with it (see the
+/// CLI's `die_with_this_process`), so it must not be a short-lived thread.
 pub type OnListening = Box<dyn FnOnce(SocketAddr) + Send>;
 
 /// How the coordinator of a distributed run is set up.
@@ -96,7 +98,8 @@ pub struct DistSummary {
     pub network_thread_per_step: Option<Duration>,
     /// Wall time including joining and handing out the blocks.
     pub wall_with_setup: Duration,
-    /// Location-table epochs after the first (one per load-balancing window boundary).
+    /// Location-table epochs after the first: one per segment boundary (load-balancing
+    /// windows and checkpoints).
     pub epochs: u64,
     /// Blocks migrated between workers.
     pub migrations: u64,

@@ -12,6 +12,11 @@
 //! the next placement, sends the new epoch's table, relays the migrants and starts the next
 //! segment once every worker installed it.
 //!
+//! A checkpoint step is a segment boundary too: every worker also sends a copy of each actor
+//! it froze there, and once all have installed the next segment the coordinator hands the
+//! whole frozen set to the run's checkpoint callback (see `saving`) before starting it. A
+//! run may also start from such a set ([`Start::Resume`]).
+//!
 //! Failures: the first failure event (a worker's report, a lost or silent worker, malformed
 //! data, the reducer's error) opens a short grace period in which other reports of the same
 //! incident are gathered; the most telling one wins (see `failure` for the ranking), every

@@ -383,10 +383,15 @@ impl Epochs {
                 copy.epoch
             ));
         }
+        if installed.get(w as usize) != Some(&false) {
+            return Err(format!(
+                "sent a copy of actor {id} after installing epoch {epoch}"
+            ));
+        }
         let froze_here = old
             .binary_search_by_key(&id, |(a, _)| *a)
             .is_ok_and(|k| old[k].1 == w);
-        if !froze_here || installed.get(w as usize) != Some(&false) {
+        if !froze_here {
             return Err(format!(
                 "sent a copy of actor {id}, which it did not freeze at this checkpoint"
             ));
@@ -400,12 +405,13 @@ impl Epochs {
     /// Worker `w` installed the next segment of `epoch`. Returns whether every worker
     /// did, and then starts the next segment.
     pub(crate) fn installed(&mut self, w: u32, epoch: u64) -> Result<bool, String> {
+        let at = self.current.end;
         let Phase::Migrating {
+            old,
             installed,
             relayed,
             moving,
             saved,
-            ..
         } = &mut self.phase
         else {
             return Err(format!("installed epoch {epoch} outside an epoch change"));
@@ -422,6 +428,15 @@ impl Epochs {
         if std::mem::replace(done, true) {
             return Err(format!("installed epoch {epoch} twice"));
         }
+        if let Some(saved) = saved.as_ref() {
+            // Its copies all came before (one stream, in order): check them now, so that
+            // a missing one is blamed on the worker that froze the actor.
+            if let Some(&(id, _)) = old.iter().find(|&&(id, o)| o == w && !saved.contains(&id)) {
+                return Err(format!(
+                    "installed epoch {epoch} without sending the copy of actor {id} for the checkpoint at step {at}"
+                ));
+            }
+        }
         if installed.iter().any(|&i| !i) {
             return Ok(false);
         }
@@ -431,15 +446,9 @@ impl Epochs {
                 relayed.len()
             ));
         }
-        if let Some(saved) = saved.take() {
-            if saved.len() != self.table.len() {
-                return Err(format!(
-                    "every worker installed epoch {epoch} with copies of {} of {} actors saved",
-                    saved.len(),
-                    self.table.len()
-                ));
-            }
-            self.checkpoint = Some(self.current.end);
+        if saved.take().is_some() {
+            // Every worker sent the copy of every actor it froze (checked as each installed).
+            self.checkpoint = Some(at);
         }
         let start = self.current.end;
         self.current = start..self.cuts.next(start, self.run_end);

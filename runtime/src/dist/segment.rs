@@ -45,8 +45,8 @@ pub(crate) fn boundary_wait(failure_timeout: Duration) -> Duration {
 
 /// Where a run is cut into segments: load-balancing windows of `segment` steps from the
 /// run's first step `origin`, and checkpoints at every multiple of `checkpoint` (0: none of
-/// either kind). A checkpoint is never cut at the run's last step, nor at the one before
-/// it: that last step only completes the velocities, and the run ends there anyway.
+/// either kind). A run over `..end` is never cut for a checkpoint at `end - 1`, its last
+/// step, which only completes the velocities (the run ends right after it anyway).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Cuts {
     /// The run's first step, where windows start.

@@ -290,6 +290,16 @@ impl Worker {
         err
     }
 
+    /// As `unexpected`, for a message too big to print: named by its `kind`.
+    fn unexpected_kind(&mut self, kind: &str, wanted: &str) -> DistError {
+        let err = DistError::Protocol {
+            peer: "the coordinator".into(),
+            detail: format!("sent {kind} where {wanted} was due"),
+        };
+        self.shutdown(false);
+        err
+    }
+
     fn fail_setup(&mut self, err: DistError) -> DistError {
         self.shutdown(false);
         err
@@ -396,6 +406,11 @@ impl Worker {
                     })?;
                     actors.push(frozen);
                 }
+                // Named, not printed: an actor's state is megabytes.
+                NetEvent::Actor(_) => {
+                    return Err(self.unexpected_kind("an Actor", "a resumed actor"))
+                }
+                NetEvent::Migrant(_) => return Err(self.unexpected_kind("a Migrant", "an actor")),
                 other => return Err(self.unexpected(&other, "an actor")),
             }
         }

@@ -303,6 +303,8 @@ pub struct Ran {
     pub elapsed: Duration,
     /// What the checkpoint callback was given: the step and the frozen cells.
     pub checkpoints: Vec<(u64, Vec<Frozen<Cell>>)>,
+    /// For each checkpoint, how many steps the reducer had reduced when it came.
+    pub reduced_before_checkpoints: Vec<usize>,
 }
 
 /// A credential for `name` from `ca`.
@@ -387,12 +389,18 @@ pub fn run_cluster(cells: Vec<Cell>, mut setup: Setup) -> Ran {
         drop(done);
         let mut reduced = Vec::new();
         let mut checkpoints = Vec::new();
-        let mut save = |at, frozen| checkpoints.push((at, frozen));
+        let mut reduced_before_checkpoints = Vec::new();
+        let reductions = std::cell::Cell::new(0usize);
+        let mut save = |at, frozen| {
+            checkpoints.push((at, frozen));
+            reduced_before_checkpoints.push(reductions.get());
+        };
         let start = match setup.resume.take() {
             Some(frozen) => Start::Resume(frozen),
             None => Start::Fresh(cells),
         };
         let reduce = |step, reports: Vec<(ActorId, Report)>| {
+            reductions.set(reductions.get() + 1);
             let ids = reports.iter().map(|(id, _)| *id).collect();
             reduced.push((step, ids, sum(&reports)));
             Ok(())
@@ -412,6 +420,7 @@ pub fn run_cluster(cells: Vec<Cell>, mut setup: Setup) -> Ran {
             workers,
             elapsed,
             checkpoints,
+            reduced_before_checkpoints,
         }
     })
 }
