@@ -333,6 +333,91 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
     assert_same_output(cwd, "straight", "lossy");
 }
 
+#[cfg(target_os = "linux")]
+#[test]
+fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let cwd = tmp.path();
+    let scene = scene(cwd);
+    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
+    run_ok(&run_args(&scene, "straight", &straight), cwd);
+    run_ok(&["certs", "init", "certs"], cwd);
+    run_ok(&["certs", "issue", "certs", "127.0.0.1"], cwd);
+
+    let start = |args: &[&str], stderr: Stdio| {
+        let child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+            .args(args)
+            .current_dir(cwd)
+            .stdout(Stdio::piped())
+            .stderr(stderr)
+            .spawn()
+            .expect("start grainflow");
+        KillOnDrop(Some(child))
+    };
+    let mut coordinator = start(
+        &[
+            "coordinator",
+            &scene,
+            "-q",
+            "--listen",
+            "127.0.0.1:0",
+            "--workers",
+            "2",
+            "--certs",
+            "certs",
+            "--out",
+            "cluster",
+            "--max-recoveries",
+            "1",
+        ],
+        Stdio::piped(),
+    );
+    let (addr, stderr) = common::listening_addr(coordinator.child());
+    // Drain the coordinator's log so that it never blocks on a full pipe.
+    let log = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap_or_default());
+    let worker_args = [
+        "worker",
+        "--join",
+        &addr,
+        "--threads",
+        "1",
+        "--certs",
+        "certs",
+        "--rejoin",
+        "--rejoin-timeout",
+        "30",
+    ];
+    let a = start(&worker_args, Stdio::null());
+    let mut b = start(&worker_args, Stdio::null());
+    let frame = cwd.join("cluster/frames/step000002500_block00003.vtp");
+    let began = Instant::now();
+    while !frame.exists() {
+        assert!(began.elapsed() < Duration::from_secs(120), "no frame 2500");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // Worker b's node dies; a replacement is started, which joins the recovery.
+    let _ = b.child().kill();
+    let c = start(&worker_args, Stdio::null());
+    let out = coordinator.release().wait_with_output().expect("wait");
+    let log = log.join().unwrap_or_default();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "the coordinator failed: {log}\n{stdout}"
+    );
+    assert!(stdout.contains("recovered: worker"), "{stdout}");
+    assert!(
+        stdout.contains("resumed from the checkpoint of step 2000"),
+        "{stdout}"
+    );
+    assert!(log.contains("waiting for the workers to rejoin"), "{log}");
+    for (w, what) in [(a, "the surviving worker"), (c, "the replacement")] {
+        let done = w.release().wait_with_output().expect("wait");
+        assert!(done.status.success(), "{what} failed");
+    }
+    assert_same_output(cwd, "straight", "cluster");
+}
+
 #[test]
 fn adaptive_steps_with_checkpoints_are_refused_with_the_reason() {
     let tmp = tempfile::tempdir().expect("temporary directory");

@@ -14,8 +14,10 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context};
 
 use grainflow::sim::{self, DistSetup, Executor, WorkerOptions};
+use grainflow_runtime::dist::DistError;
 use grainflow_runtime::net::{CaCertificate, ClusterCa, NodeCredential};
 
+use super::recovery::Recovery;
 use super::SceneArgs;
 
 /// Default directory of the cluster's credentials.
@@ -179,6 +181,12 @@ pub struct CoordinatorArgs {
     output: super::run::OutputArgs,
     #[command(flatten)]
     resume: super::run::ResumeArg,
+    /// With checkpoints (`output.checkpoint_every`): when a worker is lost, listen again
+    /// on the same address, wait for --workers workers (start them with `--rejoin`, and a
+    /// replacement for the lost one) and resume from the last checkpoint, at most this
+    /// many times (0: stop at the first loss).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    max_recoveries: u32,
 }
 
 /// Runs `grainflow coordinator`.
@@ -192,33 +200,57 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
         ),
         None => args.listen.ip().to_string(),
     };
-    let credential = NodeCredential::load(&args.certs, &name)?;
-    let ca = CaCertificate::load(&args.certs)?;
     let text = read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
     let scene = super::run::load_scene(&args.scene, &args.output)?;
-    let resume = args.resume.path(&scene);
-    let listen = args.listen;
-    let announce: sim::distributed::OnListening = Box::new(move |addr| {
-        eprintln!("coordinator listening on {addr} (asked for {listen}): start the workers with `grainflow worker --join {addr}`");
-    });
-    let setup = dist_setup(
-        &args.coordinator,
-        args.listen,
-        args.workers,
-        credential,
-        ca,
-        hash,
-        Some(announce),
-    )?;
-    super::run::run_and_report(
-        &args.scene,
-        scene,
-        &args.output,
-        Executor::Distributed(Box::new(setup)),
-        Some(args.workers),
-        resume,
-    )
+    let mut resume = args.resume.path(&scene);
+    let mut recovery = Recovery::new(&scene, args.output.writes_output(), args.max_recoveries);
+    // A recovery listens where the first attempt did (its port, if --listen asked for 0),
+    // where the rejoining workers look for it.
+    let mut listen = args.listen;
+    loop {
+        let credential = NodeCredential::load(&args.certs, &name)?;
+        let ca = CaCertificate::load(&args.certs)?;
+        let asked = listen;
+        let (bound_tx, bound) = std::sync::mpsc::channel();
+        let announce: sim::distributed::OnListening = Box::new(move |addr| {
+            eprintln!("coordinator listening on {addr} (asked for {asked}): start the workers with `grainflow worker --join {addr}`");
+            let _ = bound_tx.send(addr);
+        });
+        let setup = dist_setup(
+            &args.coordinator,
+            listen,
+            args.workers,
+            credential,
+            ca,
+            hash,
+            Some(announce),
+        )?;
+        let result = super::run::run_scene(
+            scene.clone(),
+            &args.output,
+            Executor::Distributed(Box::new(setup)),
+            Some(args.workers),
+            resume.clone(),
+        );
+        if let Ok(addr) = bound.try_recv() {
+            listen = addr;
+        }
+        match result {
+            Ok(summary) => {
+                super::run::print_summary(&args.scene, &summary);
+                recovery.report();
+                return Ok(());
+            }
+            Err(e)
+                if recovery.retry(
+                    &e,
+                    &mut resume,
+                    "waiting for the workers to rejoin, to resume",
+                ) => {}
+            Err(e) => bail!("{}: {e}", args.scene.scene.display()),
+        }
+    }
 }
 
 pub(super) fn read_scene_text(path: &Path) -> anyhow::Result<String> {
@@ -254,6 +286,15 @@ pub struct WorkerArgs {
     /// node.
     #[arg(long, default_value_t = 1.0, value_name = "F")]
     slowdown: f64,
+    /// When the run stops on a failure elsewhere (a lost worker), join the coordinator
+    /// again for its recovery (`coordinator --max-recoveries`), trying for
+    /// --rejoin-timeout seconds each time; a worker that cannot join yet (a replacement
+    /// started while the run still has all its workers) keeps trying as long.
+    #[arg(long)]
+    rejoin: bool,
+    /// Seconds a rejoining worker keeps trying to reach the coordinator.
+    #[arg(long, default_value_t = 60.0, requires = "rejoin")]
+    rejoin_timeout: f64,
 }
 
 /// Runs `grainflow worker`.
@@ -281,7 +322,7 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
     let listen = args
         .listen
         .unwrap_or(SocketAddr::new(IpAddr::V4(Ipv4Addr::UNSPECIFIED), 0));
-    sim::serve_worker(WorkerOptions {
+    let opts = WorkerOptions {
         join: args.join,
         listen,
         threads: args.threads,
@@ -289,9 +330,41 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         ca,
         scene_hash,
         slowdown: args.slowdown,
-    })
-    .with_context(|| format!("worker of the run at {}", args.join))?;
-    Ok(())
+    };
+    let rejoin_for = seconds(args.rejoin_timeout, "--rejoin-timeout")?;
+    // With --rejoin: until this instant, a failure to reach the coordinator (not there
+    // yet, or refusing a worker while its run is complete) is retried.
+    let mut deadline = args.rejoin.then(|| Instant::now() + rejoin_for);
+    loop {
+        let err = match sim::serve_worker(opts.clone()) {
+            Ok(()) => return Ok(()),
+            Err(e) => e,
+        };
+        let context = || format!("worker of the run at {}", args.join);
+        if !args.rejoin {
+            return Err(anyhow::Error::new(err).context(context()));
+        }
+        match &err {
+            // The run this worker was part of stopped: its coordinator may be recovering.
+            sim::SimError::Distributed(
+                DistError::Stopped { .. }
+                | DistError::CoordinatorLost { .. }
+                | DistError::WorkerLost { .. }
+                | DistError::Worker { .. },
+            ) => {
+                tracing::warn!("the run stopped ({err}): rejoining {}", args.join);
+                deadline = Some(Instant::now() + rejoin_for);
+            }
+            // The coordinator is not (yet) there: try again until the deadline.
+            sim::SimError::Distributed(DistError::Net(_) | DistError::Handshake(_))
+                if deadline.is_some_and(|d| Instant::now() < d) =>
+            {
+                tracing::debug!("cannot reach the coordinator yet ({err}): retrying");
+                std::thread::sleep(Duration::from_millis(500));
+            }
+            _ => return Err(anyhow::Error::new(err).context(context())),
+        }
+    }
 }
 
 /// The local IP address on the route to `peer` (no packet is sent).

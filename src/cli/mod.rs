@@ -8,6 +8,7 @@ mod check;
 mod cluster;
 mod lb;
 mod machine;
+mod recovery;
 mod run;
 mod stability;
 mod sweep;

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use super::cluster::{self, CoordinatorOptions, LocalCluster};
+use super::recovery::Recovery;
 use super::SceneArgs;
 use grainflow::scene::{self, Scene};
 use grainflow::sim::{self, Executor, RunOptions, RunSummary};
@@ -22,6 +23,13 @@ pub struct OutputArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+impl OutputArgs {
+    /// Whether the run writes output files (not `--no-output`).
+    pub(super) fn writes_output(&self) -> bool {
+        !self.no_output
+    }
 }
 
 /// Arguments of `grainflow run`.
@@ -130,9 +138,7 @@ fn run_on_local_workers(
     let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
     let text = cluster::read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
-    let checkpoint = scene.output.dir.join(sim::checkpoint::FILE_NAME);
-    let recovers = scene.output.checkpoint_every > 0 && !args.output.no_output;
-    let mut recoveries: Vec<String> = Vec::new();
+    let mut recovery = Recovery::new(&scene, args.output.writes_output(), args.max_recoveries);
     loop {
         // Fresh credentials and processes each time; dropping `local` kills those left.
         let (mut local, credential, ca) = LocalCluster::new()?;
@@ -172,31 +178,12 @@ fn run_on_local_workers(
         match result {
             Ok(summary) => {
                 print_summary(&args.scene, &summary);
-                for line in &recoveries {
-                    println!("recovered: {line}");
-                }
+                recovery.report();
                 // Workers finish right after the coordinator; a failed one is worth knowing.
                 return local.wait(Duration::from_secs(10));
             }
-            Err(sim::SimError::Distributed(grainflow_runtime::dist::DistError::WorkerLost {
-                worker,
-                step,
-                reason,
-            })) if recovers && recoveries.len() < args.max_recoveries as usize => {
+            Err(e) if recovery.retry(&e, &mut resume, "new worker processes resume") => {
                 drop(local);
-                // From the last checkpoint; before the first one, from where this run began.
-                if checkpoint.exists() {
-                    resume = Some(checkpoint.clone());
-                }
-                let from = match &resume {
-                    Some(file) => format!("from {}", file.display()),
-                    None => "from the start (no checkpoint yet)".to_string(),
-                };
-                let line = format!(
-                    "worker {worker} lost at step {step} ({reason}); new worker processes resume {from}"
-                );
-                tracing::warn!("{line}");
-                recoveries.push(line);
             }
             // The run's error names the worker; the processes are killed on drop.
             Err(e) => return Err(anyhow::anyhow!("{}: {e}", args.scene.scene.display())),
@@ -242,7 +229,7 @@ pub(super) fn run_and_report(
 }
 
 /// Runs `scene` on `executor` with the options of `output`.
-fn run_scene(
+pub(super) fn run_scene(
     scene: Scene,
     output: &OutputArgs,
     executor: Executor,
@@ -258,7 +245,7 @@ fn run_scene(
     sim::run_on(scene, &opts, executor)
 }
 
-fn print_summary(args: &SceneArgs, s: &RunSummary) {
+pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
     let wall = s.wall.as_secs_f64();
     let place = match &s.distributed {
         Some(d) => format!("{} worker(s)", d.workers.len()),
