@@ -93,6 +93,22 @@ fn assert_same_output(cwd: &Path, want: &str, got: &str) {
     );
 }
 
+/// Resumes the run of `scene` in each output directory of `on` with its arguments, and
+/// asserts that it continued from the checkpoint of step 2000 and ended with the files of
+/// the straight run (in `straight`).
+fn resume_each(cwd: &Path, scene: &str, on: &[(&str, &[&str])]) {
+    for &(dir, how) in on {
+        let mut extra = how.to_vec();
+        extra.push("--resume");
+        let summary = run_ok(&run_args(scene, dir, &extra), cwd);
+        assert!(
+            summary.contains("resumed from the checkpoint of step 2000"),
+            "{dir}: {summary}"
+        );
+        assert_same_output(cwd, "straight", dir);
+    }
+}
+
 /// A child process killed when dropped, so that a failed assertion leaves no run behind.
 struct KillOnDrop(Option<std::process::Child>);
 
@@ -214,16 +230,7 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
         ("killed", &["--threads", "1"][..]),
         ("copied", &["--workers", "2"][..]),
     ];
-    for (dir, how) in on {
-        let mut extra = how.to_vec();
-        extra.push("--resume");
-        let summary = run_ok(&run_args(&scene, dir, &extra), cwd);
-        assert!(
-            summary.contains("resumed from the checkpoint of step 2000"),
-            "{summary}"
-        );
-        assert_same_output(cwd, "straight", dir);
-    }
+    resume_each(cwd, &scene, &on);
 
     // Statistics that are not the checkpoint's run's (a reused directory) are refused.
     let stats = cwd.join("reused/stats.csv");
@@ -268,16 +275,7 @@ fn a_killed_run_on_workers_resumes_on_other_workers_and_in_process() {
         ("killed", &["--workers", "3"][..]),
         ("copied", &["--threads", "2"][..]),
     ];
-    for (dir, how) in on {
-        let mut extra = how.to_vec();
-        extra.push("--resume");
-        let summary = run_ok(&run_args(&scene, dir, &extra), cwd);
-        assert!(
-            summary.contains("resumed from the checkpoint of step 2000"),
-            "{dir}: {summary}"
-        );
-        assert_same_output(cwd, "straight", dir);
-    }
+    resume_each(cwd, &scene, &on);
 }
 
 #[cfg(target_os = "linux")]
