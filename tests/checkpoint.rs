@@ -94,18 +94,57 @@ fn assert_same_output(cwd: &Path, want: &str, got: &str) {
 }
 
 /// Resumes the run of `scene` in each output directory of `on` with its arguments, and
-/// asserts that it continued from the checkpoint of step 2000 and ended with the files of
-/// the straight run (in `straight`).
+/// asserts that it continued from a checkpoint (that of step 2000, as the kill past frame
+/// 2500 leaves it, or a later one on a loaded machine) and ended with the files of the
+/// straight run (in `straight`).
 fn resume_each(cwd: &Path, scene: &str, on: &[(&str, &[&str])]) {
     for &(dir, how) in on {
         let mut extra = how.to_vec();
         extra.push("--resume");
         let summary = run_ok(&run_args(scene, dir, &extra), cwd);
-        assert!(
-            summary.contains("resumed from the checkpoint of step 2000"),
-            "{dir}: {summary}"
-        );
+        assert_resumed(&summary);
         assert_same_output(cwd, "straight", dir);
+    }
+}
+
+/// Asserts that a run's summary says it resumed from a checkpoint of step 2000 or later.
+fn assert_resumed(summary: &str) {
+    let step = summary
+        .lines()
+        .find_map(|l| l.strip_prefix("resumed from the checkpoint of step "))
+        .and_then(|s| s.trim().parse::<u64>().ok());
+    assert!(step.is_some_and(|s| s >= 2000), "{summary}");
+}
+
+/// Waits at most `limit` for `child` to exit, reading its output meanwhile; kills it and
+/// fails past the limit (a hang must fail the test, not block it).
+fn finish_within(mut child: KillOnDrop, limit: Duration, what: &str) -> std::process::Output {
+    use std::io::Read;
+    let read = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut bytes = Vec::new();
+            if let Some(mut pipe) = pipe {
+                let _ = pipe.read_to_end(&mut bytes);
+            }
+            bytes
+        })
+    };
+    let c = child.child();
+    let stdout = read(c.stdout.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let stderr = read(c.stderr.take().map(|p| Box::new(p) as Box<dyn Read + Send>));
+    let began = Instant::now();
+    let status = loop {
+        if let Some(status) = child.child().try_wait().expect("poll") {
+            break status;
+        }
+        assert!(began.elapsed() < limit, "{what} still runs after {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(child.release());
+    std::process::Output {
+        status,
+        stdout: stdout.join().unwrap_or_default(),
+        stderr: stderr.join().unwrap_or_default(),
     }
 }
 
@@ -310,7 +349,7 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
         .status()
         .expect("kill");
     assert!(killed.success());
-    let out = run.release().wait_with_output().expect("wait for the run");
+    let out = finish_within(run, Duration::from_secs(180), "the recovering run");
     let (stdout, stderr) = (
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr),
@@ -320,12 +359,9 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
         stdout.contains("recovered: worker") && stdout.contains("lost at step"),
         "{stdout}"
     );
+    assert_resumed(&stdout);
     assert!(
-        stdout.contains("resumed from the checkpoint of step 2000"),
-        "{stdout}"
-    );
-    assert!(
-        stderr.contains("new worker processes resume from"),
+        stderr.contains("new worker processes resume from") && stderr.contains("checkpoint.gfc"),
         "{stderr}"
     );
     assert_same_output(cwd, "straight", "lossy");
@@ -396,7 +432,7 @@ fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
     // Worker b's node dies; a replacement is started, which joins the recovery.
     let _ = b.child().kill();
     let c = start(&worker_args, Stdio::null());
-    let out = coordinator.release().wait_with_output().expect("wait");
+    let out = finish_within(coordinator, Duration::from_secs(180), "the coordinator");
     let log = log.join().unwrap_or_default();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -404,13 +440,10 @@ fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
         "the coordinator failed: {log}\n{stdout}"
     );
     assert!(stdout.contains("recovered: worker"), "{stdout}");
-    assert!(
-        stdout.contains("resumed from the checkpoint of step 2000"),
-        "{stdout}"
-    );
+    assert_resumed(&stdout);
     assert!(log.contains("waiting for the workers to rejoin"), "{log}");
     for (w, what) in [(a, "the surviving worker"), (c, "the replacement")] {
-        let done = w.release().wait_with_output().expect("wait");
+        let done = finish_within(w, Duration::from_secs(60), what);
         assert!(done.status.success(), "{what} failed");
     }
     assert_same_output(cwd, "straight", "cluster");

@@ -1,5 +1,5 @@
-//! The cluster commands — `grainflow certs`, `grainflow coordinator`, `grainflow worker` —
-//! and the local cluster behind `grainflow run --workers N`.
+//! The cluster commands — `grainflow certs`, `grainflow coordinator`, `grainflow worker`
+//! (the local cluster behind `grainflow run --workers N` is in `local_cluster`).
 //!
 //! Credentials: `certs init DIR` makes the cluster CA; `certs issue DIR NAME` a node
 //! credential (`DIR/NAME.pem`, `DIR/NAME.key`). A node's certificate must name the address
@@ -8,14 +8,13 @@
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 
 use grainflow::sim::{self, DistSetup, Executor, WorkerOptions};
 use grainflow_runtime::dist::DistError;
-use grainflow_runtime::net::{CaCertificate, ClusterCa, NodeCredential};
+use grainflow_runtime::net::{CaCertificate, ClusterCa, HandshakeError, NodeCredential};
 
 use super::recovery::Recovery;
 use super::SceneArgs;
@@ -205,6 +204,7 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     let scene = super::run::load_scene(&args.scene, &args.output)?;
     let mut resume = args.resume.path(&scene);
     let mut recovery = Recovery::new(&scene, args.output.writes_output(), args.max_recoveries);
+    let mut first = Some(scene);
     // A recovery listens where the first attempt did (its port, if --listen asked for 0),
     // where the rejoining workers look for it.
     let mut listen = args.listen;
@@ -226,8 +226,13 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
             hash,
             Some(announce),
         )?;
+        // A recovery loads the scene again rather than keep a copy of its particles.
+        let scene = match first.take() {
+            Some(scene) => scene,
+            None => super::run::load_scene(&args.scene, &args.output)?,
+        };
         let result = super::run::run_scene(
-            scene.clone(),
+            scene,
             &args.output,
             Executor::Distributed(Box::new(setup)),
             Some(args.workers),
@@ -248,7 +253,10 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
                     &mut resume,
                     "waiting for the workers to rejoin, to resume",
                 ) => {}
-            Err(e) => bail!("{}: {e}", args.scene.scene.display()),
+            Err(e) => {
+                let err = anyhow::anyhow!("{}: {e}", args.scene.scene.display());
+                return Err(recovery.failed(err));
+            }
         }
     }
 }
@@ -332,18 +340,19 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         slowdown: args.slowdown,
     };
     let rejoin_for = seconds(args.rejoin_timeout, "--rejoin-timeout")?;
-    // With --rejoin: until this instant, a failure to reach the coordinator (not there
-    // yet, or refusing a worker while its run is complete) is retried.
-    let mut deadline = args.rejoin.then(|| Instant::now() + rejoin_for);
+    let context = format!("worker of the run at {}", args.join);
+    if !args.rejoin {
+        return sim::serve_worker(opts).with_context(|| context.clone());
+    }
+    // Until this instant, failing to join (no coordinator there yet, or one whose run has
+    // all its workers) is retried; a run that stops elsewhere starts the wait again.
+    let mut deadline = Instant::now() + rejoin_for;
+    let mut stopped: Option<String> = None;
     loop {
         let err = match sim::serve_worker(opts.clone()) {
             Ok(()) => return Ok(()),
             Err(e) => e,
         };
-        let context = || format!("worker of the run at {}", args.join);
-        if !args.rejoin {
-            return Err(anyhow::Error::new(err).context(context()));
-        }
         match &err {
             // The run this worker was part of stopped: its coordinator may be recovering.
             sim::SimError::Distributed(
@@ -353,17 +362,29 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
                 | DistError::Worker { .. },
             ) => {
                 tracing::warn!("the run stopped ({err}): rejoining {}", args.join);
-                deadline = Some(Instant::now() + rejoin_for);
+                stopped = Some(err.to_string());
+                deadline = Instant::now() + rejoin_for;
             }
-            // The coordinator is not (yet) there: try again until the deadline.
-            sim::SimError::Distributed(DistError::Net(_) | DistError::Handshake(_))
-                if deadline.is_some_and(|d| Instant::now() < d) =>
-            {
-                tracing::debug!("cannot reach the coordinator yet ({err}): retrying");
-                std::thread::sleep(Duration::from_millis(500));
+            // Refusals that no retry changes.
+            sim::SimError::Join(DistError::Handshake(
+                HandshakeError::SceneMismatch { .. } | HandshakeError::VersionMismatch { .. },
+            )) => return Err(anyhow::Error::new(err).context(context)),
+            sim::SimError::Join(_) if Instant::now() < deadline => {
+                tracing::debug!("cannot join yet ({err}): retrying");
             }
-            _ => return Err(anyhow::Error::new(err).context(context())),
+            sim::SimError::Join(_) => {
+                let why = match &stopped {
+                    Some(why) => format!(", since the run stopped ({why})"),
+                    None => String::new(),
+                };
+                let waited = rejoin_for.as_secs_f64();
+                return Err(anyhow::Error::new(err)
+                    .context(format!("{context}: no run to join for {waited} s{why}")));
+            }
+            _ => return Err(anyhow::Error::new(err).context(context)),
         }
+        // Never a busy loop: a refused or failed attempt waits before the next.
+        std::thread::sleep(Duration::from_millis(500));
     }
 }
 
@@ -379,231 +400,4 @@ fn route_ip(peer: SocketAddr) -> anyhow::Result<IpAddr> {
         .connect(peer)
         .with_context(|| format!("no route to {peer}"))?;
     Ok(socket.local_addr()?.ip())
-}
-
-/// Makes the process `cmd` starts get SIGKILL when this process dies, on Linux: local
-/// workers must not outlive a coordinator killed with SIGKILL (which runs no destructor),
-/// or they would go on writing VTK pieces into the output directory for a few seconds,
-/// until they find the coordinator lost, while the user may already be resuming the run.
-/// Elsewhere they stop at that point on their own.
-fn die_with_this_process(cmd: &mut Command) {
-    #[cfg(target_os = "linux")]
-    {
-        use std::os::unix::process::CommandExt;
-        let parent = std::process::id();
-        // SAFETY: between fork and exec the closure calls only `prctl` and `getppid`, both
-        // async-signal-safe, and allocates nothing. The signal is tied to the thread that
-        // forks: the spawner runs on the thread that runs the whole distributed run.
-        unsafe {
-            cmd.pre_exec(move || {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong) == -1 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                // This process may have died before the call: then the signal never comes.
-                if libc::getppid() as u32 != parent {
-                    return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
-                }
-                Ok(())
-            });
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = cmd;
-}
-
-/// Worker processes of a local cluster, and the ephemeral credentials they share.
-///
-/// Dropping it kills the workers still running and removes the credentials.
-pub(super) struct LocalCluster {
-    dir: PathBuf,
-    children: Vec<(usize, Child)>,
-}
-
-/// Starts the worker processes of a [`LocalCluster`].
-pub(super) struct Spawner {
-    dir: PathBuf,
-}
-
-impl Spawner {
-    /// Starts `workers` worker processes of this executable joining `join`, with `threads`
-    /// compute threads each. On failure the processes already started are killed. On
-    /// Linux they get SIGKILL when the calling *thread* ends (`PR_SET_PDEATHSIG` follows
-    /// the thread that forked): call it from a thread that lives as long as the run.
-    pub(super) fn spawn(
-        self,
-        join: SocketAddr,
-        workers: usize,
-        threads: usize,
-        log_level: &str,
-        log_json: bool,
-        slowdowns: &[(usize, f64)],
-    ) -> anyhow::Result<Vec<(usize, Child)>> {
-        let exe = std::env::current_exe().context("cannot find this program's executable")?;
-        let mut children = Vec::with_capacity(workers);
-        for k in 0..workers {
-            let mut cmd = Command::new(&exe);
-            die_with_this_process(&mut cmd);
-            if log_json {
-                cmd.arg("--log-json");
-            }
-            let slowdown = slowdowns
-                .iter()
-                .rev()
-                .find(|(w, _)| *w == k)
-                .map_or(1.0, |s| s.1);
-            let spawned = cmd
-                .arg("--log-level")
-                .arg(log_level)
-                .arg("worker")
-                .arg("--join")
-                .arg(join.to_string())
-                .arg("--certs")
-                .arg(&self.dir)
-                .arg("--name")
-                .arg(LOCAL_NAME)
-                .arg("--threads")
-                .arg(threads.to_string())
-                .arg("--slowdown")
-                .arg(slowdown.to_string())
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .spawn();
-            match spawned {
-                Ok(child) => {
-                    tracing::info!(process = k, pid = child.id(), "worker process started");
-                    children.push((k, child));
-                }
-                Err(e) => {
-                    for (_, mut child) in children {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                    }
-                    return Err(anyhow::anyhow!(
-                        "cannot start worker process {k} ({}): {e}",
-                        exe.display()
-                    ));
-                }
-            }
-        }
-        Ok(children)
-    }
-}
-
-/// Credential name of every node of a local cluster.
-const LOCAL_NAME: &str = "127.0.0.1";
-
-/// Removes the credentials left in the temporary directory by local clusters whose process
-/// is gone (killed with SIGKILL, which runs no destructor): they hold a private key. Linux
-/// only (a process is known alive by `/proc`); best effort.
-fn remove_stale_clusters() {
-    if !cfg!(target_os = "linux") {
-        return;
-    }
-    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name();
-        let Some(rest) = name
-            .to_str()
-            .and_then(|n| n.strip_prefix("grainflow-cluster-"))
-        else {
-            continue;
-        };
-        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
-            continue;
-        };
-        if !Path::new(&format!("/proc/{pid}")).exists() {
-            let _ = std::fs::remove_dir_all(entry.path());
-        }
-    }
-}
-
-impl LocalCluster {
-    /// An ephemeral CA in a private temporary directory, with one credential for all nodes.
-    /// Returns the cluster (no workers yet), the coordinator's credential and the CA.
-    pub(super) fn new() -> anyhow::Result<(Self, NodeCredential, CaCertificate)> {
-        remove_stale_clusters();
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.subsec_nanos());
-        let dir = std::env::temp_dir().join(format!(
-            "grainflow-cluster-{}-{nanos:09}",
-            std::process::id()
-        ));
-        let cluster = LocalCluster {
-            dir,
-            children: Vec::new(),
-        };
-        let ca = ClusterCa::create(&cluster.dir)?;
-        let credential = ca.issue(&cluster.dir, LOCAL_NAME)?;
-        // The workers need only the certificate and their credential.
-        let _ = std::fs::remove_file(cluster.dir.join(grainflow_runtime::net::tls::CA_KEY_FILE));
-        let ca_cert = CaCertificate::load(&cluster.dir)?;
-        Ok((cluster, credential, ca_cert))
-    }
-
-    /// What starts this cluster's worker processes once the coordinator listens (from the
-    /// thread that runs the coordinator: see [`Spawner::spawn`]).
-    pub(super) fn spawner(&self) -> Spawner {
-        Spawner {
-            dir: self.dir.clone(),
-        }
-    }
-
-    /// Takes charge of worker processes a [`Spawner`] started.
-    pub(super) fn adopt(&mut self, children: Vec<(usize, Child)>) {
-        self.children.extend(children);
-    }
-
-    /// Waits (up to `limit`) for the workers to exit; reports those that failed.
-    pub(super) fn wait(&mut self, limit: Duration) -> anyhow::Result<()> {
-        let deadline = Instant::now() + limit;
-        let mut failed = Vec::new();
-        for (k, child) in &mut self.children {
-            loop {
-                match child.try_wait() {
-                    Ok(Some(status)) => {
-                        if !status.success() {
-                            failed
-                                .push(format!("worker process {k} (pid {}): {status}", child.id()));
-                        }
-                        break;
-                    }
-                    Ok(None) if Instant::now() < deadline => {
-                        std::thread::sleep(Duration::from_millis(20));
-                    }
-                    Ok(None) => {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                        failed.push(format!(
-                            "worker process {k} (pid {}) did not exit",
-                            child.id()
-                        ));
-                        break;
-                    }
-                    Err(e) => {
-                        failed.push(format!("worker process {k}: {e}"));
-                        break;
-                    }
-                }
-            }
-        }
-        self.children.clear();
-        if failed.is_empty() {
-            Ok(())
-        } else {
-            bail!("{}", failed.join("; "))
-        }
-    }
-}
-
-impl Drop for LocalCluster {
-    fn drop(&mut self) {
-        for (_, child) in &mut self.children {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
 }

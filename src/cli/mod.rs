@@ -7,6 +7,7 @@ mod bench;
 mod check;
 mod cluster;
 mod lb;
+mod local_cluster;
 mod machine;
 mod recovery;
 mod run;

@@ -7,6 +7,7 @@
 //! number of workers, ends bit for bit where the run that lost nothing would have.
 
 use std::path::PathBuf;
+use std::time::SystemTime;
 
 use grainflow::scene::Scene;
 use grainflow::sim::{self, SimError};
@@ -22,6 +23,10 @@ pub(super) struct Recovery {
     max: u32,
     /// One line per recovery so far.
     log: Vec<String>,
+    /// When the command began: only a checkpoint written since is this run's (one left
+    /// in the output directory by an earlier run, when this one resumed from another
+    /// file, is not).
+    began: SystemTime,
 }
 
 impl Recovery {
@@ -33,7 +38,15 @@ impl Recovery {
             possible: writes_output && scene.output.checkpoint_every > 0,
             max,
             log: Vec::new(),
+            began: SystemTime::now(),
         }
+    }
+
+    /// Whether this run wrote the checkpoint in its output directory.
+    fn wrote_checkpoint(&self) -> bool {
+        std::fs::metadata(&self.checkpoint)
+            .and_then(|m| m.modified())
+            .is_ok_and(|t| t >= self.began)
     }
 
     /// After an attempt failed with `err`: whether to start again, and if so from where
@@ -58,7 +71,7 @@ impl Recovery {
         if !self.possible || self.log.len() >= self.max as usize {
             return false;
         }
-        if self.checkpoint.exists() {
+        if self.wrote_checkpoint() {
             *resume = Some(self.checkpoint.clone());
         }
         let from = match resume.as_ref() {
@@ -75,6 +88,18 @@ impl Recovery {
     pub(super) fn report(&self) {
         for line in &self.log {
             println!("recovered: {line}");
+        }
+    }
+
+    /// The error a run ends with, after the recoveries so far.
+    pub(super) fn failed(&self, err: anyhow::Error) -> anyhow::Error {
+        match self.log.len() {
+            0 => err,
+            n => err.context(format!(
+                "after {n} recover{} ({})",
+                if n == 1 { "y" } else { "ies" },
+                self.log.join("; ")
+            )),
         }
     }
 }

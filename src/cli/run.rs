@@ -5,7 +5,8 @@ use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Duration;
 
-use super::cluster::{self, CoordinatorOptions, LocalCluster};
+use super::cluster::{self, CoordinatorOptions};
+use super::local_cluster::LocalCluster;
 use super::recovery::Recovery;
 use super::SceneArgs;
 use grainflow::scene::{self, Scene};
@@ -139,6 +140,7 @@ fn run_on_local_workers(
     let text = cluster::read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
     let mut recovery = Recovery::new(&scene, args.output.writes_output(), args.max_recoveries);
+    let mut first = Some(scene);
     loop {
         // Fresh credentials and processes each time; dropping `local` kills those left.
         let (mut local, credential, ca) = LocalCluster::new()?;
@@ -165,8 +167,13 @@ fn run_on_local_workers(
             hash,
             Some(on_listening),
         )?;
+        // A recovery loads the scene again rather than keep a copy of its particles.
+        let scene = match first.take() {
+            Some(scene) => scene,
+            None => load_scene(&args.scene, &args.output)?,
+        };
         let result = run_scene(
-            scene.clone(),
+            scene,
             &args.output,
             Executor::Distributed(Box::new(setup)),
             Some(args.workers * per_worker),
@@ -186,7 +193,10 @@ fn run_on_local_workers(
                 drop(local);
             }
             // The run's error names the worker; the processes are killed on drop.
-            Err(e) => return Err(anyhow::anyhow!("{}: {e}", args.scene.scene.display())),
+            Err(e) => {
+                let err = anyhow::anyhow!("{}: {e}", args.scene.scene.display());
+                return Err(recovery.failed(err));
+            }
         }
     }
 }

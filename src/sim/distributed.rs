@@ -300,7 +300,7 @@ pub fn serve_worker(opts: WorkerOptions) -> Result<(), SimError> {
         scene_hash: opts.scene_hash.unwrap_or(ANY_SCENE),
         slowdown: opts.slowdown,
     };
-    let (worker, job) = connect_worker(cfg)?;
+    let (worker, job) = connect_worker(cfg).map_err(SimError::Join)?;
     let job: Job = match grainflow_runtime::unpack(&job) {
         Ok(job) => job,
         Err(e) => {

@@ -101,6 +101,10 @@ pub enum SimError {
     /// reported by its worker.
     #[error(transparent)]
     Distributed(#[from] DistError),
+    /// A worker could not join a run: no coordinator there, refused (another scene, CA or
+    /// protocol version, or a run that has all its workers), or the join failed.
+    #[error("could not join the run: {0}")]
+    Join(DistError),
     /// Load balancing cannot be set up.
     #[error(transparent)]
     Balance(#[from] balance::BalanceError),
