@@ -342,14 +342,19 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
     let rejoin_for = seconds(args.rejoin_timeout, "--rejoin-timeout")?;
     let context = format!("worker of the run at {}", args.join);
     if !args.rejoin {
-        return sim::serve_worker(opts).with_context(|| context.clone());
+        return sim::serve_worker(opts, |_| {}).with_context(|| context.clone());
     }
     // Until this instant, failing to join (no coordinator there yet, or one whose run has
     // all its workers) is retried; a run that stops elsewhere starts the wait again.
     let mut deadline = Instant::now() + rejoin_for;
     let mut stopped: Option<String> = None;
+    let mut opts = opts;
     loop {
-        let err = match sim::serve_worker(opts.clone()) {
+        let mut learned = None;
+        let result = sim::serve_worker(opts.clone(), |hash| learned = Some(hash));
+        // Once in a run, rejoin only runs of its scene.
+        opts.scene_hash = opts.scene_hash.or(learned);
+        let err = match result {
             Ok(()) => return Ok(()),
             Err(e) => e,
         };

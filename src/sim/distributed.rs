@@ -290,7 +290,10 @@ pub struct WorkerOptions {
 }
 
 /// Joins a coordinator and runs this worker's share of the blocks to the end of the run.
-pub fn serve_worker(opts: WorkerOptions) -> Result<(), SimError> {
+/// `joined` is told the run's scene hash once the worker has joined (a worker that rejoins
+/// a recovering coordinator gives it as [`WorkerOptions::scene_hash`], so that it joins
+/// only a run of the same scene).
+pub fn serve_worker(opts: WorkerOptions, joined: impl FnOnce([u8; 32])) -> Result<(), SimError> {
     let cfg = WorkerConfig {
         join: opts.join,
         listen: opts.listen,
@@ -301,6 +304,7 @@ pub fn serve_worker(opts: WorkerOptions) -> Result<(), SimError> {
         slowdown: opts.slowdown,
     };
     let (worker, job) = connect_worker(cfg).map_err(SimError::Join)?;
+    joined(worker.scene_hash());
     let job: Job = match grainflow_runtime::unpack(&job) {
         Ok(job) => job,
         Err(e) => {

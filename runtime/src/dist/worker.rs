@@ -207,6 +207,11 @@ impl Worker {
         self.assignment.node
     }
 
+    /// The run's scene hash: the one this worker was given, or the coordinator's.
+    pub fn scene_hash(&self) -> [u8; 32] {
+        self.net.scene_hash()
+    }
+
     /// The steps of the run.
     pub fn steps(&self) -> std::ops::Range<u64> {
         self.assignment.steps.clone()
