@@ -80,9 +80,9 @@ pub struct CoordinatorConfig {
     /// Steps per load-balancing window: the run is cut into segments of this many steps
     /// (the last one possibly shorter), at whose boundaries actors may migrate. 0: none.
     pub segment: u64,
-    /// Steps between checkpoints: the run is also cut at every multiple of this step (but
-    /// its last two), where the coordinator gathers every frozen actor for the checkpoint
-    /// callback of [`Coordinator::run_from`]. 0: none.
+    /// Steps between checkpoints: the run is also cut at every multiple of this step (never
+    /// at its last step, see [`super::Cuts`]), where the coordinator gathers every frozen
+    /// actor for the checkpoint callback of [`Coordinator::run_from`]. 0: none.
     pub checkpoint_every: u64,
     /// Picks the placement of the next segment at each boundary, from the segment's
     /// measured loads; `None` keeps the placement.

@@ -3,9 +3,11 @@
 //! Each direction has one enum, [`ToWorker`] and [`ToCoordinator`]. Small variants travel in
 //! `FrameKind::Control` frames through [`crate::net::control`] (bincode, 1 MiB cap); bulky
 //! ones (the job, actor snapshots, per-step reports, final states) in `FrameKind::Snapshot`
-//! frames through [`crate::pack`] (bincode, capped by the frame limit). [`encode`] picks the
-//! kind and [`decode`] checks that the variant matches the kind it came in, so a peer cannot
-//! smuggle a bulky message past the control cap. Halo frames never go to the coordinator.
+//! frames through [`crate::pack`] (bincode, capped by the frame limit). [`encode_to_worker`]
+//! and [`encode_to_coordinator`] pick the kind; [`decode_to_worker`] and
+//! [`decode_to_coordinator`] check that the variant matches the kind it came in, so a peer
+//! cannot smuggle a bulky message past the control cap. Halo frames never go to the
+//! coordinator.
 //!
 //! A run, as seen on one worker's control stream (the first stream of its connection to
 //! the coordinator, opened by the handshake):
