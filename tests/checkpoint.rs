@@ -171,6 +171,29 @@ impl Drop for KillOnDrop {
     }
 }
 
+/// Waits (two minutes at most) until `file` exists: a run has written that frame.
+fn wait_for(file: &Path) {
+    let began = Instant::now();
+    while !file.exists() {
+        assert!(
+            began.elapsed() < Duration::from_secs(120),
+            "no {} after two minutes",
+            file.display()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// A temporary directory holding the scene (its path returned) and the output of a run of
+/// it straight through with `threads` threads and no checkpoints, in `straight/`.
+fn with_straight_run(threads: &str) -> (tempfile::TempDir, String) {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let scene = scene(tmp.path());
+    let straight = ["--threads", threads, "--set", "output.checkpoint_every=0"];
+    run_ok(&run_args(&scene, "straight", &straight), tmp.path());
+    (tmp, scene)
+}
+
 /// Starts `grainflow` with `args` in `cwd` and kills it with SIGKILL once `frame` exists
 /// (within two minutes), asserting that it was still running then.
 fn kill_after(args: &[&str], cwd: &Path, frame: &Path) {
@@ -182,15 +205,7 @@ fn kill_after(args: &[&str], cwd: &Path, frame: &Path) {
         .spawn()
         .expect("start grainflow");
     let mut child = KillOnDrop(Some(child));
-    let began = Instant::now();
-    while !frame.exists() {
-        assert!(
-            began.elapsed() < Duration::from_secs(120),
-            "no frame {} after two minutes",
-            frame.display()
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    wait_for(frame);
     let running = child.child().try_wait().expect("poll the run").is_none();
     drop(child);
     assert!(
@@ -215,11 +230,8 @@ fn copy_output(from: &Path, to: &Path) {
 
 #[test]
 fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
-    let tmp = tempfile::tempdir().expect("temporary directory");
+    let (tmp, scene) = with_straight_run("1");
     let cwd = tmp.path();
-    let scene = scene(cwd);
-    let straight = ["--threads", "1", "--set", "output.checkpoint_every=0"];
-    run_ok(&run_args(&scene, "straight", &straight), cwd);
     assert!(!cwd.join("straight/checkpoint.gfc").exists());
 
     // Killed once it has written statistics rows and a VTK frame (step 2500) past its
@@ -294,11 +306,8 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_killed_run_on_workers_resumes_on_other_workers_and_in_process() {
-    let tmp = tempfile::tempdir().expect("temporary directory");
+    let (tmp, scene) = with_straight_run("2");
     let cwd = tmp.path();
-    let scene = scene(cwd);
-    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
-    run_ok(&run_args(&scene, "straight", &straight), cwd);
 
     // The coordinator killed past its checkpoint of step 2000: its workers lose it and
     // stop; the checkpoint holds the blocks they had frozen there.
@@ -320,11 +329,8 @@ fn a_killed_run_on_workers_resumes_on_other_workers_and_in_process() {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
-    let tmp = tempfile::tempdir().expect("temporary directory");
+    let (tmp, scene) = with_straight_run("2");
     let cwd = tmp.path();
-    let scene = scene(cwd);
-    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
-    run_ok(&run_args(&scene, "straight", &straight), cwd);
 
     // One worker process killed past the checkpoint of step 2000, as a crash would.
     let on_workers = ["--workers", "2", "--threads", "1"];
@@ -336,12 +342,7 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
         .spawn()
         .expect("start grainflow");
     let mut run = KillOnDrop(Some(run));
-    let frame = cwd.join("lossy/frames/step000002500_block00003.vtp");
-    let began = Instant::now();
-    while !frame.exists() {
-        assert!(began.elapsed() < Duration::from_secs(120), "no frame 2500");
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    wait_for(&cwd.join("lossy/frames/step000002500_block00003.vtp"));
     let workers = children_of(run.child().id());
     assert_eq!(workers.len(), 2, "two worker processes: {workers:?}");
     let killed = Command::new("kill")
@@ -370,11 +371,8 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
-    let tmp = tempfile::tempdir().expect("temporary directory");
+    let (tmp, scene) = with_straight_run("2");
     let cwd = tmp.path();
-    let scene = scene(cwd);
-    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
-    run_ok(&run_args(&scene, "straight", &straight), cwd);
     run_ok(&["certs", "init", "certs"], cwd);
     run_ok(&["certs", "issue", "certs", "127.0.0.1"], cwd);
 
@@ -423,12 +421,7 @@ fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
     ];
     let a = start(&worker_args, Stdio::null());
     let mut b = start(&worker_args, Stdio::null());
-    let frame = cwd.join("cluster/frames/step000002500_block00003.vtp");
-    let began = Instant::now();
-    while !frame.exists() {
-        assert!(began.elapsed() < Duration::from_secs(120), "no frame 2500");
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    wait_for(&cwd.join("cluster/frames/step000002500_block00003.vtp"));
     // Worker b's node dies; a replacement is started, which joins the recovery.
     let _ = b.child().kill();
     let c = start(&worker_args, Stdio::null());

@@ -202,13 +202,18 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     let text = read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
     let scene = super::run::load_scene(&args.scene, &args.output)?;
-    let mut resume = args.resume.path(&scene);
-    let mut recovery = Recovery::new(&scene, args.output.writes_output(), args.max_recoveries);
-    let mut first = Some(scene);
+    let resume = args.resume.path(&scene);
+    let recovery = Recovery::new(
+        &args.scene,
+        &args.output,
+        &scene,
+        args.max_recoveries,
+        "waiting for the workers to rejoin, to resume",
+    );
     // A recovery listens where the first attempt did (its port, if --listen asked for 0),
     // where the rejoining workers look for it.
     let mut listen = args.listen;
-    loop {
+    recovery.run(scene, resume, |scene, resume| {
         let credential = NodeCredential::load(&args.certs, &name)?;
         let ca = CaCertificate::load(&args.certs)?;
         let asked = listen;
@@ -226,39 +231,18 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
             hash,
             Some(announce),
         )?;
-        // A recovery loads the scene again rather than keep a copy of its particles.
-        let scene = match first.take() {
-            Some(scene) => scene,
-            None => super::run::load_scene(&args.scene, &args.output)?,
-        };
         let result = super::run::run_scene(
             scene,
             &args.output,
             Executor::Distributed(Box::new(setup)),
             Some(args.workers),
-            resume.clone(),
+            resume,
         );
         if let Ok(addr) = bound.try_recv() {
             listen = addr;
         }
-        match result {
-            Ok(summary) => {
-                super::run::print_summary(&args.scene, &summary);
-                recovery.report();
-                return Ok(());
-            }
-            Err(e)
-                if recovery.retry(
-                    &e,
-                    &mut resume,
-                    "waiting for the workers to rejoin, to resume",
-                ) => {}
-            Err(e) => {
-                let err = anyhow::anyhow!("{}: {e}", args.scene.scene.display());
-                return Err(recovery.failed(err));
-            }
-        }
-    }
+        Ok((result, ()))
+    })
 }
 
 pub(super) fn read_scene_text(path: &Path) -> anyhow::Result<String> {

@@ -127,7 +127,7 @@ pub(super) fn run(args: RunArgs, log_level: &str, log_json: bool) -> anyhow::Res
 fn run_on_local_workers(
     args: &RunArgs,
     scene: Scene,
-    mut resume: Option<PathBuf>,
+    resume: Option<PathBuf>,
     log_level: &str,
     log_json: bool,
 ) -> anyhow::Result<()> {
@@ -139,9 +139,14 @@ fn run_on_local_workers(
     let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
     let text = cluster::read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
-    let mut recovery = Recovery::new(&scene, args.output.writes_output(), args.max_recoveries);
-    let mut first = Some(scene);
-    loop {
+    let recovery = Recovery::new(
+        &args.scene,
+        &args.output,
+        &scene,
+        args.max_recoveries,
+        "new worker processes resume",
+    );
+    let mut local = recovery.run(scene, resume, |scene, resume| {
         // Fresh credentials and processes each time; dropping `local` kills those left.
         let (mut local, credential, ca) = LocalCluster::new()?;
         // The workers start once the coordinator listens; their handles come back here.
@@ -167,38 +172,21 @@ fn run_on_local_workers(
             hash,
             Some(on_listening),
         )?;
-        // A recovery loads the scene again rather than keep a copy of its particles.
-        let scene = match first.take() {
-            Some(scene) => scene,
-            None => load_scene(&args.scene, &args.output)?,
-        };
         let result = run_scene(
             scene,
             &args.output,
             Executor::Distributed(Box::new(setup)),
             Some(args.workers * per_worker),
-            resume.clone(),
+            resume,
         );
         if let Ok(spawned) = started_rx.try_recv() {
             local.adopt(spawned?);
         }
-        match result {
-            Ok(summary) => {
-                print_summary(&args.scene, &summary);
-                recovery.report();
-                // Workers finish right after the coordinator; a failed one is worth knowing.
-                return local.wait(Duration::from_secs(10));
-            }
-            Err(e) if recovery.retry(&e, &mut resume, "new worker processes resume") => {
-                drop(local);
-            }
-            // The run's error names the worker; the processes are killed on drop.
-            Err(e) => {
-                let err = anyhow::anyhow!("{}: {e}", args.scene.scene.display());
-                return Err(recovery.failed(err));
-            }
-        }
-    }
+        // On an error the run's message names the worker; the processes die with `local`.
+        Ok((result, local))
+    })?;
+    // Workers finish right after the coordinator; a failed one is worth knowing.
+    local.wait(Duration::from_secs(10))
 }
 
 /// Parses `--worker-slowdown K:F` options for `workers` local workers.

@@ -153,10 +153,6 @@ pub(super) fn run<L: ContactLaw>(
     let workers = setup.workers;
     let worker_count = u32::try_from(workers)
         .map_err(|_| SimError::Distributed(DistError::Config("too many workers".into())))?;
-    let start = match start {
-        checkpoint::Start::Fresh(blocks) => Start::Fresh(blocks),
-        checkpoint::Start::Resume { frozen, .. } => Start::Resume(frozen),
-    };
     let blocks: Vec<&Block<L>> = match &start {
         Start::Fresh(blocks) => blocks.iter().collect(),
         Start::Resume(frozen) => frozen.iter().map(|f| &f.actor).collect(),

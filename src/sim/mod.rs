@@ -436,13 +436,8 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
             for f in &mut frozen {
                 f.actor.set_frame_dir(frame_dir.clone());
             }
-            let step = header.step;
             let budget = header.reducer.energy_budget;
-            (
-                checkpoint::Start::Resume { frozen, step },
-                budget,
-                Some(header),
-            )
+            (checkpoint::Start::Resume(frozen), budget, Some(header))
         }
         _ => {
             if let (true, Some(identity)) = (opts.write_output, identity) {
@@ -492,7 +487,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
             &mut checkpoints,
             &mut reducer,
         ),
-        (checkpoint::Start::Resume { .. }, Executor::Local | Executor::LocalSegments(_)) => {
+        (checkpoint::Start::Resume(_), Executor::Local | Executor::LocalSegments(_)) => {
             unreachable!("grainflow bug: a resumed run on an executor that cannot resume")
         }
     };

@@ -287,12 +287,7 @@ impl Worker {
     }
 
     fn unexpected(&mut self, got: &NetEvent, wanted: &str) -> DistError {
-        let err = DistError::Protocol {
-            peer: "the coordinator".into(),
-            detail: format!("sent {got:?} where {wanted} was due"),
-        };
-        self.shutdown(false);
-        err
+        self.unexpected_kind(&format!("{got:?}"), wanted)
     }
 
     /// As `unexpected`, for a message too big to print: named by its `kind`.

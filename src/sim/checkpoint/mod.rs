@@ -103,13 +103,9 @@ pub(crate) fn remove(path: &Path) -> Result<(), SimError> {
 /// Blocks frozen between two steps, as a checkpoint holds them.
 pub(crate) type FrozenBlocks<L> = Vec<Frozen<Block<L>>>;
 
-/// Where a run's blocks start from.
-pub(crate) enum Start<L: ContactLaw> {
-    /// Built from the scene, not stepped yet.
-    Fresh(Vec<Block<L>>),
-    /// Frozen at actor step `step` by a checkpoint.
-    Resume { frozen: FrozenBlocks<L>, step: u64 },
-}
+/// Where a run's blocks start from: built from the scene, or frozen at the run's first
+/// step by a checkpoint (the runtime's type, which the distributed executor takes too).
+pub(crate) type Start<L> = grainflow_runtime::dist::Start<Block<L>>;
 
 /// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`.
 pub(crate) fn load<L: ContactLaw>(
@@ -227,7 +223,7 @@ pub(crate) fn run_local<L: ContactLaw>(
     let exec = LocalExecutor::new(threads);
     let mut timing = Timing::default();
     let (mut frozen, mut at) = match start {
-        Start::Resume { frozen, step } => (frozen, step),
+        Start::Resume(frozen) => (frozen, steps.start),
         Start::Fresh(blocks) if steps.is_empty() => {
             let outcome = exec
                 .run(blocks, steps, |s, r| reducer.reduce(s, r))
