@@ -211,3 +211,32 @@ fn bad_flags_are_refused() {
         &["--log-level"],
     );
 }
+
+/// A cluster coordinator's recovery flags out of range: refused before anything listens,
+/// naming the flag and the allowed range.
+#[test]
+fn bad_recovery_flags_are_refused() {
+    let (dir, path) = good_scene();
+    let coordinator = |extra: &[&str]| {
+        let mut args = vec!["coordinator", &path, "--listen", "127.0.0.1:0"];
+        args.extend_from_slice(&["--workers", "2", "--max-recoveries", "1"]);
+        args.extend_from_slice(extra);
+        args.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    for (extra, want) in [
+        (
+            &["--min-workers", "3"][..],
+            "--min-workers 3: expected 1 to --workers (2)",
+        ),
+        (
+            &["--min-workers", "0"][..],
+            "--min-workers 0: expected 1 to --workers (2)",
+        ),
+        (&["--regroup-timeout", "0"][..], "--regroup-timeout 0"),
+        (&["--regroup-timeout", "inf"][..], "--regroup-timeout inf"),
+    ] {
+        let args = coordinator(extra);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert_fails(&args, dir.path(), &[want]);
+    }
+}

@@ -368,46 +368,50 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
     assert_same_output(cwd, "straight", "lossy");
 }
 
-#[cfg(target_os = "linux")]
-#[test]
-fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
-    let (tmp, scene) = with_straight_run("2");
-    let cwd = tmp.path();
+/// Starts `grainflow` with `args` in `cwd`, its stdout piped.
+fn start(cwd: &Path, args: &[&str], stderr: Stdio) -> KillOnDrop {
+    let child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
+        .args(args)
+        .current_dir(cwd)
+        .stdout(Stdio::piped())
+        .stderr(stderr)
+        .spawn()
+        .expect("start grainflow");
+    KillOnDrop(Some(child))
+}
+
+/// A cluster run's coordinator in `cwd` (credentials made there), for `workers` workers,
+/// writing to `cluster/` and recovering once, with `extra` arguments; returns it, the
+/// arguments of a rejoining worker, and the thread gathering its log.
+fn cluster(
+    cwd: &Path,
+    scene: &str,
+    workers: &str,
+    extra: &[&str],
+) -> (KillOnDrop, Vec<String>, std::thread::JoinHandle<String>) {
     run_ok(&["certs", "init", "certs"], cwd);
     run_ok(&["certs", "issue", "certs", "127.0.0.1"], cwd);
-
-    let start = |args: &[&str], stderr: Stdio| {
-        let child = Command::new(env!("CARGO_BIN_EXE_grainflow"))
-            .args(args)
-            .current_dir(cwd)
-            .stdout(Stdio::piped())
-            .stderr(stderr)
-            .spawn()
-            .expect("start grainflow");
-        KillOnDrop(Some(child))
-    };
-    let mut coordinator = start(
-        &[
-            "coordinator",
-            &scene,
-            "-q",
-            "--listen",
-            "127.0.0.1:0",
-            "--workers",
-            "2",
-            "--certs",
-            "certs",
-            "--out",
-            "cluster",
-            "--max-recoveries",
-            "1",
-        ],
-        Stdio::piped(),
-    );
+    let mut args = vec![
+        "coordinator",
+        scene,
+        "-q",
+        "--listen",
+        "127.0.0.1:0",
+        "--workers",
+        workers,
+        "--certs",
+        "certs",
+        "--out",
+        "cluster",
+        "--max-recoveries",
+        "1",
+    ];
+    args.extend_from_slice(extra);
+    let mut coordinator = start(cwd, &args, Stdio::piped());
     let (addr, stderr) = common::listening_addr(coordinator.child());
     // Drain the coordinator's log so that it never blocks on a full pipe.
     let log = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap_or_default());
-    let worker_args = [
+    let worker = [
         "worker",
         "--join",
         &addr,
@@ -419,15 +423,20 @@ fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
         "--rejoin-timeout",
         "30",
     ];
-    let a = start(&worker_args, Stdio::null());
-    let mut b = start(&worker_args, Stdio::null());
-    wait_for(&cwd.join("cluster/frames/step000002500_block00003.vtp"));
-    // Worker b's node dies; a replacement is started, which joins the recovery.
-    let _ = b.child().kill();
-    let c = start(&worker_args, Stdio::null());
+    (coordinator, worker.map(String::from).to_vec(), log)
+}
+
+/// Waits for the coordinator of a recovering cluster run and its `workers` (named), and
+/// asserts that all succeeded, that the run resumed from a checkpoint, and returns the
+/// coordinator's stdout and log.
+fn finish_cluster(
+    coordinator: KillOnDrop,
+    log: std::thread::JoinHandle<String>,
+    workers: Vec<(KillOnDrop, &str)>,
+) -> (String, String) {
     let out = finish_within(coordinator, Duration::from_secs(180), "the coordinator");
     let log = log.join().unwrap_or_default();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(
         out.status.success(),
         "the coordinator failed: {log}\n{stdout}"
@@ -435,10 +444,50 @@ fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
     assert!(stdout.contains("recovered: worker"), "{stdout}");
     assert_resumed(&stdout);
     assert!(log.contains("waiting for the workers to rejoin"), "{log}");
-    for (w, what) in [(a, "the surviving worker"), (c, "the replacement")] {
+    for (w, what) in workers {
         let done = finish_within(w, Duration::from_secs(60), what);
         assert!(done.status.success(), "{what} failed");
     }
+    (stdout, log)
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
+    let (tmp, scene) = with_straight_run("2");
+    let cwd = tmp.path();
+    let (coordinator, worker, log) = cluster(cwd, &scene, "2", &[]);
+    let worker: Vec<&str> = worker.iter().map(String::as_str).collect();
+    let a = start(cwd, &worker, Stdio::null());
+    let mut b = start(cwd, &worker, Stdio::null());
+    wait_for(&cwd.join("cluster/frames/step000002500_block00003.vtp"));
+    // Worker b's node dies; a replacement is started, which joins the recovery.
+    let _ = b.child().kill();
+    let c = start(cwd, &worker, Stdio::null());
+    let survivors = vec![(a, "the surviving worker"), (c, "the replacement")];
+    let (stdout, _) = finish_cluster(coordinator, log, survivors);
+    assert!(!stdout.contains("regrouped"), "{stdout}");
+    assert_same_output(cwd, "straight", "cluster");
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_cluster_run_that_loses_a_node_for_good_goes_on_with_the_others() {
+    let (tmp, scene) = with_straight_run("2");
+    let cwd = tmp.path();
+    let (coordinator, worker, log) = cluster(cwd, &scene, "3", &["--regroup-timeout", "3"]);
+    let worker: Vec<&str> = worker.iter().map(String::as_str).collect();
+    let a = start(cwd, &worker, Stdio::null());
+    let b = start(cwd, &worker, Stdio::null());
+    let mut c = start(cwd, &worker, Stdio::null());
+    wait_for(&cwd.join("cluster/frames/step000002500_block00003.vtp"));
+    // Worker c's node dies and nothing replaces it: after 3 s the run goes on with two.
+    let _ = c.child().kill();
+    let survivors = vec![(a, "a surviving worker"), (b, "the other survivor")];
+    let (stdout, log) = finish_cluster(coordinator, log, survivors);
+    let line = "regrouped: only 2 of 3 workers rejoined within 3 s: the run goes on with 2";
+    assert!(stdout.contains(line), "{stdout}\n{log}");
+    assert!(stdout.contains("2 worker(s)"), "{stdout}");
     assert_same_output(cwd, "straight", "cluster");
 }
 

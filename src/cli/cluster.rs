@@ -181,11 +181,19 @@ pub struct CoordinatorArgs {
     #[command(flatten)]
     resume: super::run::ResumeArg,
     /// With checkpoints (`output.checkpoint_every`): when a worker is lost, listen again
-    /// on the same address, wait for --workers workers (start them with `--rejoin`, and a
-    /// replacement for the lost one) and resume from the last checkpoint, at most this
-    /// many times (0: stop at the first loss).
+    /// on the same address, wait for the workers to rejoin (start them with `--rejoin`;
+    /// a replacement for the lost one may join too, see --regroup-timeout) and resume
+    /// from the last checkpoint, at most this many times (0: stop at the first loss).
     #[arg(long, default_value_t = 0, value_name = "N")]
     max_recoveries: u32,
+    /// Seconds a recovery waits for --workers workers to rejoin; when fewer have (a node
+    /// is gone for good), the run goes on with those, if they are at least --min-workers.
+    #[arg(long, default_value_t = 30.0, value_name = "SECS")]
+    regroup_timeout: f64,
+    /// The fewest workers a recovery goes on with (default 1; --workers to insist on a
+    /// replacement for every lost worker).
+    #[arg(long, default_value_t = 1, value_name = "M")]
+    min_workers: usize,
 }
 
 /// Runs `grainflow coordinator`.
@@ -201,6 +209,14 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     };
     let text = read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
+    let regroup = seconds(args.regroup_timeout, "--regroup-timeout")?;
+    if args.workers > 0 && !(1..=args.workers).contains(&args.min_workers) {
+        bail!(
+            "--min-workers {}: expected 1 to --workers ({})",
+            args.min_workers,
+            args.workers
+        );
+    }
     let scene = super::run::load_scene(&args.scene, &args.output)?;
     let resume = args.resume.path(&scene);
     let recovery = Recovery::new(
@@ -213,36 +229,137 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     // A recovery listens where the first attempt did (its port, if --listen asked for 0),
     // where the rejoining workers look for it.
     let mut listen = args.listen;
-    recovery.run(scene, resume, |scene, resume| {
-        let credential = NodeCredential::load(&args.certs, &name)?;
-        let ca = CaCertificate::load(&args.certs)?;
-        let asked = listen;
-        let (bound_tx, bound) = std::sync::mpsc::channel();
-        let announce: sim::distributed::OnListening = Box::new(move |addr| {
-            eprintln!("coordinator listening on {addr} (asked for {asked}): start the workers with `grainflow worker --join {addr}`");
-            let _ = bound_tx.send(addr);
-        });
-        let setup = dist_setup(
-            &args.coordinator,
-            listen,
-            args.workers,
-            credential,
-            ca,
-            hash,
-            Some(announce),
-        )?;
-        let result = super::run::run_scene(
-            scene,
-            &args.output,
-            Executor::Distributed(Box::new(setup)),
-            Some(args.workers),
-            resume,
-        );
-        if let Ok(addr) = bound.try_recv() {
-            listen = addr;
+    let mut attempts = 0u32;
+    // How the run went on after a recovery with fewer workers than it began with.
+    let mut regrouped: Vec<String> = Vec::new();
+    let regrouped = recovery.run(scene, resume, |scene, resume| {
+        attempts += 1;
+        let mut group = Group {
+            workers: args.workers,
+            join_timeout: None,
+            placement: args.coordinator.placement.is_some(),
+        };
+        if attempts > 1 {
+            group.join_timeout = Some(regroup);
         }
-        Ok((result, ()))
-    })
+        let mut scene = Some(scene);
+        loop {
+            let this = match scene.take() {
+                Some(scene) => scene,
+                None => super::run::load_scene(&args.scene, &args.output)?,
+            };
+            let result = coordinate(
+                &args,
+                &name,
+                hash,
+                &mut listen,
+                &group,
+                this,
+                resume.clone(),
+            )?;
+            match group.shrink(&result, args.min_workers) {
+                Some(line) => {
+                    tracing::warn!("{line}");
+                    regrouped.push(line);
+                }
+                None => return Ok((result, regrouped.clone())),
+            }
+        }
+    })?;
+    for line in regrouped {
+        println!("regrouped: {line}");
+    }
+    Ok(())
+}
+
+/// The workers one attempt of a cluster run waits for, and how long.
+struct Group {
+    /// Workers to wait for.
+    workers: usize,
+    /// How long to wait for them, if not `--join-timeout` (a recovery's regroup timeout).
+    join_timeout: Option<Duration>,
+    /// The run has a placement file (which names the first attempt's workers).
+    placement: bool,
+}
+
+impl Group {
+    /// After an attempt of a recovery ended with `result`: if fewer workers than it waited
+    /// for rejoined in time, but at least `min`, the group shrinks to those who did, for
+    /// another attempt right away; returns what happened, for the log and the summary.
+    fn shrink(
+        &mut self,
+        result: &Result<sim::RunSummary, sim::SimError>,
+        min: usize,
+    ) -> Option<String> {
+        let Err(sim::SimError::Distributed(DistError::JoinTimeout {
+            joined, expected, ..
+        })) = result
+        else {
+            return None;
+        };
+        let timeout = self.join_timeout?;
+        if *joined < min || *joined >= *expected {
+            return None;
+        }
+        let (joined, expected) = (*joined, *expected);
+        self.workers = joined;
+        let placed = if std::mem::take(&mut self.placement) {
+            " (the placement file names more workers: placed along the Hilbert curve)"
+        } else {
+            ""
+        };
+        Some(format!(
+            "only {joined} of {expected} workers rejoined within {} s: the run goes on with {joined}{placed}",
+            timeout.as_secs_f64()
+        ))
+    }
+}
+
+/// One attempt of `grainflow coordinator`: listens at `listen` (then set to the bound
+/// address), waits for `group`'s workers and runs `scene` with them.
+fn coordinate(
+    args: &CoordinatorArgs,
+    name: &str,
+    hash: [u8; 32],
+    listen: &mut SocketAddr,
+    group: &Group,
+    scene: grainflow::scene::Scene,
+    resume: Option<PathBuf>,
+) -> anyhow::Result<Result<sim::RunSummary, sim::SimError>> {
+    let credential = NodeCredential::load(&args.certs, name)?;
+    let ca = CaCertificate::load(&args.certs)?;
+    let asked = *listen;
+    let (bound_tx, bound) = std::sync::mpsc::channel();
+    let announce: sim::distributed::OnListening = Box::new(move |addr| {
+        eprintln!("coordinator listening on {addr} (asked for {asked}): start the workers with `grainflow worker --join {addr}`");
+        let _ = bound_tx.send(addr);
+    });
+    let mut setup = dist_setup(
+        &args.coordinator,
+        *listen,
+        group.workers,
+        credential,
+        ca,
+        hash,
+        Some(announce),
+    )?;
+    if let Some(timeout) = group.join_timeout {
+        setup.join_timeout = timeout;
+    }
+    if !group.placement {
+        setup.placement_file = None;
+    }
+    let result = super::run::run_scene(
+        scene,
+        &args.output,
+        Executor::Distributed(Box::new(setup)),
+        Some(group.workers),
+        resume,
+    );
+    if let Ok(addr) = bound.try_recv() {
+        *listen = addr;
+    }
+    Ok(result)
 }
 
 pub(super) fn read_scene_text(path: &Path) -> anyhow::Result<String> {
