@@ -491,31 +491,43 @@ fn a_cluster_run_that_loses_a_node_for_good_goes_on_with_the_others() {
     assert_same_output(cwd, "straight", "cluster");
 }
 
+/// Adaptive steps (`time.dt = "adaptive"`): the blocks end the run at its end time, in
+/// whichever segment between checkpoints holds it. A run with checkpoints, and one killed
+/// and resumed in-process on another thread count, end with the files of the run without
+/// checkpoints; on workers, checkpoints of adaptive runs are refused with the reason.
 #[test]
-fn adaptive_steps_with_checkpoints_are_refused_with_the_reason() {
+fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
     let tmp = tempfile::tempdir().expect("temporary directory");
-    let out = format!("output.dir=\"{}\"", tmp.path().join("out").display());
-    let sets: Vec<String> = [
-        "time.dt=\"adaptive\"",
-        "time.end=0.01",
-        "output.checkpoint_every=100",
-        &out,
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let scene = grainflow::scene::parse_str(
-        &pour_scene("hooke", "none"),
-        Path::new("adaptive.toml"),
-        &sets,
-    )
-    .expect("scene");
-    let err = grainflow::sim::run(&scene, &common::opts(true)).expect_err("refused");
-    assert!(
-        matches!(err, grainflow::sim::SimError::AdaptiveUnsupported { .. }),
-        "{err}"
+    let cwd = tmp.path();
+    // About 15 000 adaptive steps (20 000 at the fixed-fraction step).
+    let text = std::fs::read_to_string(scene(cwd)).expect("read the scene");
+    let text = text.replace("steps = 20000", "dt = \"adaptive\"\nend = 0.147");
+    assert!(text.contains("adaptive"), "the scene was not rewritten");
+    let path = cwd.join("adaptive.toml");
+    std::fs::write(&path, text).expect("write the scene");
+    let scene = path.to_string_lossy().into_owned();
+
+    let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
+    run_ok(&run_args(&scene, "straight", &straight), cwd);
+    let through = run_ok(&run_args(&scene, "through", &["--threads", "1"]), cwd);
+    let written = through
+        .lines()
+        .find_map(|l| l.strip_prefix("checkpoints: "))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|n| n.parse::<u64>().ok());
+    assert!(written.is_some_and(|n| n >= 10), "{through}");
+    assert!(through.contains("adaptive steps"), "{through}");
+    assert_same_output(cwd, "straight", "through");
+
+    let frame = cwd.join("killed/frames/step000002500_block00003.vtp");
+    kill_after(
+        &run_args(&scene, "killed", &["--threads", "2"]),
+        cwd,
+        &frame,
     );
-    assert!(err.to_string().contains("checkpoints"), "{err}");
-    // Without output no checkpoint is written, so nothing stands in the way.
-    grainflow::sim::run(&scene, &common::opts(false)).expect("runs without output");
+    assert!(cwd.join("killed/checkpoint.gfc").exists(), "no checkpoint");
+    resume_each(cwd, &scene, &[("killed", &["--threads", "1"][..])]);
+
+    let err = run_err(&run_args(&scene, "on_workers", &["--workers", "2"]), cwd);
+    assert!(err.contains("on workers with checkpoints"), "{err}");
 }

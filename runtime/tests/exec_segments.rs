@@ -5,7 +5,7 @@
 mod common;
 
 use common::{grid, reference, within_timeout, Cell, Report};
-use grainflow_runtime::exec::{ExecError, Frozen, LocalExecutor};
+use grainflow_runtime::exec::{ExecError, Frozen, LocalExecutor, SegmentEnd};
 use grainflow_runtime::ActorId;
 
 const W: usize = 6;
@@ -106,4 +106,66 @@ fn bad_frozen_inputs_are_refused() {
     );
     let empty = exec.run_frozen(grid(W, H), 3..3, |_, _| Ok(()));
     assert!(matches!(empty, Err(ExecError::Topology(_))));
+}
+
+/// Actors that end the run themselves (at step 20, so after step 21 is reduced nothing
+/// more runs), cut into segments of 7 steps: the segments before the end freeze, the
+/// one that holds it ends there, and values and reductions are those of the uncut run.
+/// An end on a segment's last step (20 of 14..21) is an end, not a freeze.
+#[test]
+fn segments_of_a_run_its_actors_end_freeze_until_the_end() {
+    let end = 20;
+    let (want_values, want_sums) = reference(W, H, end + 1);
+    let want: Vec<u64> = want_values.iter().map(|v| v.to_bits()).collect();
+    let want_sums: Vec<u64> = want_sums.iter().map(|v| v.to_bits()).collect();
+    for (every, threads) in [(7, 2), (6, 1), (100, 3)] {
+        let got = within_timeout(move || {
+            let mut cells = grid(W, H);
+            for c in &mut cells {
+                c.fault = Some(common::Fault::EndAt(end));
+            }
+            let exec = LocalExecutor::new(threads);
+            let mut sums = Vec::new();
+            let mut at = 0;
+            let mut frozen: Option<Vec<Frozen<Cell>>> = None;
+            let mut froze_at = Vec::new();
+            loop {
+                let steps = at..at + every;
+                let seg = match frozen.take() {
+                    None => exec.run_frozen_or_end(cells.clone(), steps, sums_into(&mut sums)),
+                    Some(f) => exec.resume_or_end(f, steps, sums_into(&mut sums)),
+                }
+                .expect("segment");
+                match seg {
+                    SegmentEnd::Frozen(seg) => {
+                        at += every;
+                        froze_at.push(at);
+                        frozen = Some(seg.frozen);
+                    }
+                    SegmentEnd::Ended(out) => break (out, sums, froze_at, at),
+                }
+            }
+        });
+        let (out, sums, froze_at, last_start) = got;
+        let values: Vec<u64> = out.actors.iter().map(|c| c.value.to_bits()).collect();
+        assert_eq!(values, want, "every {every}: values after the end");
+        assert_eq!(sums, want_sums, "every {every}: reductions");
+        assert_eq!(
+            out.stats.steps,
+            end + 1 - last_start,
+            "every {every}: the ending segment's steps"
+        );
+        let boundaries: Vec<u64> = (1..).map(|k| k * every).take_while(|&b| b <= end).collect();
+        assert_eq!(froze_at, boundaries, "every {every}: frozen segments");
+    }
+    // The strict variants refuse an end within the segment.
+    let mut cells = grid(W, H);
+    for c in &mut cells {
+        c.fault = Some(common::Fault::EndAt(3));
+    }
+    let strict = LocalExecutor::new(2).run_frozen(cells, 0..10, |_, _| Ok(()));
+    assert!(
+        matches!(&strict, Err(ExecError::Protocol { detail, .. }) if detail.contains("cannot end early")),
+        "{strict:?}"
+    );
 }

@@ -407,14 +407,15 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     // Moving walls can add energy, so the energy watch is off with them.
     let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
     let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
+    let on_workers = matches!(executor, Executor::Distributed(_));
     if plan.adaptive.is_some()
-        && (with_checkpoints || matches!(executor, Executor::LocalSegments(_)))
+        && ((with_checkpoints && on_workers) || matches!(executor, Executor::LocalSegments(_)))
     {
-        // In-process segments are frozen at their ends (checkpoints, the packing test
-        // executor).
+        // Workers' segments, and the packing test executor's, must reach their ends; the
+        // in-process checkpoints let the blocks end the run in any segment.
         return Err(SimError::AdaptiveUnsupported {
             executor: if with_checkpoints {
-                "a run with checkpoints (output.checkpoint_every or --resume)"
+                "a run on workers with checkpoints (output.checkpoint_every or --resume; in-process runs may have them)"
             } else {
                 "a run cut into frozen segments"
             },
@@ -468,7 +469,15 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     };
     let result = match (start, executor) {
         (start, Executor::Local) if with_checkpoints => {
-            checkpoint::run_local(start, steps, plan.threads, &mut checkpoints, &mut reducer)
+            let may_end = plan.adaptive.is_some();
+            checkpoint::run_local(
+                start,
+                steps,
+                plan.threads,
+                may_end,
+                &mut checkpoints,
+                &mut reducer,
+            )
         }
         (checkpoint::Start::Fresh(blocks), Executor::Local) => {
             run_local(blocks, steps, plan.threads, |s, r| reducer.reduce(s, r))

@@ -26,6 +26,10 @@ use crate::actor::{Actor, ActorId, Inbox};
 /// One step's reports, by actor id.
 type Reports<R> = Vec<(ActorId, R)>;
 
+/// What a run leaves: the actors with their inboxes for the run's end, the statistics, and
+/// the step the actors ended the run with, if they did.
+type Executed<A> = (FrozenActors<A>, ExecStats, Option<u64>);
+
 /// Default bound on how many steps compute may run ahead of the reducer.
 ///
 /// Large enough that a reducer doing occasional slow work (writing an output frame) does not
@@ -69,6 +73,17 @@ pub struct Segment<A: Actor> {
     pub frozen: Vec<Frozen<A>>,
     /// Where the time went.
     pub stats: ExecStats,
+}
+
+/// How a segment that its actors may end early came out
+/// ([`LocalExecutor::run_frozen_or_end`], [`LocalExecutor::resume_or_end`]).
+#[derive(Debug)]
+pub enum SegmentEnd<A: Actor> {
+    /// Every actor ran the whole segment and is frozen at its end.
+    Frozen(Segment<A>),
+    /// The actors ended the run within the segment, all with the same step; its
+    /// [`ExecStats::steps`] counts the steps run.
+    Ended(RunOutcome<A>),
 }
 
 impl<A: Actor + std::fmt::Debug> std::fmt::Debug for Frozen<A> {
@@ -169,7 +184,7 @@ impl LocalExecutor {
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
     {
-        let (frozen, stats) = self.execute(actors, None, steps, true, reduce)?;
+        let (frozen, stats, _) = self.execute(actors, None, steps, true, reduce)?;
         let actors = frozen.into_iter().map(|(a, _)| a).collect();
         Ok(RunOutcome { actors, stats })
     }
@@ -192,17 +207,30 @@ impl LocalExecutor {
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
     {
-        if steps.is_empty() {
-            return Err(ExecError::Topology(
-                "an empty range of steps has no messages to freeze".into(),
-            ));
+        match self.segment(actors, None, steps, false, reduce)? {
+            SegmentEnd::Frozen(segment) => Ok(segment),
+            SegmentEnd::Ended(_) => unreachable!("grainflow-runtime bug: a segment ended early"),
         }
-        let end = steps.end;
-        let (frozen, stats) = self.execute(actors, None, steps, false, reduce)?;
-        Ok(Segment {
-            frozen: freeze(frozen, end)?,
-            stats,
-        })
+    }
+
+    /// Like [`LocalExecutor::run_frozen`], but the actors may end the run within the
+    /// segment, all at the same step, as they may in [`LocalExecutor::run`] (a run whose
+    /// length the actors decide, cut into segments for checkpoints).
+    ///
+    /// # Errors
+    ///
+    /// Those of [`LocalExecutor::run_frozen`].
+    pub fn run_frozen_or_end<A, F>(
+        &self,
+        actors: Vec<A>,
+        steps: Range<u64>,
+        reduce: F,
+    ) -> Result<SegmentEnd<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        self.segment(actors, None, steps, true, reduce)
     }
 
     /// Continues frozen actors (each frozen at `steps.start`) through `steps`, without
@@ -223,6 +251,43 @@ impl LocalExecutor {
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
     {
+        match self.resume_segment(frozen, steps, false, reduce)? {
+            SegmentEnd::Frozen(segment) => Ok(segment),
+            SegmentEnd::Ended(_) => unreachable!("grainflow-runtime bug: a segment ended early"),
+        }
+    }
+
+    /// Like [`LocalExecutor::resume`], but the actors may end the run within the segment
+    /// (see [`LocalExecutor::run_frozen_or_end`]).
+    ///
+    /// # Errors
+    ///
+    /// Those of [`LocalExecutor::resume`].
+    pub fn resume_or_end<A, F>(
+        &self,
+        frozen: Vec<Frozen<A>>,
+        steps: Range<u64>,
+        reduce: F,
+    ) -> Result<SegmentEnd<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        self.resume_segment(frozen, steps, true, reduce)
+    }
+
+    /// [`LocalExecutor::resume`], letting the actors end the run if `may_end`.
+    fn resume_segment<A, F>(
+        &self,
+        frozen: Vec<Frozen<A>>,
+        steps: Range<u64>,
+        may_end: bool,
+        reduce: F,
+    ) -> Result<SegmentEnd<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
         if let Some(f) = frozen.iter().find(|f| f.step != steps.start) {
             return Err(ExecError::Topology(format!(
                 "actor {} was frozen at step {}, not at step {}",
@@ -232,25 +297,52 @@ impl LocalExecutor {
             )));
         }
         if steps.is_empty() {
-            return Ok(Segment {
+            return Ok(SegmentEnd::Frozen(Segment {
                 frozen,
                 stats: ExecStats::default(),
-            });
+            }));
         }
         let mut frozen = frozen;
         frozen.sort_by_key(|f| f.actor.id());
         let (actors, inboxes) = frozen.into_iter().map(|f| (f.actor, f.inbox)).unzip();
+        self.segment(actors, Some(inboxes), steps, may_end, reduce)
+    }
+
+    /// Runs a segment (from `start`, or resumed from `inboxes`) and freezes the actors at
+    /// its end, unless they ended the run within it (only if `may_end`).
+    fn segment<A, F>(
+        &self,
+        actors: Vec<A>,
+        inboxes: Option<Vec<Inbox<A::Message>>>,
+        steps: Range<u64>,
+        may_end: bool,
+        reduce: F,
+    ) -> Result<SegmentEnd<A>, ExecError<A::Error>>
+    where
+        A: Actor,
+        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
+    {
+        if steps.is_empty() {
+            return Err(ExecError::Topology(
+                "an empty range of steps has no messages to freeze".into(),
+            ));
+        }
         let end = steps.end;
-        let (out, stats) = self.execute(actors, Some(inboxes), steps, false, reduce)?;
-        Ok(Segment {
+        let (out, stats, ended) = self.execute(actors, inboxes, steps, may_end, reduce)?;
+        if ended.is_some() {
+            let actors = out.into_iter().map(|(a, _)| a).collect();
+            return Ok(SegmentEnd::Ended(RunOutcome { actors, stats }));
+        }
+        Ok(SegmentEnd::Frozen(Segment {
             frozen: freeze(out, end)?,
             stats,
-        })
+        }))
     }
 
     /// The common part of a run: validates, starts (or resumes from `inboxes`), steps
     /// (letting the actors end it early if `early_end`), reduces and returns the actors by
-    /// ascending id with their inboxes for `steps.end`.
+    /// ascending id with their inboxes for `steps.end`, and the step the actors ended the
+    /// run with, if they did.
     fn execute<A, F>(
         &self,
         actors: Vec<A>,
@@ -258,7 +350,7 @@ impl LocalExecutor {
         steps: Range<u64>,
         early_end: bool,
         mut reduce: F,
-    ) -> Result<(FrozenActors<A>, ExecStats), ExecError<A::Error>>
+    ) -> Result<Executed<A>, ExecError<A::Error>>
     where
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
@@ -275,7 +367,7 @@ impl LocalExecutor {
                 actor_compute,
                 ..ExecStats::default()
             };
-            (actors.into_iter().map(|a| (a, None)).collect(), stats)
+            (actors.into_iter().map(|a| (a, None)).collect(), stats, None)
         };
         if steps.is_empty() {
             return Ok(trivial(actors));
@@ -317,6 +409,7 @@ impl LocalExecutor {
                 &mut reduce,
             )
         });
+        let ended = shared.ended();
         let (frozen, actor_compute) = shared.finish_frozen()?;
         let stats = ExecStats {
             wall: began.elapsed(),
@@ -331,7 +424,7 @@ impl LocalExecutor {
             busy = stats.busy_fraction(),
             "local run done"
         );
-        Ok((frozen, stats))
+        Ok((frozen, stats, ended))
     }
 }
 

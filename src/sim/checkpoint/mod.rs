@@ -15,7 +15,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use grainflow_runtime::exec::{Frozen, LocalExecutor};
+use grainflow_runtime::exec::{Frozen, LocalExecutor, SegmentEnd};
 
 use crate::block::Block;
 use crate::physics::ContactLaw;
@@ -212,18 +212,20 @@ impl Checkpoints {
 }
 
 /// Runs the blocks from `start` through `steps` on the in-process executor, writing a
-/// checkpoint at every checkpoint step strictly inside the range.
+/// checkpoint at every checkpoint step strictly inside the range. If `may_end` (adaptive
+/// steps), the blocks end the run themselves, at its end time, in whichever segment holds
+/// it.
 pub(crate) fn run_local<L: ContactLaw>(
     start: Start<L>,
     steps: Range<u64>,
     threads: usize,
+    may_end: bool,
     checkpoints: &mut Checkpoints,
     reducer: &mut Reducer,
 ) -> Result<(Vec<Block<L>>, Timing), SimError> {
     let exec = LocalExecutor::new(threads);
     let mut timing = Timing::default();
-    let (mut frozen, mut at) = match start {
-        Start::Resume(frozen) => (frozen, steps.start),
+    let mut next = match start {
         Start::Fresh(blocks) if steps.is_empty() => {
             let outcome = exec
                 .run(blocks, steps, |s, r| reducer.reduce(s, r))
@@ -231,28 +233,38 @@ pub(crate) fn run_local<L: ContactLaw>(
             timing.add(&outcome.stats);
             return Ok((outcome.actors, timing));
         }
-        Start::Fresh(blocks) => {
-            let end = checkpoints.next_cut(steps.start, steps.end);
-            let seg = exec
-                .run_frozen(blocks, steps.start..end, |s, r| reducer.reduce(s, r))
-                .map_err(exec_error)?;
-            timing.add(&seg.stats);
-            if end < steps.end {
-                checkpoints.write(end, &seg.frozen, reducer);
-            }
-            (seg.frozen, end)
-        }
+        start => start,
     };
+    let mut at = steps.start;
     while at < steps.end {
         let end = checkpoints.next_cut(at, steps.end);
-        let seg = exec
-            .resume(frozen, at..end, |s, r| reducer.reduce(s, r))
-            .map_err(exec_error)?;
+        let reduce = |s, r| reducer.reduce(s, r);
+        let seg = match (next, may_end) {
+            (Start::Fresh(blocks), true) => exec.run_frozen_or_end(blocks, at..end, reduce),
+            (Start::Resume(frozen), true) => exec.resume_or_end(frozen, at..end, reduce),
+            (Start::Fresh(blocks), false) => exec
+                .run_frozen(blocks, at..end, reduce)
+                .map(SegmentEnd::Frozen),
+            (Start::Resume(frozen), false) => {
+                exec.resume(frozen, at..end, reduce).map(SegmentEnd::Frozen)
+            }
+        }
+        .map_err(exec_error)?;
+        let seg = match seg {
+            SegmentEnd::Frozen(seg) => seg,
+            SegmentEnd::Ended(outcome) => {
+                timing.add(&outcome.stats);
+                return Ok((outcome.actors, timing));
+            }
+        };
         timing.add(&seg.stats);
         if end < steps.end {
             checkpoints.write(end, &seg.frozen, reducer);
         }
-        (frozen, at) = (seg.frozen, end);
+        (next, at) = (Start::Resume(seg.frozen), end);
     }
+    let Start::Resume(frozen) = next else {
+        unreachable!("grainflow bug: a run with steps left no segment")
+    };
     Ok((frozen.into_iter().map(|f| f.actor).collect(), timing))
 }

@@ -13,6 +13,11 @@ impl<A: Actor> Shared<A> {
         self
     }
 
+    /// The step at which the actors ended the run early, if they did.
+    pub(crate) fn ended(&self) -> Option<u64> {
+        self.lock().ended
+    }
+
     /// Checks that actor `actor` (ranked `rank`) completing `step`, ending the run with it
     /// if `last`, agrees with the others: all end at the same step, and none runs past it.
     /// A disagreement is recorded as a protocol error, which stops the run.
