@@ -492,9 +492,10 @@ fn a_cluster_run_that_loses_a_node_for_good_goes_on_with_the_others() {
 }
 
 /// Adaptive steps (`time.dt = "adaptive"`): the blocks end the run at its end time, in
-/// whichever segment between checkpoints holds it. A run with checkpoints, and one killed
-/// and resumed in-process on another thread count, end with the files of the run without
-/// checkpoints; on workers, checkpoints of adaptive runs are refused with the reason.
+/// whichever segment between checkpoints holds it. A run with checkpoints on 3 workers
+/// whose blocks all migrate every 500 steps, and one killed and resumed in-process on
+/// another thread count and on 2 workers, end with the files of the run without
+/// checkpoints.
 #[test]
 fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
     let tmp = tempfile::tempdir().expect("temporary directory");
@@ -509,7 +510,15 @@ fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
 
     let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
     run_ok(&run_args(&scene, "straight", &straight), cwd);
-    let through = run_ok(&run_args(&scene, "through", &["--threads", "1"]), cwd);
+    let migrating = [
+        "--workers",
+        "3",
+        "--balance",
+        "rotate",
+        "--balance-every",
+        "500",
+    ];
+    let through = run_ok(&run_args(&scene, "through", &migrating), cwd);
     let written = through
         .lines()
         .find_map(|l| l.strip_prefix("checkpoints: "))
@@ -526,8 +535,10 @@ fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
         &frame,
     );
     assert!(cwd.join("killed/checkpoint.gfc").exists(), "no checkpoint");
-    resume_each(cwd, &scene, &[("killed", &["--threads", "1"][..])]);
-
-    let err = run_err(&run_args(&scene, "on_workers", &["--workers", "2"]), cwd);
-    assert!(err.contains("on workers with checkpoints"), "{err}");
+    copy_output(&cwd.join("killed"), &cwd.join("copied"));
+    let on = [
+        ("killed", &["--threads", "1"][..]),
+        ("copied", &["--workers", "2"][..]),
+    ];
+    resume_each(cwd, &scene, &on);
 }

@@ -143,17 +143,21 @@ fn an_empty_range_returns_the_actors_untouched() {
 
 #[test]
 fn actors_ending_the_run_early_end_it_on_every_worker_in_any_segment() {
-    // Every cell ends the run at step 25 of a run planned for 1000: in one segment, and in
-    // segments of 10 steps (the end falls inside the third).
+    // Every cell ends the run at step 25 of a run planned for 1000: in one segment; in
+    // segments of 10 steps (the end falls inside the third); in segments of 13, or with
+    // checkpoints every 13, where it is the last step of the second (the run ends there,
+    // nothing is frozen at 26); and with checkpoints every 7 (at 7, 14 and 21 only).
     let end = 25;
     let (want, want_sums) = local_reference(grid(W, H), 0..end + 1);
-    for segment in [0, 10] {
+    for (segment, every) in [(0, 0), (10, 0), (13, 0), (0, 13), (0, 7), (10, 13)] {
         let mut cells = grid(W, H);
         for c in &mut cells {
             c.fault = Some(CellFault::EndAt(end));
         }
         let mut setup = Setup::new(2, 1, placement(|k| u32::from(k % 2 == 1)), 1000);
         setup.segment = segment;
+        setup.checkpoint_every = every;
+        let segment = format!("{segment} (checkpoints every {every})");
         let ran = run_cluster(cells, setup);
         let outcome = ran
             .outcome
@@ -171,5 +175,11 @@ fn actors_ending_the_run_early_end_it_on_every_worker_in_any_segment() {
         for result in &ran.workers {
             assert!(result.is_ok(), "segments of {segment}: {result:?}");
         }
+        let saved: Vec<u64> = ran.checkpoints.iter().map(|(at, _)| *at).collect();
+        let want_saved: Vec<u64> = match every {
+            0 => Vec::new(),
+            e => (1..).map(|k| k * e).take_while(|&at| at <= end).collect(),
+        };
+        assert_eq!(saved, want_saved, "checkpoints, segments of {segment}");
     }
 }

@@ -407,18 +407,11 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     // Moving walls can add energy, so the energy watch is off with them.
     let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
     let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
-    let on_workers = matches!(executor, Executor::Distributed(_));
-    if plan.adaptive.is_some()
-        && ((with_checkpoints && on_workers) || matches!(executor, Executor::LocalSegments(_)))
-    {
-        // Workers' segments, and the packing test executor's, must reach their ends; the
-        // in-process checkpoints let the blocks end the run in any segment.
+    if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
+        // The packing test executor's segments must reach their ends; checkpoints, in
+        // process and on workers, let the blocks end the run in any segment.
         return Err(SimError::AdaptiveUnsupported {
-            executor: if with_checkpoints {
-                "a run on workers with checkpoints (output.checkpoint_every or --resume; in-process runs may have them)"
-            } else {
-                "a run cut into frozen segments"
-            },
+            executor: "a run cut into frozen segments",
         });
     }
     if opts.resume.is_some() && matches!(executor, Executor::LocalSegments(_)) {

@@ -464,7 +464,9 @@ impl Worker {
                 .err()
                 .unwrap_or_else(|| DistError::Shell("compute stopped without a failure".into())));
         }
-        Ok(progress.end() < steps.end)
+        // Not `progress.end() < steps.end`: actors that end the run with the segment's last
+        // step end it too (and send no messages to freeze with).
+        Ok(shared.ended().is_some())
     }
 
     /// The CPU time the network thread has used so far, if the system tells. The runtime has

@@ -38,7 +38,8 @@ impl Worker {
         // coordinator never waits long on a buffered step (compute parked at the reducer
         // horizon resumes once it has them).
         let mut pending: Vec<StepReport> = Vec::new();
-        let original_end = progress.end();
+        // The actors ended the run (possibly with the segment's last step).
+        let mut ended = false;
         while !progress.is_done() {
             let received = match events.try_recv() {
                 Ok(event) => Ok(event),
@@ -68,6 +69,7 @@ impl Worker {
                 if last {
                     // Every actor ends with the same step (the scheduler checks it).
                     progress.end_at(step + 1);
+                    ended = true;
                 }
                 let report = match report {
                     Some(r) => vec![(actor, crate::pack(&r)?)],
@@ -81,7 +83,7 @@ impl Worker {
                 let due = !reports.is_empty()
                     || progress.is_done()
                     || self.faults.iter().any(|f| f.after() == Some(step));
-                let ends_run = progress.is_done() && progress.end() < original_end;
+                let ends_run = progress.is_done() && ended;
                 pending.push(StepReport {
                     step,
                     reports,
