@@ -4,7 +4,7 @@
 //!
 //! A layout change (arrivals or a full set) invalidates the local indices of the Verlet
 //! lists, so the current contact histories are first extracted by global ids
-//! ([`Block::extract_histories`]) and the lists are rebuilt before the next force
+//! (`Block::extract_histories`) and the lists are rebuilt before the next force
 //! computation.
 
 use glam::DVec3;

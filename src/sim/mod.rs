@@ -1,4 +1,4 @@
-//! Running a scene: plan the run ([`plan`]), build one block actor per block with the law
+//! Running a scene: plan the run ([`plan`](mod@plan)), build one block actor per block with the law
 //! the scene selected (monomorphised once, here), run them on an executor — in-process, or
 //! on worker processes ([`distributed`]) — and gather the results.
 //!

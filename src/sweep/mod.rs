@@ -1,6 +1,6 @@
 //! Speed against accuracy: run one scene over combinations of scene keys (`--vary`), and
 //! measure each run's wall time and its error against a reference — an analytic result
-//! where the scene has one ([`reference`]), else the sweep's finest run (smallest step).
+//! where the scene has one ([`reference`](mod@reference)), else the sweep's finest run (smallest step).
 //!
 //! A run that is refused (step above the critical one) or diverges is kept as a failed
 //! point with its cause: the sweep shows where a setting fails, not just that it is slow.
