@@ -500,14 +500,7 @@ fn a_cluster_run_that_loses_a_node_for_good_goes_on_with_the_others() {
 fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
     let tmp = tempfile::tempdir().expect("temporary directory");
     let cwd = tmp.path();
-    // About 15 000 adaptive steps (20 000 at the fixed-fraction step).
-    let text = std::fs::read_to_string(scene(cwd)).expect("read the scene");
-    let text = text.replace("steps = 20000", "dt = \"adaptive\"\nend = 0.147");
-    assert!(text.contains("adaptive"), "the scene was not rewritten");
-    let path = cwd.join("adaptive.toml");
-    std::fs::write(&path, text).expect("write the scene");
-    let scene = path.to_string_lossy().into_owned();
-
+    let scene = adaptive_scene(cwd);
     let straight = ["--threads", "2", "--set", "output.checkpoint_every=0"];
     run_ok(&run_args(&scene, "straight", &straight), cwd);
     let migrating = [
@@ -541,4 +534,48 @@ fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
         ("copied", &["--workers", "2"][..]),
     ];
     resume_each(cwd, &scene, &on);
+}
+
+/// The checkpoint scene with adaptive steps: about 15 000 of them (20 000 at the
+/// fixed-fraction step). Returns its path.
+fn adaptive_scene(dir: &Path) -> String {
+    let text = std::fs::read_to_string(scene(dir)).expect("read the scene");
+    let text = text.replace("steps = 20000", "dt = \"adaptive\"\nend = 0.147");
+    assert!(text.contains("adaptive"), "the scene was not rewritten");
+    let path = dir.join("adaptive.toml");
+    std::fs::write(&path, text).expect("write the scene");
+    path.to_string_lossy().into_owned()
+}
+
+/// With `run.blocks = "auto"`, a resumed run keeps the checkpoint's blocks, and the plan's
+/// checks judge those: with `time.adapt_every = 1`, the 2 × 2 × 2 blocks planned for one
+/// thread pass, the 2 × 2 × 3 that "auto" plans for two would not.
+#[test]
+fn a_resumed_run_is_planned_with_its_checkpoints_blocks() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let cwd = tmp.path();
+    let scene = adaptive_scene(cwd);
+    let auto = [
+        "--set",
+        "run.blocks=\"auto\"",
+        "--set",
+        "time.adapt_every=1",
+    ];
+    let with = |extra: &[&'static str]| [&auto[..], extra].concat();
+    let straight = with(&["--threads", "1", "--set", "output.checkpoint_every=0"]);
+    let planned = run_ok(&run_args(&scene, "straight", &straight), cwd);
+    assert!(planned.contains("blocks [2, 2, 2]"), "{planned}");
+    let two = run_err(
+        &run_args(&scene, "refused", &with(&["--threads", "2"])),
+        cwd,
+    );
+    assert!(two.contains("time.adapt_every = 1"), "{two}");
+
+    let frame = cwd.join("killed/frames/step000002500_block00003.vtp");
+    kill_after(
+        &run_args(&scene, "killed", &with(&["--threads", "1"])),
+        cwd,
+        &frame,
+    );
+    resume_each(cwd, &scene, &[("killed", &with(&["--threads", "2"]))]);
 }

@@ -76,7 +76,8 @@ pub struct CoordinatorOptions {
     /// Placement file (lines `block worker`) instead of the Hilbert-curve placement.
     #[arg(long)]
     pub placement: Option<PathBuf>,
-    /// Seconds to wait for every worker to join.
+    /// Seconds to wait for every worker to join (a cluster's recoveries: see
+    /// --regroup-timeout).
     #[arg(long, default_value_t = 60.0)]
     pub join_timeout: f64,
     /// Seconds of silence after which a worker is presumed lost.
@@ -188,10 +189,11 @@ pub struct CoordinatorArgs {
     max_recoveries: u32,
     /// Seconds a recovery waits for --workers workers to rejoin; when fewer have (a node
     /// is gone for good), the run goes on with those, if they are at least --min-workers.
+    /// Keep it well below the workers' --rejoin-timeout.
     #[arg(long, default_value_t = 30.0, value_name = "SECS")]
     regroup_timeout: f64,
     /// The fewest workers a recovery goes on with (default 1; --workers to insist on a
-    /// replacement for every lost worker).
+    /// replacement for every lost worker, waiting --join-timeout for it).
     #[arg(long, default_value_t = 1, value_name = "M")]
     min_workers: usize,
 }
@@ -232,16 +234,14 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
     let mut attempts = 0u32;
     // How the run went on after a recovery with fewer workers than it began with.
     let mut regrouped: Vec<String> = Vec::new();
-    let regrouped = recovery.run(scene, resume, |scene, resume| {
+    let ran = recovery.run(scene, resume, |scene, resume| {
         attempts += 1;
         let mut group = Group {
             workers: args.workers,
-            join_timeout: None,
+            // Only a recovery goes on with fewer workers, and only if it may.
+            regroup: (attempts > 1 && args.min_workers < args.workers).then_some(regroup),
             placement: args.coordinator.placement.is_some(),
         };
-        if attempts > 1 {
-            group.join_timeout = Some(regroup);
-        }
         let mut scene = Some(scene);
         loop {
             let this = match scene.take() {
@@ -262,22 +262,29 @@ pub(super) fn coordinator(args: CoordinatorArgs) -> anyhow::Result<()> {
                     tracing::warn!("{line}");
                     regrouped.push(line);
                 }
-                None => return Ok((result, regrouped.clone())),
+                None => return Ok((result, ())),
             }
         }
-    })?;
-    for line in regrouped {
-        println!("regrouped: {line}");
+    });
+    match ran {
+        Ok(()) => {
+            for line in regrouped {
+                println!("regrouped: {line}");
+            }
+            Ok(())
+        }
+        Err(e) if regrouped.is_empty() => Err(e),
+        Err(e) => Err(e.context(format!("regrouped: {}", regrouped.join("; ")))),
     }
-    Ok(())
 }
 
 /// The workers one attempt of a cluster run waits for, and how long.
 struct Group {
     /// Workers to wait for.
     workers: usize,
-    /// How long to wait for them, if not `--join-timeout` (a recovery's regroup timeout).
-    join_timeout: Option<Duration>,
+    /// A recovery that may go on with fewer workers: how long it waits for all of them
+    /// (instead of `--join-timeout`).
+    regroup: Option<Duration>,
     /// The run has a placement file (which names the first attempt's workers).
     placement: bool,
 }
@@ -285,7 +292,8 @@ struct Group {
 impl Group {
     /// After an attempt of a recovery ended with `result`: if fewer workers than it waited
     /// for rejoined in time, but at least `min`, the group shrinks to those who did, for
-    /// another attempt right away; returns what happened, for the log and the summary.
+    /// another attempt right away (which waits `--join-timeout` for them, since they
+    /// rejoin once more); returns what happened, for the log and the summary.
     fn shrink(
         &mut self,
         result: &Result<sim::RunSummary, sim::SimError>,
@@ -297,10 +305,10 @@ impl Group {
         else {
             return None;
         };
-        let timeout = self.join_timeout?;
         if *joined < min || *joined >= *expected {
             return None;
         }
+        let timeout = self.regroup.take()?;
         let (joined, expected) = (*joined, *expected);
         self.workers = joined;
         let placed = if std::mem::take(&mut self.placement) {
@@ -343,7 +351,7 @@ fn coordinate(
         hash,
         Some(announce),
     )?;
-    if let Some(timeout) = group.join_timeout {
+    if let Some(timeout) = group.regroup {
         setup.join_timeout = timeout;
     }
     if !group.placement {
@@ -461,12 +469,15 @@ pub(super) fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         };
         match &err {
             // The run this worker was part of stopped: its coordinator may be recovering.
+            // Or it stopped while this worker waited for its job (a recovery that goes on
+            // with the workers that rejoined starts again with them).
             sim::SimError::Distributed(
                 DistError::Stopped { .. }
                 | DistError::CoordinatorLost { .. }
                 | DistError::WorkerLost { .. }
                 | DistError::Worker { .. },
-            ) => {
+            )
+            | sim::SimError::Join(DistError::Stopped { .. }) => {
                 tracing::warn!("the run stopped ({err}): rejoining {}", args.join);
                 stopped = Some(err.to_string());
                 deadline = Instant::now() + rejoin_for;

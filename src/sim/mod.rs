@@ -22,7 +22,7 @@ use crate::block::{AdaptiveRule, Block, BlockError, BlockGrid, BlockParams, Step
 use crate::output::{FinalState, StatsRow};
 use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
-use crate::scene::{InitialParticles, Scene};
+use crate::scene::{BlocksSpec, InitialParticles, Scene};
 use crate::walls::{self, WallError, WallFace};
 
 pub use checkpoint::{CheckpointError, CheckpointLog};
@@ -197,7 +197,18 @@ pub fn run_on(
     opts: &RunOptions,
     executor: Executor,
 ) -> Result<RunSummary, SimError> {
-    let plan = plan(&scene, opts.threads.unwrap_or(scene.run.threads))?;
+    // A resumed run keeps its checkpoint's decomposition, which `run.blocks = "auto"` might
+    // not plan for another thread count: the plan's checks apply to the blocks it will run.
+    let asked = scene.run.blocks;
+    if let (BlocksSpec::Auto, Some(blocks)) = (
+        asked,
+        opts.resume.as_deref().and_then(checkpoint::blocks_of),
+    ) {
+        scene.run.blocks = BlocksSpec::Grid(blocks);
+    }
+    let planned = plan(&scene, opts.threads.unwrap_or(scene.run.threads));
+    scene.run.blocks = asked;
+    let plan = planned?;
     let faces = walls::faces(&scene.walls)?;
     let props: Vec<_> = scene.materials.iter().map(|m| m.props.clone()).collect();
     let particles = std::mem::take(&mut scene.particles);

@@ -100,6 +100,12 @@ pub(crate) fn remove(path: &Path) -> Result<(), SimError> {
     }
 }
 
+/// The decomposition of the checkpoint at `path`, if it is one (a damaged or missing file
+/// is reported when the run loads it).
+pub(crate) fn blocks_of(path: &Path) -> Option<[u32; 3]> {
+    file::read_header(path).ok().map(|h| h.blocks)
+}
+
 /// Blocks frozen between two steps, as a checkpoint holds them.
 pub(crate) type FrozenBlocks<L> = Vec<Frozen<Block<L>>>;
 
