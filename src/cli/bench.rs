@@ -167,36 +167,46 @@ fn number_after(line: &str, before: &str) -> Option<f64> {
 
 /// Runs `grainflow run` in a child process with `extra` arguments and reads its summary.
 fn child_run(args: &BenchArgs, sets: &[String], extra: &[&str]) -> anyhow::Result<ChildRun> {
-    let exe = std::env::current_exe().context("cannot find the grainflow executable")?;
-    let mut cmd = Command::new(exe);
-    cmd.arg("run")
-        .arg(&args.scene)
-        .args(["--quiet", "--no-output"])
-        .args(extra);
+    let mut argv: Vec<String> = vec!["run".into(), args.scene.display().to_string()];
+    argv.extend(["--quiet", "--no-output"].map(String::from));
+    argv.extend(extra.iter().map(|s| s.to_string()));
     for s in args.overrides.iter().chain(sets) {
-        cmd.arg("--set").arg(s);
+        argv.extend(["--set".to_string(), s.clone()]);
     }
-    cmd.arg("--set").arg(format!("time.steps={}", args.steps));
-    let out = cmd.output().context("cannot run the child process")?;
-    if !out.status.success() {
-        bail!(
-            "child run {extra:?} failed: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let rate = text
-        .lines()
-        .filter(|l| l.starts_with("wall "))
-        .find_map(|l| l.split(", ").nth(1)?.split(' ').next()?.parse().ok())
-        .context("child did not report its rate")?;
+    argv.extend(["--set".to_string(), format!("time.steps={}", args.steps)]);
+    let text = run_child(&argv)?;
     let workers = text.lines().find(|l| l.starts_with("workers: "));
     Ok(ChildRun {
-        rate,
+        rate: rate_of(&text).context("child did not report its rate")?,
         halo_bytes: workers.and_then(|l| number_after(l, "halo ")),
         network_us: workers.and_then(|l| number_after(l, "network ")),
         network_thread_us: workers.and_then(|l| number_after(l, "network threads' CPU ")),
     })
+}
+
+/// Runs this executable with `argv` in a child process; returns what it printed, or an
+/// error with what it said on failure.
+pub(super) fn run_child(argv: &[String]) -> anyhow::Result<String> {
+    let exe = std::env::current_exe().context("cannot find the grainflow executable")?;
+    let out = Command::new(exe)
+        .args(argv)
+        .output()
+        .context("cannot run the child process")?;
+    if !out.status.success() {
+        bail!(
+            "child run {argv:?} failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// The particle-steps/s a `grainflow run` summary reports.
+pub(super) fn rate_of(summary: &str) -> Option<f64> {
+    summary
+        .lines()
+        .filter(|l| l.starts_with("wall "))
+        .find_map(|l| l.split(", ").nth(1)?.split(' ').next()?.parse().ok())
 }
 
 /// The block layouts `bench --distributed` compares on: the engine's cubic 2×2×4, whose

@@ -11,6 +11,7 @@ mod local_cluster;
 mod machine;
 mod recovery;
 mod run;
+mod scaling;
 mod stability;
 mod sweep;
 
@@ -61,6 +62,9 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Measure the engine's speed and memory (ratios within one run).
     Bench(bench::BenchArgs),
+    /// Speed-up against cores for one scene, in-process and on local workers (a table,
+    /// scaling.csv and a chart), checking that every run ends in the same state.
+    Scaling(scaling::ScalingArgs),
     /// Replay a load-balancing history offline with a strategy and a worker count.
     LbSim(lb::LbSimArgs),
     /// Draw a chart (`plot lb`: load per worker over time).
@@ -89,6 +93,7 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         Command::Stability(args) => stability::stability(args),
         Command::Check(args) => check::check(args),
         Command::Bench(args) => bench::bench(args),
+        Command::Scaling(args) => scaling::scaling(args),
         Command::LbSim(args) => lb::lb_sim(args),
         Command::Plot(args) => lb::plot(args),
     }
