@@ -5,7 +5,7 @@
 mod common;
 
 use common::{grid, reference, within_timeout, Cell, Report};
-use grainflow_runtime::exec::{ExecError, Frozen, LocalExecutor, SegmentEnd};
+use grainflow_runtime::exec::{ExecError, Frozen, LocalExecutor, SegmentEnd, Start};
 use grainflow_runtime::ActorId;
 
 const W: usize = 6;
@@ -131,11 +131,13 @@ fn segments_of_a_run_its_actors_end_freeze_until_the_end() {
             let mut froze_at = Vec::new();
             loop {
                 let steps = at..at + every;
-                let seg = match frozen.take() {
-                    None => exec.run_frozen_or_end(cells.clone(), steps, sums_into(&mut sums)),
-                    Some(f) => exec.resume_or_end(f, steps, sums_into(&mut sums)),
-                }
-                .expect("segment");
+                let start = match frozen.take() {
+                    None => Start::Fresh(cells.clone()),
+                    Some(f) => Start::Resume(f),
+                };
+                let seg = exec
+                    .run_segment(start, steps, sums_into(&mut sums))
+                    .expect("segment");
                 match seg {
                     SegmentEnd::Frozen(seg) => {
                         at += every;

@@ -75,8 +75,16 @@ pub struct Segment<A: Actor> {
     pub stats: ExecStats,
 }
 
-/// How a segment that its actors may end early came out
-/// ([`LocalExecutor::run_frozen_or_end`], [`LocalExecutor::resume_or_end`]).
+/// Where a run's actors start: fresh, or frozen (by a checkpoint, a migration) at its
+/// first step with their inboxes for it.
+pub enum Start<A: Actor> {
+    /// Actors not stepped yet, starting at the run's first step.
+    Fresh(Vec<A>),
+    /// Actors frozen at the run's first step with their inboxes for it (from a checkpoint).
+    Resume(Vec<Frozen<A>>),
+}
+
+/// How a segment that its actors may end early came out ([`LocalExecutor::run_segment`]).
 #[derive(Debug)]
 pub enum SegmentEnd<A: Actor> {
     /// Every actor ran the whole segment and is frozen at its end.
@@ -213,26 +221,6 @@ impl LocalExecutor {
         }
     }
 
-    /// Like [`LocalExecutor::run_frozen`], but the actors may end the run within the
-    /// segment, all at the same step, as they may in [`LocalExecutor::run`] (a run whose
-    /// length the actors decide, cut into segments for checkpoints).
-    ///
-    /// # Errors
-    ///
-    /// Those of [`LocalExecutor::run_frozen`].
-    pub fn run_frozen_or_end<A, F>(
-        &self,
-        actors: Vec<A>,
-        steps: Range<u64>,
-        reduce: F,
-    ) -> Result<SegmentEnd<A>, ExecError<A::Error>>
-    where
-        A: Actor,
-        F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
-    {
-        self.segment(actors, None, steps, true, reduce)
-    }
-
     /// Continues frozen actors (each frozen at `steps.start`) through `steps`, without
     /// calling `start`, and freezes them again at `steps.end`. With the same reducer calls,
     /// `resume(run_frozen(a, 0..s), s..n)` gives bitwise the actors of `run_frozen(a, 0..n)`.
@@ -257,15 +245,18 @@ impl LocalExecutor {
         }
     }
 
-    /// Like [`LocalExecutor::resume`], but the actors may end the run within the segment
-    /// (see [`LocalExecutor::run_frozen_or_end`]).
+    /// Runs a segment like [`LocalExecutor::run_frozen`] (from fresh actors) or
+    /// [`LocalExecutor::resume`] (from frozen ones), but the actors may end the run within
+    /// it, all at the same step, as they may in [`LocalExecutor::run`]: a run whose length
+    /// the actors decide (adaptive steps), cut into segments for checkpoints. An end on
+    /// the segment's last step is an end, not a freeze.
     ///
     /// # Errors
     ///
-    /// Those of [`LocalExecutor::resume`].
-    pub fn resume_or_end<A, F>(
+    /// Those of [`LocalExecutor::run_frozen`] and [`LocalExecutor::resume`].
+    pub fn run_segment<A, F>(
         &self,
-        frozen: Vec<Frozen<A>>,
+        start: Start<A>,
         steps: Range<u64>,
         reduce: F,
     ) -> Result<SegmentEnd<A>, ExecError<A::Error>>
@@ -273,7 +264,10 @@ impl LocalExecutor {
         A: Actor,
         F: FnMut(u64, Vec<(ActorId, A::Report)>) -> Result<(), A::Error>,
     {
-        self.resume_segment(frozen, steps, true, reduce)
+        match start {
+            Start::Fresh(actors) => self.segment(actors, None, steps, true, reduce),
+            Start::Resume(frozen) => self.resume_segment(frozen, steps, true, reduce),
+        }
     }
 
     /// [`LocalExecutor::resume`], letting the actors end the run if `may_end`.

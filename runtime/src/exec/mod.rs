@@ -25,7 +25,9 @@ mod stats;
 mod topology;
 
 pub use error::ExecError;
-pub use local::{Frozen, LocalExecutor, RunOutcome, Segment, SegmentEnd, DEFAULT_REDUCER_LAG};
+pub use local::{
+    Frozen, LocalExecutor, RunOutcome, Segment, SegmentEnd, Start, DEFAULT_REDUCER_LAG,
+};
 pub use stats::ExecStats;
 
 // The pieces a distributed worker reuses to run its share of the actors.

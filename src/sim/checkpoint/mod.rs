@@ -111,7 +111,7 @@ pub(crate) type FrozenBlocks<L> = Vec<Frozen<Block<L>>>;
 
 /// Where a run's blocks start from: built from the scene, or frozen at the run's first
 /// step by a checkpoint (the runtime's type, which the distributed executor takes too).
-pub(crate) type Start<L> = grainflow_runtime::dist::Start<Block<L>>;
+pub(crate) type Start<L> = grainflow_runtime::exec::Start<Block<L>>;
 
 /// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`.
 pub(crate) fn load<L: ContactLaw>(
@@ -245,9 +245,9 @@ pub(crate) fn run_local<L: ContactLaw>(
     while at < steps.end {
         let end = checkpoints.next_cut(at, steps.end);
         let reduce = |s, r| reducer.reduce(s, r);
+        // Fixed steps keep the stricter segments, which refuse an early end.
         let seg = match (next, may_end) {
-            (Start::Fresh(blocks), true) => exec.run_frozen_or_end(blocks, at..end, reduce),
-            (Start::Resume(frozen), true) => exec.resume_or_end(frozen, at..end, reduce),
+            (start, true) => exec.run_segment(start, at..end, reduce),
             (Start::Fresh(blocks), false) => exec
                 .run_frozen(blocks, at..end, reduce)
                 .map(SegmentEnd::Frozen),

@@ -17,13 +17,7 @@ use crate::dist::segment::{thaw, to_migrant};
 use crate::dist::wire::WireMessage;
 use crate::exec::Frozen;
 
-/// Where a coordinated run's actors start.
-pub enum Start<A: Actor> {
-    /// Actors not stepped yet, starting at the run's first step.
-    Fresh(Vec<A>),
-    /// Actors frozen at the run's first step with their inboxes for it (from a checkpoint).
-    Resume(Vec<Frozen<A>>),
-}
+pub use crate::exec::Start;
 
 /// Called at every checkpoint boundary with the step and every actor frozen there, by
 /// ascending id. The reducer has reduced every step before it; the next segment starts
