@@ -38,7 +38,9 @@ pub struct StepOutput<M, R> {
     /// step and its outbox is dropped. Every actor must end at the same step (a decision
     /// all of them reach from the same data, such as an adaptive time step reaching the
     /// end time); the executor reports any disagreement as a protocol error. Supported by
-    /// [`crate::exec::LocalExecutor::run`]; segmented and distributed runs treat it as an error.
+    /// [`crate::exec::LocalExecutor::run`] and [`crate::exec::LocalExecutor::run_segment`]
+    /// and by distributed runs; the strict segments of [`crate::exec::LocalExecutor::run_frozen`]
+    /// and [`crate::exec::LocalExecutor::resume`] treat it as an error.
     pub finished: bool,
 }
 

@@ -436,7 +436,8 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         (Some(path), Some(identity)) => {
             let (header, mut frozen) = checkpoint::load::<L>(path, identity, &model)?;
             drop(particles);
-            // `run.blocks = "auto"` may plan another decomposition for other threads.
+            // `run_on` planned the decomposition of the header it read: this one, unless
+            // the file changed since (the blocks are the checkpoint's either way).
             plan.blocks = header.blocks;
             for f in &mut frozen {
                 f.actor.set_frame_dir(frame_dir.clone());
@@ -473,15 +474,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     };
     let result = match (start, executor) {
         (start, Executor::Local) if with_checkpoints => {
-            let may_end = plan.adaptive.is_some();
-            checkpoint::run_local(
-                start,
-                steps,
-                plan.threads,
-                may_end,
-                &mut checkpoints,
-                &mut reducer,
-            )
+            checkpoint::run_local(start, steps, plan.threads, &mut checkpoints, &mut reducer)
         }
         (checkpoint::Start::Fresh(blocks), Executor::Local) => {
             run_local(blocks, steps, plan.threads, |s, r| reducer.reduce(s, r))

@@ -218,14 +218,12 @@ impl Checkpoints {
 }
 
 /// Runs the blocks from `start` through `steps` on the in-process executor, writing a
-/// checkpoint at every checkpoint step strictly inside the range. If `may_end` (adaptive
-/// steps), the blocks end the run themselves, at its end time, in whichever segment holds
-/// it.
+/// checkpoint at every checkpoint step strictly inside the range. With adaptive steps the
+/// blocks end the run themselves, at its end time, in whichever segment holds it.
 pub(crate) fn run_local<L: ContactLaw>(
     start: Start<L>,
     steps: Range<u64>,
     threads: usize,
-    may_end: bool,
     checkpoints: &mut Checkpoints,
     reducer: &mut Reducer,
 ) -> Result<(Vec<Block<L>>, Timing), SimError> {
@@ -244,18 +242,9 @@ pub(crate) fn run_local<L: ContactLaw>(
     let mut at = steps.start;
     while at < steps.end {
         let end = checkpoints.next_cut(at, steps.end);
-        let reduce = |s, r| reducer.reduce(s, r);
-        // Fixed steps keep the stricter segments, which refuse an early end.
-        let seg = match (next, may_end) {
-            (start, true) => exec.run_segment(start, at..end, reduce),
-            (Start::Fresh(blocks), false) => exec
-                .run_frozen(blocks, at..end, reduce)
-                .map(SegmentEnd::Frozen),
-            (Start::Resume(frozen), false) => {
-                exec.resume(frozen, at..end, reduce).map(SegmentEnd::Frozen)
-            }
-        }
-        .map_err(exec_error)?;
+        let seg = exec
+            .run_segment(next, at..end, |s, r| reducer.reduce(s, r))
+            .map_err(exec_error)?;
         let seg = match seg {
             SegmentEnd::Frozen(seg) => seg,
             SegmentEnd::Ended(outcome) => {
