@@ -50,11 +50,13 @@ async fn thousand_frames_of_random_sizes_both_ways() {
         assert_eq!(reader.recv().await.expect("clean end"), None);
         sender.await.expect("sender task");
         assert_eq!(server.next_event().await, Event::Ended(Ok(1000)));
-        // Loopback carries large datagrams: path-MTU discovery must have climbed past
-        // Ethernet's 1472 bytes, up to what the endpoints accept (fewer, larger packets).
+        // Loopback carries large datagrams: path-MTU discovery must have climbed past what
+        // GSO batches allow between hosts, up to what the endpoints accept (a step's halo
+        // in a couple of packets).
+        assert_eq!(net::PathKind::of(server.addr), net::PathKind::Loopback);
         let mtu = net::link_stats(&conn).mtu;
         assert!(
-            mtu > 1472 && mtu <= net::MAX_UDP_PAYLOAD,
+            mtu > net::NETWORK_UDP_PAYLOAD && mtu <= net::MAX_UDP_PAYLOAD,
             "packet size {mtu} after 20 MB on loopback"
         );
         net::close_with(&conn, CloseCode::Done, "test over");

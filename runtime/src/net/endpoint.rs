@@ -1,9 +1,10 @@
 //! QUIC endpoints built from the cluster's TLS configurations.
 //!
-//! A node has one UDP socket, one [`quinn::Endpoint`]: [`bind_server`] makes one that accepts
-//! connections (mutual TLS against the cluster CA) *and* can open connections to other
-//! nodes with [`connect`]; [`client`] makes one that only connects (a CLI talking to a
-//! coordinator, a test). Endpoints and their connections must be used inside a tokio runtime.
+//! A node has one UDP socket, one [`NodeEndpoint`] (a [`quinn::Endpoint`] and its connection
+//! settings): [`bind_server`] makes one that accepts connections (mutual TLS against the
+//! cluster CA) *and* can open connections to other nodes with [`connect`]; [`client`] makes
+//! one that only connects (a CLI talking to a coordinator, a test). Endpoints and their
+//! connections must be used inside a tokio runtime.
 //!
 //! The transport settings ([`TransportLimits`]) are chosen for a cluster on a LAN:
 //! - a keep-alive every few seconds and a 10 s idle timeout, so a dead or partitioned peer is
@@ -14,7 +15,10 @@
 //! - UDP socket buffers of [`SOCKET_BUFFER_BYTES`] ([`bind_udp`]): a step's halo frame leaves
 //!   as a burst of hundreds of kB, more than the kernel's default buffer holds, and every
 //!   datagram the kernel drops costs a retransmission a round trip later and a congestion
-//!   window cut, which a compute thread waiting for that halo feels directly.
+//!   window cut, which a compute thread waiting for that halo feels directly;
+//! - packets as large as the path carries ([`PathKind`]): up to [`NETWORK_UDP_PAYLOAD`] in
+//!   GSO batches between hosts, up to [`MAX_UDP_PAYLOAD`] over loopback, where the halo of a
+//!   step then takes a couple of packets.
 
 use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
 use std::sync::Arc;
@@ -81,7 +85,7 @@ pub fn bind_udp(addr: SocketAddr) -> std::io::Result<UdpSocket> {
 }
 
 /// A quinn endpoint on a socket from [`bind_udp`], accepting connections if `server` is
-/// given.
+/// given, and datagrams up to [`MAX_UDP_PAYLOAD`] from its peers.
 fn endpoint_on(addr: SocketAddr, server: Option<quinn::ServerConfig>) -> std::io::Result<Endpoint> {
     let socket = bind_udp(addr)?;
     let mut config = quinn::EndpointConfig::default();
@@ -91,17 +95,60 @@ fn endpoint_on(addr: SocketAddr, server: Option<quinn::ServerConfig>) -> std::io
     Endpoint::new(config, server, socket, Arc::new(quinn::TokioRuntime))
 }
 
-/// The largest UDP payload an endpoint accepts and path-MTU discovery tries.
+/// The kind of path a connection takes, which sets the size of the packets it sends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PathKind {
+    /// Between hosts: packets up to [`NETWORK_UDP_PAYLOAD`], sent ten per system call (GSO).
+    Network,
+    /// Within one host (a loopback address): packets up to [`MAX_UDP_PAYLOAD`], one per
+    /// system call.
+    Loopback,
+}
+
+impl PathKind {
+    /// The kind of the path to (or from) `peer`.
+    pub fn of(peer: SocketAddr) -> Self {
+        if peer.ip().to_canonical().is_loopback() {
+            Self::Loopback
+        } else {
+            Self::Network
+        }
+    }
+}
+
+/// The largest UDP payload path-MTU discovery tries between hosts.
 ///
 /// Discovery starts at 1200 bytes and climbs to what the path carries: 1472 on an ordinary
-/// Ethernet LAN, this bound on loopback or jumbo frames. The bound is set by GSO, not by any
-/// link: quinn hands the kernel up to 10 packets per system call as one UDP datagram, which
+/// Ethernet LAN, this bound on jumbo frames. The bound is set by GSO, not by any link:
+/// quinn hands the kernel up to 10 packets per system call as one UDP datagram, which
 /// cannot exceed 64 kB. 10 × 6000 bytes fits; 10 × 8972 (a jumbo frame's payload) does not,
 /// and such sends fail outright (measured on loopback: losses, then black-hole detection
-/// falling back to 1200 bytes). Packets four times larger than 1472 cut the per-packet work
-/// of both network threads: on the 128k distributed bench (2 workers on 2 cores), the compute
-/// threads waited less and the median of five alternated runs was 4.5 % faster.
-pub const MAX_UDP_PAYLOAD: u16 = 6000;
+/// falling back to 1200 bytes).
+pub const NETWORK_UDP_PAYLOAD: u16 = 6000;
+
+/// The largest UDP payload an endpoint accepts, and the bound of path-MTU discovery over
+/// loopback (whose MTU is 64 kB on Linux, 16 kB on macOS: discovery finds which).
+///
+/// Loopback links (the workers of `--workers N`, or several workers on one node) send
+/// packets this large with GSO off: a step's 100 kB halo frame then leaves as two packets
+/// instead of seventeen of [`NETWORK_UDP_PAYLOAD`], each with its own encryption call,
+/// header protection, acknowledgement bookkeeping and wake-ups. Measured by
+/// `cargo run --release -p grainflow-runtime --example transport_cost` (102 kB frames
+/// echoed over the same kernel path with either settings): 3.1 instead of 19.3 datagrams
+/// per frame, and 554 instead of 748 µs of CPU per round trip, both ends together.
+pub const MAX_UDP_PAYLOAD: u16 = 60_000;
+
+/// The initial congestion window of a loopback connection, in bytes (quinn's default is
+/// 12 000).
+///
+/// A window of ten small packets suits an unknown internet path, not a loopback one, where
+/// the only queue is the receiving socket's buffer ([`SOCKET_BUFFER_BYTES`]). With packets
+/// of [`MAX_UDP_PAYLOAD`] the default would be raised to only two packets, and one
+/// path-MTU probe in flight then blocks the next packet until its acknowledgement; quinn
+/// even holds back a connection-close behind the window, so a connection closed in its
+/// first milliseconds could reach its peer as a bare stateless reset instead of a close
+/// with its reason (seen in the malformed-frame tests).
+pub const LOOPBACK_INITIAL_WINDOW: u64 = 1 << 20;
 
 impl Default for TransportLimits {
     fn default() -> Self {
@@ -118,8 +165,8 @@ impl Default for TransportLimits {
 }
 
 impl TransportLimits {
-    /// The quinn transport configuration with these limits.
-    pub fn transport_config(&self) -> TransportConfig {
+    /// The quinn transport configuration with these limits, for a path of kind `path`.
+    pub fn transport_config(&self, path: PathKind) -> TransportConfig {
         let idle_ms = u32::try_from(self.idle_timeout.as_millis()).unwrap_or(u32::MAX);
         let mut config = TransportConfig::default();
         config
@@ -130,23 +177,130 @@ impl TransportLimits {
             .send_window(self.send_window)
             .max_concurrent_bidi_streams(VarInt::from_u32(self.max_bidi_streams))
             .max_concurrent_uni_streams(VarInt::from_u32(self.max_uni_streams));
-        // Discovery up to the endpoints' own limit (see `MAX_UDP_PAYLOAD`; quinn's default
-        // bound is 1452).
+        // Discovery up to the path's bound (quinn's default is 1452); packets over 64 kB / 10
+        // cannot go out in GSO batches.
+        let (bound, gso) = match path {
+            PathKind::Network => (NETWORK_UDP_PAYLOAD, true),
+            PathKind::Loopback => (MAX_UDP_PAYLOAD, false),
+        };
         let mut mtu = quinn::MtuDiscoveryConfig::default();
-        mtu.upper_bound(MAX_UDP_PAYLOAD);
-        config.mtu_discovery_config(Some(mtu));
+        mtu.upper_bound(bound);
         config
+            .mtu_discovery_config(Some(mtu))
+            .enable_segmentation_offload(gso);
+        if path == PathKind::Loopback {
+            let mut cubic = quinn::congestion::CubicConfig::default();
+            cubic.initial_window(LOOPBACK_INITIAL_WINDOW);
+            config.congestion_controller_factory(Arc::new(cubic));
+        }
+        config
+    }
+}
+
+/// The connection settings of one endpoint, per kind of path.
+struct Profiles {
+    /// For connections this node opens, by the kind of path to the peer.
+    network_client: quinn::ClientConfig,
+    loopback_client: quinn::ClientConfig,
+    /// For connections accepted from a loopback address (the endpoint's own server
+    /// configuration serves the others); `None` on a connect-only endpoint.
+    loopback_server: Option<Arc<quinn::ServerConfig>>,
+}
+
+impl std::fmt::Debug for Profiles {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Profiles")
+    }
+}
+
+impl Profiles {
+    fn client(&self, path: PathKind) -> quinn::ClientConfig {
+        match path {
+            PathKind::Network => self.network_client.clone(),
+            PathKind::Loopback => self.loopback_client.clone(),
+        }
+    }
+}
+
+/// A node's QUIC endpoint: one UDP socket, and the connection settings of each kind of path
+/// ([`PathKind`]), so that [`connect`] and [`accept`] give every connection the packet size
+/// of its path. Cheap to clone (the clones share the socket).
+#[derive(Clone)]
+pub struct NodeEndpoint {
+    endpoint: Endpoint,
+    profiles: Arc<Profiles>,
+}
+
+impl std::fmt::Debug for NodeEndpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NodeEndpoint")
+            .field("local_addr", &self.endpoint.local_addr().ok())
+            .finish_non_exhaustive()
+    }
+}
+
+impl NodeEndpoint {
+    /// The address the endpoint's socket is bound to.
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.endpoint.local_addr()
+    }
+
+    /// The next incoming connection attempt (complete it with [`accept`]), or `None` once
+    /// the endpoint is closed.
+    pub async fn accept(&self) -> Option<Incoming> {
+        let incoming = self.endpoint.accept().await?;
+        Some(Incoming {
+            incoming,
+            profiles: self.profiles.clone(),
+        })
+    }
+
+    /// Closes every connection of the endpoint with an application `code` and `reason`.
+    pub fn close(&self, code: VarInt, reason: &[u8]) {
+        self.endpoint.close(code, reason);
+    }
+
+    /// Waits until every connection of the endpoint is closed and drained.
+    pub async fn wait_idle(&self) {
+        self.endpoint.wait_idle().await;
+    }
+}
+
+/// An incoming connection attempt, from [`NodeEndpoint::accept`].
+#[derive(Debug)]
+pub struct Incoming {
+    incoming: quinn::Incoming,
+    profiles: Arc<Profiles>,
+}
+
+impl Incoming {
+    /// The address the attempt comes from.
+    pub fn remote_address(&self) -> SocketAddr {
+        self.incoming.remote_address()
     }
 }
 
 fn quic_client_config(
     cred: &NodeCredential,
     ca: &CaCertificate,
-    transport: &Arc<TransportConfig>,
+    limits: &TransportLimits,
+    path: PathKind,
 ) -> Result<quinn::ClientConfig, TlsError> {
     let crypto = QuicClientConfig::try_from(client_config(cred, ca)?)?;
     let mut config = quinn::ClientConfig::new(Arc::new(crypto));
-    config.transport_config(transport.clone());
+    config.transport_config(Arc::new(limits.transport_config(path)));
+    Ok(config)
+}
+
+fn quic_server_config(
+    cred: &NodeCredential,
+    ca: &CaCertificate,
+    limits: &TransportLimits,
+    path: PathKind,
+) -> Result<quinn::ServerConfig, TlsError> {
+    let crypto = QuicServerConfig::try_from(server_config(cred, ca)?)?;
+    let mut config = quinn::ServerConfig::with_crypto(Arc::new(crypto));
+    config.transport_config(Arc::new(limits.transport_config(path)));
     Ok(config)
 }
 
@@ -156,7 +310,7 @@ pub fn bind_server(
     addr: SocketAddr,
     cred: &NodeCredential,
     ca: &CaCertificate,
-) -> Result<Endpoint, NetError> {
+) -> Result<NodeEndpoint, NetError> {
     bind_server_with(addr, cred, ca, &TransportLimits::default())
 }
 
@@ -166,19 +320,16 @@ pub fn bind_server_with(
     cred: &NodeCredential,
     ca: &CaCertificate,
     limits: &TransportLimits,
-) -> Result<Endpoint, NetError> {
-    let transport = Arc::new(limits.transport_config());
-    let crypto = QuicServerConfig::try_from(server_config(cred, ca)?).map_err(TlsError::from)?;
-    let mut server = quinn::ServerConfig::with_crypto(Arc::new(crypto));
-    server.transport_config(transport.clone());
-    let mut endpoint =
+) -> Result<NodeEndpoint, NetError> {
+    let server = quic_server_config(cred, ca, limits, PathKind::Network)?;
+    let loopback = quic_server_config(cred, ca, limits, PathKind::Loopback)?;
+    let endpoint =
         endpoint_on(addr, Some(server)).map_err(|source| NetError::Bind { addr, source })?;
-    endpoint.set_default_client_config(quic_client_config(cred, ca, &transport)?);
-    Ok(endpoint)
+    node_endpoint(endpoint, cred, ca, limits, Some(Arc::new(loopback)))
 }
 
 /// A connect-only endpoint on an ephemeral IPv4 port, with default limits.
-pub fn client(cred: &NodeCredential, ca: &CaCertificate) -> Result<Endpoint, NetError> {
+pub fn client(cred: &NodeCredential, ca: &CaCertificate) -> Result<NodeEndpoint, NetError> {
     let any = SocketAddr::from((Ipv4Addr::UNSPECIFIED, 0));
     client_with(any, cred, ca, &TransportLimits::default())
 }
@@ -189,11 +340,27 @@ pub fn client_with(
     cred: &NodeCredential,
     ca: &CaCertificate,
     limits: &TransportLimits,
-) -> Result<Endpoint, NetError> {
-    let transport = Arc::new(limits.transport_config());
-    let mut endpoint = endpoint_on(addr, None).map_err(|source| NetError::Bind { addr, source })?;
-    endpoint.set_default_client_config(quic_client_config(cred, ca, &transport)?);
-    Ok(endpoint)
+) -> Result<NodeEndpoint, NetError> {
+    let endpoint = endpoint_on(addr, None).map_err(|source| NetError::Bind { addr, source })?;
+    node_endpoint(endpoint, cred, ca, limits, None)
+}
+
+fn node_endpoint(
+    endpoint: Endpoint,
+    cred: &NodeCredential,
+    ca: &CaCertificate,
+    limits: &TransportLimits,
+    loopback_server: Option<Arc<quinn::ServerConfig>>,
+) -> Result<NodeEndpoint, NetError> {
+    let profiles = Profiles {
+        network_client: quic_client_config(cred, ca, limits, PathKind::Network)?,
+        loopback_client: quic_client_config(cred, ca, limits, PathKind::Loopback)?,
+        loopback_server,
+    };
+    Ok(NodeEndpoint {
+        endpoint,
+        profiles: Arc::new(profiles),
+    })
 }
 
 /// Connects to the node at `addr`, whose certificate must name `server_name` (its node
@@ -203,12 +370,14 @@ pub fn client_with(
 /// certificate, so a server that refuses this node's credential may only show up as the
 /// connection closing right after (the first stream operation fails).
 pub async fn connect(
-    endpoint: &Endpoint,
+    endpoint: &NodeEndpoint,
     addr: SocketAddr,
     server_name: &str,
 ) -> Result<Connection, NetError> {
+    let config = endpoint.profiles.client(PathKind::of(addr));
     let connecting = endpoint
-        .connect(addr, server_name)
+        .endpoint
+        .connect_with(config, addr, server_name)
         .map_err(|source| NetError::Connect {
             addr,
             server_name: server_name.to_string(),
@@ -226,13 +395,22 @@ pub async fn connect(
     }
 }
 
-/// Completes the TLS handshake of an incoming connection (from [`Endpoint::accept`]).
+/// Completes the TLS handshake of an incoming connection (from [`NodeEndpoint::accept`]),
+/// with the settings of its kind of path.
 ///
 /// A client without a valid cluster credential fails here, with the reason logged. Run it
 /// in a task per connection so that a slow or hostile client does not hold up the others.
-pub async fn accept(incoming: quinn::Incoming) -> Result<Connection, NetError> {
+pub async fn accept(incoming: Incoming) -> Result<Connection, NetError> {
     let addr = incoming.remote_address();
-    match incoming.await {
+    let connecting = match (&incoming.profiles.loopback_server, PathKind::of(addr)) {
+        (Some(loopback), PathKind::Loopback) => incoming.incoming.accept_with(loopback.clone()),
+        _ => incoming.incoming.accept(),
+    };
+    let accepted = match connecting {
+        Ok(connecting) => connecting.await,
+        Err(source) => Err(source),
+    };
+    match accepted {
         Ok(conn) => {
             info!(peer = %addr, "accepted a TLS connection");
             Ok(conn)
@@ -247,6 +425,18 @@ pub async fn accept(incoming: quinn::Incoming) -> Result<Connection, NetError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn loopback_addresses_of_both_families_take_the_loopback_path() {
+        let kind = |a: &str| PathKind::of(a.parse().unwrap());
+        assert_eq!(kind("127.0.0.1:4000"), PathKind::Loopback);
+        assert_eq!(kind("127.3.2.1:4000"), PathKind::Loopback);
+        assert_eq!(kind("[::1]:4000"), PathKind::Loopback);
+        assert_eq!(kind("[::ffff:127.0.0.1]:4000"), PathKind::Loopback);
+        assert_eq!(kind("10.0.0.2:4000"), PathKind::Network);
+        assert_eq!(kind("[fe80::1]:4000"), PathKind::Network);
+        assert_eq!(kind("[::ffff:192.168.1.5]:4000"), PathKind::Network);
+    }
 
     #[test]
     fn sockets_get_the_largest_buffers_the_system_allows() {

@@ -32,7 +32,10 @@ pub mod handshake;
 pub mod tls;
 
 pub use conn::{close_with, link_stats, FrameReader, FrameWriter, FramedStream, LinkStats};
-pub use endpoint::{bind_server, client, connect, TransportLimits, MAX_UDP_PAYLOAD};
+pub use endpoint::{
+    bind_server, client, connect, NodeEndpoint, PathKind, TransportLimits, MAX_UDP_PAYLOAD,
+    NETWORK_UDP_PAYLOAD,
+};
 pub use error::{peer_close, CloseCode, NetError};
 pub use frame::{
     encode_frame, Frame, FrameDecoder, FrameError, FrameKind, DEFAULT_MAX_FRAME_BYTES,

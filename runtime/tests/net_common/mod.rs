@@ -56,7 +56,7 @@ pub struct Server {
     /// One or more events per connection, in order.
     pub events: mpsc::UnboundedReceiver<Event>,
     /// Its endpoint (dropping it does not stop the server task).
-    pub endpoint: quinn::Endpoint,
+    pub endpoint: net::NodeEndpoint,
 }
 
 impl Server {
