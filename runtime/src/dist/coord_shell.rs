@@ -46,8 +46,8 @@ pub(crate) enum CoordEvent {
     },
     /// A worker set up its actors.
     Ready(u32),
-    /// A worker's actors all completed a step.
-    Steps(u32, StepReport),
+    /// A worker's actors all completed these steps (in order).
+    Steps(u32, Vec<StepReport>),
     /// A worker's final report and its actors' final snapshots.
     Final(u32, FinalReport, Vec<Vec<u8>>),
     /// A worker's actors are frozen at the end of a segment.
@@ -444,16 +444,8 @@ async fn worker_reader(
         let event = match message {
             ToCoordinator::Heartbeat => continue,
             ToCoordinator::Ready => CoordEvent::Ready(worker),
-            ToCoordinator::Steps(reports) => {
-                let mut gone = false;
-                for report in reports {
-                    gone |= events.send(CoordEvent::Steps(worker, report)).is_err();
-                }
-                if gone {
-                    return;
-                }
-                continue;
-            }
+            // One event per message, not per step: each event wakes the driver.
+            ToCoordinator::Steps(reports) => CoordEvent::Steps(worker, reports),
             ToCoordinator::Failed(failure) => CoordEvent::Failed(worker, failure),
             ToCoordinator::SegmentDone(done) => CoordEvent::SegmentDone(worker, done),
             ToCoordinator::Migrant(migrant) => CoordEvent::Migrant(worker, migrant),

@@ -305,7 +305,7 @@ impl Coordinator {
             peer: format!("worker {w}"),
             detail,
         };
-        let failure = loop {
+        let failure = 'events: loop {
             let Ok(event) = self.events.recv() else {
                 break self.candidate(DistError::Shell("the network thread stopped".into()), 0);
             };
@@ -323,69 +323,71 @@ impl Coordinator {
                         started = Some(Instant::now());
                     }
                 }
-                CoordEvent::Steps(w, report) => {
-                    let k = w as usize;
-                    let count = epochs.count(w);
-                    let in_segment = epochs.is_running() && report.step < epochs.current().end;
-                    if report.step != next[k] || count == 0 || !in_segment {
-                        let detail = format!("reported step {} out of turn", report.step);
-                        break self.candidate(protocol(w, detail), 0);
-                    }
-                    let mut reports = Vec::with_capacity(report.reports.len());
-                    let mut bad = None;
-                    for (id, bytes) in &report.reports {
-                        if epochs.owner(*id) != Some(w) {
-                            bad = Some(format!("report of actor {id}, which it does not run"));
-                            break;
+                CoordEvent::Steps(w, batch) => {
+                    for report in batch {
+                        let k = w as usize;
+                        let count = epochs.count(w);
+                        let in_segment = epochs.is_running() && report.step < epochs.current().end;
+                        if report.step != next[k] || count == 0 || !in_segment {
+                            let detail = format!("reported step {} out of turn", report.step);
+                            break 'events self.candidate(protocol(w, detail), 0);
                         }
-                        match crate::unpack::<A::Report>(bytes) {
-                            Ok(r) => reports.push((*id, r)),
-                            Err(e) => {
-                                bad = Some(format!("report of actor {id}: {e}"));
+                        let mut reports = Vec::with_capacity(report.reports.len());
+                        let mut bad = None;
+                        for (id, bytes) in &report.reports {
+                            if epochs.owner(*id) != Some(w) {
+                                bad = Some(format!("report of actor {id}, which it does not run"));
+                                break;
+                            }
+                            match crate::unpack::<A::Report>(bytes) {
+                                Ok(r) => reports.push((*id, r)),
+                                Err(e) => {
+                                    bad = Some(format!("report of actor {id}: {e}"));
+                                    break;
+                                }
+                            }
+                        }
+                        let handled = match bad {
+                            Some(detail) => Err(detail),
+                            None => progress.handle_completed(report.step, count, reports),
+                        };
+                        if let Err(detail) = handled {
+                            break 'events self.candidate(protocol(w, detail), 0);
+                        }
+                        if report.ends_run {
+                            // The actors ended the run early (all at the same step).
+                            let end = report.step + 1;
+                            if let Some(e) = run_end.filter(|&e| e != end) {
+                                let detail = format!("run ended at step {end}, others at {e}");
+                                break 'events self.candidate(protocol(w, detail), 0);
+                            }
+                            run_end = Some(end);
+                            progress.end_at(end);
+                        }
+                        next[k] += 1;
+                        let mut failed = None;
+                        while let Some((step, reports)) = progress.poll_complete() {
+                            let reduced = reduce(step, reports);
+                            if step + 1 == progress.end() {
+                                stepping = started.map_or(Duration::ZERO, |t| t.elapsed());
+                            }
+                            if let Err(source) = reduced {
+                                let source = Box::new(source);
+                                failed = Some(Candidate {
+                                    rank: (0, step, u64::MAX, 0),
+                                    error: DistError::Reducer { step, source },
+                                });
                                 break;
                             }
                         }
-                    }
-                    let handled = match bad {
-                        Some(detail) => Err(detail),
-                        None => progress.handle_completed(report.step, count, reports),
-                    };
-                    if let Err(detail) = handled {
-                        break self.candidate(protocol(w, detail), 0);
-                    }
-                    if report.ends_run {
-                        // The actors ended the run early (all at the same step).
-                        let end = report.step + 1;
-                        if let Some(e) = run_end.filter(|&e| e != end) {
-                            let detail = format!("run ended at step {end}, others at {e}");
-                            break self.candidate(protocol(w, detail), 0);
+                        if let Some(failed) = failed {
+                            break 'events failed;
                         }
-                        run_end = Some(end);
-                        progress.end_at(end);
-                    }
-                    next[k] += 1;
-                    let mut failed = None;
-                    while let Some((step, reports)) = progress.poll_complete() {
-                        let reduced = reduce(step, reports);
-                        if step + 1 == progress.end() {
-                            stepping = started.map_or(Duration::ZERO, |t| t.elapsed());
+                        let wanted = progress.base().saturating_add(lag);
+                        if wanted >= horizon + (lag / 4).max(1) {
+                            horizon = wanted;
+                            self.command(CoordCmd::Horizon(horizon))?;
                         }
-                        if let Err(source) = reduced {
-                            let source = Box::new(source);
-                            failed = Some(Candidate {
-                                rank: (0, step, u64::MAX, 0),
-                                error: DistError::Reducer { step, source },
-                            });
-                            break;
-                        }
-                    }
-                    if let Some(failed) = failed {
-                        break failed;
-                    }
-                    let wanted = progress.base().saturating_add(lag);
-                    if wanted >= horizon + (lag / 4).max(1) {
-                        horizon = wanted;
-                        self.command(CoordCmd::Horizon(horizon))?;
                     }
                 }
                 CoordEvent::SegmentDone(w, done) => {

@@ -198,7 +198,13 @@ impl WorkerNet {
             tracing::debug!("later failure ignored: {err}");
             return;
         }
-        tracing::error!(worker = self.node(), "run failed: {err}");
+        match &err {
+            // The failure is elsewhere (the coordinator logs it); this worker only obeys.
+            DistError::Stopped { .. } => {
+                tracing::warn!(worker = self.node(), "{err}")
+            }
+            _ => tracing::error!(worker = self.node(), "run failed: {err}"),
+        }
         if let Some(failure) = report {
             let _ = self.ctl.send(ToCoordinator::Failed(failure));
         }

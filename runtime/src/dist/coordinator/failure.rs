@@ -123,7 +123,14 @@ impl Coordinator {
                 }
             }
         }
-        tracing::error!("distributed run failed: {}", best.error);
+        match &best.error {
+            // Not a failure of the run (none started), and a recovery may go on with the
+            // workers that did join: the caller decides whether it is fatal.
+            DistError::JoinTimeout { .. } => {
+                tracing::warn!("stopping the workers that joined: {}", best.error)
+            }
+            err => tracing::error!("distributed run failed: {err}"),
+        }
         let (done, stopped) = mpsc::channel();
         let reason = best.error.to_string();
         if self.command(CoordCmd::Stop { reason, done }).is_ok() {
