@@ -2,7 +2,7 @@
 //! veth pair with a 1500-byte MTU, the coordinator and one worker on one, the other worker
 //! on the other. The run must end in the in-process run's final state bit for bit, and the
 //! halo link must settle on packets the link carries: path-MTU discovery climbs from 1200
-//! bytes towards the endpoints' 6000-byte bound and stops at Ethernet's size, with next to
+//! bytes towards the 6000-byte bound between hosts and stops at Ethernet's size, with next to
 //! nothing lost.
 //!
 //! Making namespaces needs root and iproute2; where either is missing the test prints why

@@ -2,7 +2,8 @@
 //!
 //! Echoes frames of 102 kB (the halo one worker sends another per step on the 128k bench
 //! scene) between two endpoints of this process, and prints the CPU time (both ends, user
-//! and system) and the wall time per round trip, with the datagrams per frame. It runs
+//! and system) and the wall time per round trip, with the packets the client sends per
+//! round trip (its frame's, and its ACKs of the echo). It runs
 //! twice over the same kernel path: once to `127.0.0.1`, which takes the loopback settings
 //! (large packets, no GSO), and once to this host's own non-loopback address, which takes
 //! the between-hosts settings ([`grainflow_runtime::net::PathKind`]). Rounds alternate and
@@ -36,11 +37,12 @@ fn own_address() -> Option<IpAddr> {
     (!ip.is_loopback() && !ip.is_unspecified()).then_some(ip)
 }
 
-/// One measurement: CPU µs and wall µs per round trip, datagrams per frame, packet size.
+/// One measurement: CPU µs and wall µs per round trip, packets the client sent per round
+/// trip, packet size.
 struct Cost {
     cpu_us: f64,
     wall_us: f64,
-    datagrams: f64,
+    packets: f64,
     mtu: u16,
 }
 
@@ -75,7 +77,7 @@ async fn measure(
     Ok(Cost {
         cpu_us: cpu / trips as f64 * 1e6,
         wall_us: wall / trips as f64 * 1e6,
-        datagrams: stats.sent_packets as f64 / (trips + warm_up) as f64,
+        packets: stats.sent_packets as f64 / (trips + warm_up) as f64,
         mtu: stats.mtu,
     })
 }
@@ -136,11 +138,11 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         let Some(c) = cost else { continue };
         println!(
             "  to {addr:<21} ({:?} settings): CPU {:6.1} µs/round trip, wall {:6.1} µs, \
-             {:4.1} datagrams/frame of up to {} bytes",
+             {:4.1} client packets/round trip of up to {} bytes",
             PathKind::of(*addr),
             c.cpu_us,
             c.wall_us,
-            c.datagrams,
+            c.packets,
             c.mtu
         );
     }

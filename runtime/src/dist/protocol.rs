@@ -21,7 +21,8 @@
 //!   Ready                  ->     (its actors unpacked, its scheduler set up)
 //!                          <-    Start                 (once every worker is ready)
 //!                          <-    Horizon(step) …
-//!   Steps(StepReport) …    ->     (one per step, in order, once all its actors did it)
+//!   Steps([StepReport]) …  ->     (each step once all its actors did it, in order, a few
+//!                                  steps per message)
 //!   Final(FinalReport), Actor(bytes) × n ->
 //!                          <-    Finish                (once every worker sent Final)
 //! ```

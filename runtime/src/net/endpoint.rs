@@ -49,6 +49,10 @@ pub struct TransportLimits {
     pub max_bidi_streams: u32,
     /// Unidirectional streams a peer may have open at once.
     pub max_uni_streams: u32,
+    /// Initial congestion window of a loopback connection, in bytes (see
+    /// [`LOOPBACK_INITIAL_WINDOW`]); an endpoint lowers it to half its socket's receive
+    /// buffer, since both ends of a loopback link share the host's buffer limits.
+    pub loopback_initial_window: u64,
 }
 
 /// Default per-stream receive window: 8 MiB, several steps of halo traffic between two
@@ -84,15 +88,41 @@ pub fn bind_udp(addr: SocketAddr) -> std::io::Result<UdpSocket> {
     Ok(socket)
 }
 
-/// A quinn endpoint on a socket from [`bind_udp`], accepting connections if `server` is
+/// Binds the socket of an endpoint on `addr`, and `limits` with the loopback window cut to
+/// what the socket's receive buffer holds (a first burst beyond it would be dropped).
+fn bind_with(
+    addr: SocketAddr,
+    limits: &TransportLimits,
+) -> Result<(UdpSocket, TransportLimits), NetError> {
+    let socket = bind_udp(addr).map_err(|source| NetError::Bind { addr, source })?;
+    let recv = socket2::SockRef::from(&socket)
+        .recv_buffer_size()
+        .unwrap_or(0);
+    let mut limits = limits.clone();
+    // Linux reports twice the usable size (its bookkeeping counts too).
+    let usable = (recv / 2).max(MIN_LOOPBACK_WINDOW as usize) as u64;
+    limits.loopback_initial_window = limits.loopback_initial_window.min(usable);
+    Ok((socket, limits))
+}
+
+/// The smallest loopback initial window [`bind_with`] leaves: two packets of
+/// [`MAX_UDP_PAYLOAD`] (quinn's floor for any window).
+const MIN_LOOPBACK_WINDOW: u64 = 2 * MAX_UDP_PAYLOAD as u64;
+
+/// A quinn endpoint on `socket` (from [`bind_with`]), accepting connections if `server` is
 /// given, and datagrams up to [`MAX_UDP_PAYLOAD`] from its peers.
-fn endpoint_on(addr: SocketAddr, server: Option<quinn::ServerConfig>) -> std::io::Result<Endpoint> {
-    let socket = bind_udp(addr)?;
+fn endpoint_on(
+    addr: SocketAddr,
+    socket: UdpSocket,
+    server: Option<quinn::ServerConfig>,
+) -> Result<Endpoint, NetError> {
     let mut config = quinn::EndpointConfig::default();
     config
         .max_udp_payload_size(MAX_UDP_PAYLOAD)
-        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()))?;
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()))
+        .map_err(|source| NetError::Bind { addr, source })?;
     Endpoint::new(config, server, socket, Arc::new(quinn::TokioRuntime))
+        .map_err(|source| NetError::Bind { addr, source })
 }
 
 /// The kind of path a connection takes, which sets the size of the packets it sends.
@@ -127,15 +157,22 @@ impl PathKind {
 pub const NETWORK_UDP_PAYLOAD: u16 = 6000;
 
 /// The largest UDP payload an endpoint accepts, and the bound of path-MTU discovery over
-/// loopback (whose MTU is 64 kB on Linux, 16 kB on macOS: discovery finds which).
+/// loopback (whose MTU is 64 kB on Linux; macOS caps a UDP datagram at 9216 bytes by
+/// default: discovery finds what goes through).
 ///
 /// Loopback links (the workers of `--workers N`, or several workers on one node) send
 /// packets this large with GSO off: a step's 100 kB halo frame then leaves as two packets
 /// instead of seventeen of [`NETWORK_UDP_PAYLOAD`], each with its own encryption call,
 /// header protection, acknowledgement bookkeeping and wake-ups. Measured by
 /// `cargo run --release -p grainflow-runtime --example transport_cost` (102 kB frames
-/// echoed over the same kernel path with either settings): 3.1 instead of 19.3 datagrams
-/// per frame, and 554 instead of 748 µs of CPU per round trip, both ends together.
+/// echoed over the same kernel path with either settings): 3.1 instead of 19.3 packets
+/// sent by the client per round trip (ACKs included), and 554 instead of 748 µs of CPU per
+/// round trip, both ends together.
+///
+/// The cost: quinn sizes each endpoint's receive buffer for 32 batches of 64 coalesced
+/// datagrams of this size, 117 MiB of address space (12 MiB at 6000 bytes). The pages
+/// are only touched where datagrams land, about 2 MiB; with transparent huge pages set to
+/// `always`, up to 64 MiB per endpoint may become resident.
 pub const MAX_UDP_PAYLOAD: u16 = 60_000;
 
 /// The initial congestion window of a loopback connection, in bytes (quinn's default is
@@ -147,7 +184,8 @@ pub const MAX_UDP_PAYLOAD: u16 = 60_000;
 /// path-MTU probe in flight then blocks the next packet until its acknowledgement; quinn
 /// even holds back a connection-close behind the window, so a connection closed in its
 /// first milliseconds could reach its peer as a bare stateless reset instead of a close
-/// with its reason (seen in the malformed-frame tests).
+/// with its reason (seen in the malformed-frame tests). An endpoint lowers it to half its
+/// socket's receive buffer ([`TransportLimits::loopback_initial_window`]).
 pub const LOOPBACK_INITIAL_WINDOW: u64 = 1 << 20;
 
 impl Default for TransportLimits {
@@ -160,6 +198,7 @@ impl Default for TransportLimits {
             send_window: 32 << 20,
             max_bidi_streams: 64,
             max_uni_streams: 64,
+            loopback_initial_window: LOOPBACK_INITIAL_WINDOW,
         }
     }
 }
@@ -190,7 +229,7 @@ impl TransportLimits {
             .enable_segmentation_offload(gso);
         if path == PathKind::Loopback {
             let mut cubic = quinn::congestion::CubicConfig::default();
-            cubic.initial_window(LOOPBACK_INITIAL_WINDOW);
+            cubic.initial_window(self.loopback_initial_window);
             config.congestion_controller_factory(Arc::new(cubic));
         }
         config
@@ -321,11 +360,13 @@ pub fn bind_server_with(
     ca: &CaCertificate,
     limits: &TransportLimits,
 ) -> Result<NodeEndpoint, NetError> {
-    let server = quic_server_config(cred, ca, limits, PathKind::Network)?;
-    let loopback = quic_server_config(cred, ca, limits, PathKind::Loopback)?;
-    let endpoint =
-        endpoint_on(addr, Some(server)).map_err(|source| NetError::Bind { addr, source })?;
-    node_endpoint(endpoint, cred, ca, limits, Some(Arc::new(loopback)))
+    let (socket, limits) = bind_with(addr, limits)?;
+    let server = quic_server_config(cred, ca, &limits, PathKind::Network)?;
+    // A clone, so that both share the token key and the TLS configuration.
+    let mut loopback = server.clone();
+    loopback.transport_config(Arc::new(limits.transport_config(PathKind::Loopback)));
+    let endpoint = endpoint_on(addr, socket, Some(server))?;
+    node_endpoint(endpoint, cred, ca, &limits, Some(Arc::new(loopback)))
 }
 
 /// A connect-only endpoint on an ephemeral IPv4 port, with default limits.
@@ -341,8 +382,9 @@ pub fn client_with(
     ca: &CaCertificate,
     limits: &TransportLimits,
 ) -> Result<NodeEndpoint, NetError> {
-    let endpoint = endpoint_on(addr, None).map_err(|source| NetError::Bind { addr, source })?;
-    node_endpoint(endpoint, cred, ca, limits, None)
+    let (socket, limits) = bind_with(addr, limits)?;
+    let endpoint = endpoint_on(addr, socket, None)?;
+    node_endpoint(endpoint, cred, ca, &limits, None)
 }
 
 fn node_endpoint(
