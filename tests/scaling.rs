@@ -4,12 +4,18 @@
 mod common;
 use common::{grainflow, pour_scene};
 
-#[test]
-fn scaling_runs_threads_and_workers_and_writes_the_table_and_charts() {
+/// A temporary directory holding the pour scene, and the scene's path.
+fn pour_in_temp_dir() -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().expect("temp dir");
     let scene = dir.path().join("pour.toml");
     std::fs::write(&scene, pour_scene("hooke", "none")).expect("write the scene");
     let scene = scene.to_string_lossy().into_owned();
+    (dir, scene)
+}
+
+#[test]
+fn scaling_runs_threads_and_workers_and_writes_the_table_and_charts() {
+    let (dir, scene) = pour_in_temp_dir();
     let args = [
         "scaling",
         &scene,
@@ -61,10 +67,7 @@ fn scaling_runs_threads_and_workers_and_writes_the_table_and_charts() {
 
 #[test]
 fn scaling_refuses_bad_counts() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let scene = dir.path().join("pour.toml");
-    std::fs::write(&scene, pour_scene("hooke", "none")).expect("write the scene");
-    let scene = scene.to_string_lossy().into_owned();
+    let (dir, scene) = pour_in_temp_dir();
     for (extra, want) in [
         (&["--threads", "0", "--workers", "0"][..], "nothing to run"),
         (&["--threads", "5000"][..], "--threads 5000"),

@@ -324,9 +324,8 @@ impl Coordinator {
                     }
                 }
                 CoordEvent::Steps(w, batch) => {
+                    let (k, count) = (w as usize, epochs.count(w));
                     for report in batch {
-                        let k = w as usize;
-                        let count = epochs.count(w);
                         let in_segment = epochs.is_running() && report.step < epochs.current().end;
                         if report.step != next[k] || count == 0 || !in_segment {
                             let detail = format!("reported step {} out of turn", report.step);

@@ -319,30 +319,6 @@ impl Incoming {
     }
 }
 
-fn quic_client_config(
-    cred: &NodeCredential,
-    ca: &CaCertificate,
-    limits: &TransportLimits,
-    path: PathKind,
-) -> Result<quinn::ClientConfig, TlsError> {
-    let crypto = QuicClientConfig::try_from(client_config(cred, ca)?)?;
-    let mut config = quinn::ClientConfig::new(Arc::new(crypto));
-    config.transport_config(Arc::new(limits.transport_config(path)));
-    Ok(config)
-}
-
-fn quic_server_config(
-    cred: &NodeCredential,
-    ca: &CaCertificate,
-    limits: &TransportLimits,
-    path: PathKind,
-) -> Result<quinn::ServerConfig, TlsError> {
-    let crypto = QuicServerConfig::try_from(server_config(cred, ca)?)?;
-    let mut config = quinn::ServerConfig::with_crypto(Arc::new(crypto));
-    config.transport_config(Arc::new(limits.transport_config(path)));
-    Ok(config)
-}
-
 /// Binds a node endpoint on `addr` (port 0 picks a free port) with default limits: it
 /// accepts connections from holders of a credential signed by `ca` and connects to others.
 pub fn bind_server(
@@ -361,7 +337,9 @@ pub fn bind_server_with(
     limits: &TransportLimits,
 ) -> Result<NodeEndpoint, NetError> {
     let (socket, limits) = bind_with(addr, limits)?;
-    let server = quic_server_config(cred, ca, &limits, PathKind::Network)?;
+    let crypto = QuicServerConfig::try_from(server_config(cred, ca)?).map_err(TlsError::from)?;
+    let mut server = quinn::ServerConfig::with_crypto(Arc::new(crypto));
+    server.transport_config(Arc::new(limits.transport_config(PathKind::Network)));
     // A clone, so that both share the token key and the TLS configuration.
     let mut loopback = server.clone();
     loopback.transport_config(Arc::new(limits.transport_config(PathKind::Loopback)));
@@ -394,9 +372,15 @@ fn node_endpoint(
     limits: &TransportLimits,
     loopback_server: Option<Arc<quinn::ServerConfig>>,
 ) -> Result<NodeEndpoint, NetError> {
+    let crypto = QuicClientConfig::try_from(client_config(cred, ca)?).map_err(TlsError::from)?;
+    let mut network_client = quinn::ClientConfig::new(Arc::new(crypto));
+    network_client.transport_config(Arc::new(limits.transport_config(PathKind::Network)));
+    // A clone: one TLS configuration for both.
+    let mut loopback_client = network_client.clone();
+    loopback_client.transport_config(Arc::new(limits.transport_config(PathKind::Loopback)));
     let profiles = Profiles {
-        network_client: quic_client_config(cred, ca, limits, PathKind::Network)?,
-        loopback_client: quic_client_config(cred, ca, limits, PathKind::Loopback)?,
+        network_client,
+        loopback_client,
         loopback_server,
     };
     Ok(NodeEndpoint {
