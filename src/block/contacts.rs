@@ -36,6 +36,44 @@ pub(crate) fn at<T: Copy>(s: &[T], i: usize) -> T {
     unsafe { *s.get_unchecked(i) }
 }
 
+/// The largest overlap ratio (overlap / smaller radius) of a set of pair contacts, and the
+/// first pair (in list order) that has it.
+///
+/// Exact, so that it does not depend on which pairs a block holds or in what order: a pair
+/// straddling two blocks is offered in both, and the run's figure is the maximum over the
+/// blocks, which must be the same for every decomposition (the statistics file's
+/// `max_overlap_ratio` column is part of the results). The division is only done for the
+/// rare contacts that pass a filter which can never reject a larger ratio.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Worst {
+    /// The largest ratio offered (0 if none).
+    pub(crate) ratio: f64,
+    /// The index of the first pair offered with it.
+    pub(crate) pair: usize,
+    /// `ratio` lowered by far more than a product's rounding: a contact with
+    /// `overlap <= threshold * rmin` has a smaller ratio than `ratio`.
+    threshold: f64,
+}
+
+impl Worst {
+    /// Takes pair `k`'s contact (overlap and smaller radius, both > 0) into account.
+    #[inline(always)]
+    pub(crate) fn offer(&mut self, overlap: f64, rmin: f64, k: usize) {
+        // If fl(overlap / rmin) > ratio then overlap > ratio·rmin exactly, which exceeds
+        // fl(threshold·rmin) ≤ ratio·rmin·(1 − 1e-12)(1 + 2⁻⁵³)².
+        if overlap > self.threshold * rmin {
+            let ratio = overlap / rmin;
+            if ratio > self.ratio {
+                *self = Worst {
+                    ratio,
+                    pair: k,
+                    threshold: ratio * (1.0 - 1e-12),
+                };
+            }
+        }
+    }
+}
+
 impl<L: ContactLaw> Block<L> {
     /// Computes all contact forces of step `step` into the scratch arrays.
     #[inline(always)]
@@ -82,7 +120,7 @@ impl<L: ContactLaw> Block<L> {
         let dt = self.clock.dt_prev();
         let law = &self.law;
         let mut summary = ContactSummary::default();
-        let mut worst = (0.0f64, 0usize);
+        let mut worst = Worst::default();
         let ab = &self.pairs.ab[..n_pairs];
         let hist = &mut self.pair_history[..n_pairs];
         let acc_f = &mut s.force[..n_local];
@@ -109,12 +147,7 @@ impl<L: ContactLaw> Block<L> {
                 });
             }
             let overlap = rsum - dist;
-            // Divergence watch without a division per contact: the ratio itself is only
-            // computed for the (rare) contacts that beat the current worst.
-            let rmin = ra.min(rb);
-            if overlap > worst.0 * rmin {
-                worst = (overlap / rmin, k);
-            }
+            worst.offer(overlap, ra.min(rb), k);
             if a < n_owned {
                 summary.contacts += 1;
             }
@@ -156,11 +189,11 @@ impl<L: ContactLaw> Block<L> {
                 }
             }
         }
-        summary.max_overlap_ratio = worst.0;
-        if worst.0 > self.params.max_overlap_ratio {
-            let k = worst.1;
-            let (a, b) = (self.pairs.ab[k].0 as usize, self.pairs.ab[k].1 as usize);
-            return Err(self.overlap_error(step, id[a], Some(id[b]), worst.0));
+        summary.max_overlap_ratio = worst.ratio;
+        if worst.ratio > self.params.max_overlap_ratio {
+            let (a, b) = self.pairs.ab[worst.pair];
+            let (a, b) = (id[a as usize], id[b as usize]);
+            return Err(self.overlap_error(step, a, Some(b), worst.ratio));
         }
         let wall = self.compute_wall_forces(step)?;
         summary.wall_contacts = wall.wall_contacts;
@@ -259,5 +292,58 @@ impl<L: ContactLaw> Block<L> {
             ),
             cause,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Worst;
+    use crate::rng::CounterRng;
+
+    /// Overlaps whose ratios all lie within a few ulps of one value, over random radii:
+    /// the near-ties where a filter `overlap > ratio * rmin` would drop a larger ratio.
+    fn near_ties(n: usize, seed: u64) -> Vec<(f64, f64)> {
+        let rng = CounterRng::new(seed, 0);
+        (0..n as u64)
+            .map(|k| {
+                let rmin = 1e-4 + 1e-3 * rng.f64_at(2 * k);
+                let q = 0.01 * (1.0 + (rng.f64_at(2 * k + 1) - 0.5) * 1e-15);
+                (q * rmin, rmin)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn worst_overlap_is_the_exact_first_maximum() {
+        let mut naive_would_miss = 0;
+        for seed in 0..50 {
+            let pairs = near_ties(400, seed);
+            let ratios: Vec<f64> = pairs.iter().map(|&(o, r)| o / r).collect();
+            let max = ratios.iter().copied().fold(0.0, f64::max);
+            let first = ratios.iter().position(|&q| q == max).unwrap();
+            let mut worst = Worst::default();
+            let mut naive = 0.0f64;
+            for (k, &(o, r)) in pairs.iter().enumerate() {
+                worst.offer(o, r, k);
+                if o > naive * r {
+                    naive = naive.max(o / r);
+                } else if o / r > naive {
+                    naive_would_miss += 1;
+                }
+            }
+            assert_eq!(worst.ratio.to_bits(), max.to_bits(), "seed {seed}");
+            assert_eq!(worst.pair, first, "seed {seed}");
+            // Any order of the same pairs gives the same ratio.
+            let mut reversed = Worst::default();
+            for (k, &(o, r)) in pairs.iter().enumerate().rev() {
+                reversed.offer(o, r, k);
+            }
+            assert_eq!(reversed.ratio.to_bits(), max.to_bits(), "seed {seed}");
+        }
+        // The data does hold the cases the filter's margin is for.
+        assert!(
+            naive_would_miss > 0,
+            "no near-tie a naive filter would miss"
+        );
     }
 }
