@@ -86,6 +86,32 @@ fn blocks_per_worker(summary: &str) -> Vec<usize> {
         .collect()
 }
 
+/// Per worker (blocks, interior share as printed), and the placement imbalance as printed:
+/// from a run summary's `worker K: N blocks (P % of their load …` and `placement imbalance`,
+/// or from `grainflow check --workers`'s `worker K  N blocks, …, P % of it …` and
+/// `estimated imbalance`.
+fn placement_figures(text: &str) -> (Vec<(usize, String)>, String) {
+    let workers = text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("worker "))
+        .filter_map(|l| {
+            let words: Vec<&str> = l.split_whitespace().collect();
+            let blocks = words.get(1)?.parse().ok()?;
+            let at = (1..words.len().saturating_sub(2)).find(|&i| {
+                words[i] == "%" && words[i + 1] == "of" && ["their", "it"].contains(&words[i + 2])
+            })?;
+            Some((blocks, words[at - 1].trim_start_matches('(').to_string()))
+        })
+        .collect();
+    let imbalance = text
+        .split(" imbalance ")
+        .nth(1)
+        .and_then(|t| t.split([' ', ',']).next())
+        .unwrap_or_default()
+        .to_string();
+    (workers, imbalance)
+}
+
 #[test]
 fn workers_write_the_same_files_as_an_in_process_run() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -124,6 +150,24 @@ fn workers_write_the_same_files_as_an_in_process_run() {
     for (what, args) in cases {
         let out = dir.path().join(what.replace([' ', ','], "_"));
         let summary = run(&scene, &out, &args);
+        // `grainflow check` previews the placement the run started with.
+        let check = grainflow()
+            .arg("check")
+            .arg(&scene)
+            .args(&args)
+            .output()
+            .expect("start grainflow check");
+        common::check(&check, &format!("grainflow check {args:?}"));
+        let preview = String::from_utf8_lossy(&check.stdout);
+        let (previewed, started) = (placement_figures(&preview), placement_figures(&summary));
+        assert!(
+            !started.0.is_empty() && !started.1.is_empty(),
+            "{what}: {summary}"
+        );
+        assert_eq!(
+            previewed, started,
+            "{what}: check said\n{preview}\nthe run said\n{summary}"
+        );
         let counts = blocks_per_worker(&summary);
         assert_eq!(counts.iter().sum::<usize>(), 24, "{what}: {summary}");
         if what.contains("placement") {

@@ -5,6 +5,7 @@ use anyhow::Context;
 use super::SceneArgs;
 use grainflow::physics::describe;
 use grainflow::scene;
+use grainflow::sim::start_placement::StartPlacement;
 use grainflow::sim::{plan, SimError};
 
 /// Arguments of `grainflow check`.
@@ -12,9 +13,20 @@ use grainflow::sim::{plan, SimError};
 pub struct CheckArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Threads to plan for (0 = all cores; default: the scene's `run.threads`).
+    /// Threads to plan for (0 = all cores; default: the scene's `run.threads`). With
+    /// `--workers`, threads of each worker (default: the cores shared out among them, as
+    /// `grainflow run --workers` does).
     #[arg(long)]
     threads: Option<usize>,
+    /// Also show how this many workers would share the blocks at the start of the run:
+    /// each worker's blocks, share of the estimated load and share of it in blocks with no
+    /// neighbour on another worker (what it computes while halos travel).
+    #[arg(long, default_value_t = 0)]
+    workers: u32,
+    /// With --workers: the placement file the run would be given (lines `block worker`),
+    /// checked against the blocks and workers, instead of the Hilbert-curve placement.
+    #[arg(long, requires = "workers")]
+    placement: Option<std::path::PathBuf>,
     /// Also measure what each term of the contact law costs per particle-step (short probe
     /// runs on one thread with the term switched off) and what switching it off changes.
     #[arg(long)]
@@ -27,7 +39,14 @@ pub struct CheckArgs {
 pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     let path = &args.scene.scene;
     let scene = scene::load(path, &args.scene.overrides)?;
-    let threads = args.threads.unwrap_or(scene.run.threads);
+    let threads = match (args.workers, args.threads) {
+        (0, t) => t.unwrap_or(scene.run.threads),
+        (w, Some(t)) if t > 0 => w as usize * t,
+        (w, _) => {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            w as usize * (cores / w as usize).max(1)
+        }
+    };
     let plan = match plan(&scene, threads) {
         Ok(p) => p,
         Err(e @ SimError::TimeStepTooLarge { .. }) => {
@@ -90,6 +109,9 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Plane { .. })).count(),
         scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Box { .. })).count(),
     );
+    if args.workers > 0 {
+        print_placement(&args, &scene, &plan)?;
+    }
     for s in grainflow::sweep::cost::suggestions(&scene) {
         println!("suggest    {s}");
     }
@@ -97,6 +119,41 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         print_costs(&args)?;
     }
     println!("ok");
+    Ok(())
+}
+
+/// The `workers` lines: how `--workers` workers would share the blocks.
+fn print_placement(
+    args: &CheckArgs,
+    scene: &scene::Scene,
+    plan: &grainflow::sim::Plan,
+) -> anyhow::Result<()> {
+    let path = &args.scene.scene;
+    let workers = args.workers;
+    let start = StartPlacement::preview(scene, plan, workers, args.placement.as_deref())
+        .with_context(|| format!("{}: placement on {workers} workers", path.display()))?;
+    let how = match &args.placement {
+        Some(file) => format!("placement file {}", file.display()),
+        None => "Hilbert-curve placement".to_string(),
+    };
+    println!(
+        "workers    {workers}, {} thread(s) each: {how}, estimated imbalance {:.3} (max / mean load)",
+        plan.threads / workers as usize,
+        start.imbalance
+    );
+    for (w, (blocks, load)) in start.per_worker(workers).into_iter().enumerate() {
+        let interior = start.interior.get(w).copied().unwrap_or(0.0);
+        let note = if blocks > 0 && interior == 0.0 {
+            " (nothing to compute while the halos travel)"
+        } else {
+            ""
+        };
+        println!(
+            "  worker {w}  {blocks} blocks, {:.1} % of the load, {:.0} % of it without a remote neighbour{note}",
+            100.0 * load,
+            100.0 * interior
+        );
+    }
     Ok(())
 }
 

@@ -26,8 +26,8 @@ use serde::{Deserialize, Serialize};
 
 use super::balance::{rebalancer, BalanceSetup};
 use super::checkpoint;
-use super::placement;
 use super::reducer::Reducer;
+use super::start_placement::StartPlacement;
 use super::{Plan, SimError, Timing};
 use crate::block::{Block, BlockReport};
 use crate::physics::{dispatch, ContactLaw, LawVisitor, MaterialProps, ModelSpec};
@@ -129,15 +129,6 @@ pub fn scene_hash(text: &str, overrides: &[String]) -> [u8; 32] {
     out
 }
 
-/// Estimated cost of each block before anything ran: its particles, plus a fixed overhead
-/// that makes empty blocks cost something.
-fn initial_loads<L: ContactLaw>(blocks: &[&Block<L>]) -> Vec<f64> {
-    blocks
-        .iter()
-        .map(|b| 64.0 + b.particles().n_owned as f64)
-        .collect()
-}
-
 /// Runs the blocks of `start` on the workers of `setup` (the coordinator's side), writing
 /// `checkpoints` at their steps: the coordinator gathers every block frozen there.
 pub(super) fn run<L: ContactLaw>(
@@ -157,17 +148,23 @@ pub(super) fn run<L: ContactLaw>(
         Start::Fresh(blocks) => blocks.iter().collect(),
         Start::Resume(frozen) => frozen.iter().map(|f| &f.actor).collect(),
     };
-    let loads = initial_loads(&blocks);
-    let placement = match &setup.placement_file {
-        Some(path) => placement::read_placement_file(path, blocks.len(), worker_count)?,
-        None => placement::hilbert_placement(plan.blocks, &loads, worker_count),
-    };
-    let imbalance = placement::imbalance(&loads, &placement, worker_count);
+    let owned: Vec<usize> = blocks.iter().map(|b| b.particles().n_owned).collect();
     let neighbours: Vec<&[u32]> = blocks
         .iter()
         .map(|b| grainflow_runtime::Actor::neighbours(*b))
         .collect();
-    let interior = placement::interior_shares(&loads, &placement, worker_count, &neighbours);
+    let StartPlacement {
+        placement,
+        imbalance,
+        interior,
+        ..
+    } = StartPlacement::new(
+        plan.blocks,
+        &owned,
+        &neighbours,
+        worker_count,
+        setup.placement_file.as_deref(),
+    )?;
     let job = Job {
         model: scene.model,
         materials: scene.materials.iter().map(|m| m.props.clone()).collect(),

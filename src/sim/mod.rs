@@ -12,6 +12,7 @@ mod local;
 pub mod placement;
 pub mod plan;
 mod reducer;
+pub mod start_placement;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
