@@ -178,6 +178,46 @@ fn workers_write_the_same_files_as_an_in_process_run() {
         }
         assert_same_files(&files(&out), &reference, what);
     }
+    // With automatic blocks and the default threads, check must plan for the run's thread
+    // count, or it previews other blocks.
+    let auto = ["--workers", "2", "--set", "run.blocks=\"auto\""];
+    let summary = run(
+        &scene,
+        &dir.path().join("auto"),
+        &[&auto[..], &["--no-output"]].concat(),
+    );
+    let check = grainflow()
+        .arg("check")
+        .arg(&scene)
+        .args(auto)
+        .output()
+        .expect("start grainflow check");
+    common::check(&check, "grainflow check, automatic blocks");
+    let preview = String::from_utf8_lossy(&check.stdout);
+    // `blocks     2 × 2 × 3 = 12 on …` (check) or `…, blocks [2, 2, 3] on …` (run).
+    let grid = |text: &str| -> Vec<u32> {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("blocks") || l.contains(", blocks ["))
+            .unwrap_or_default();
+        let dims = line.rsplit("blocks ").next().unwrap_or_default();
+        let dims = dims.split(" on ").next().unwrap_or_default();
+        let dims = dims.split('=').next().unwrap_or_default();
+        dims.split(|c: char| !c.is_ascii_digit())
+            .filter_map(|d| d.parse().ok())
+            .collect()
+    };
+    assert_eq!(grid(&preview).len(), 3, "{preview}");
+    assert_eq!(
+        grid(&preview),
+        grid(&summary),
+        "check said\n{preview}\nthe run said\n{summary}"
+    );
+    assert_eq!(
+        placement_figures(&preview),
+        placement_figures(&summary),
+        "{preview}\n{summary}"
+    );
 }
 
 #[test]

@@ -56,11 +56,14 @@ pub(crate) struct Worst {
 }
 
 impl Worst {
-    /// Takes pair `k`'s contact (overlap and smaller radius, both > 0) into account.
+    /// Takes pair `k`'s contact (overlap ≥ 0, smaller radius > 0) into account.
     #[inline(always)]
     pub(crate) fn offer(&mut self, overlap: f64, rmin: f64, k: usize) {
-        // If fl(overlap / rmin) > ratio then overlap > ratio·rmin exactly, which exceeds
-        // fl(threshold·rmin) ≤ ratio·rmin·(1 − 1e-12)(1 + 2⁻⁵³)².
+        // If fl(overlap / rmin) > ratio then overlap > ratio·rmin exactly (rounding is
+        // monotonic and ratio is a double), which exceeds fl(threshold·rmin) ≤
+        // ratio·rmin·(1 − 1e-12)(1 + 2⁻⁵³)³ (the constant, threshold and the product each
+        // rounded), short of underflow, which radii and overlaps of physical size never
+        // approach.
         if overlap > self.threshold * rmin {
             let ratio = overlap / rmin;
             if ratio > self.ratio {
@@ -315,7 +318,8 @@ mod tests {
 
     #[test]
     fn worst_overlap_is_the_exact_first_maximum() {
-        let mut naive_would_miss = 0;
+        // Seeds where the filter without a margin (the kernel's before) ends below the max.
+        let mut naive_wrong = 0;
         for seed in 0..50 {
             let pairs = near_ties(400, seed);
             let ratios: Vec<f64> = pairs.iter().map(|&(o, r)| o / r).collect();
@@ -326,11 +330,10 @@ mod tests {
             for (k, &(o, r)) in pairs.iter().enumerate() {
                 worst.offer(o, r, k);
                 if o > naive * r {
-                    naive = naive.max(o / r);
-                } else if o / r > naive {
-                    naive_would_miss += 1;
+                    naive = o / r;
                 }
             }
+            naive_wrong += usize::from(naive.to_bits() != max.to_bits());
             assert_eq!(worst.ratio.to_bits(), max.to_bits(), "seed {seed}");
             assert_eq!(worst.pair, first, "seed {seed}");
             // Any order of the same pairs gives the same ratio.
@@ -342,8 +345,8 @@ mod tests {
         }
         // The data does hold the cases the filter's margin is for.
         assert!(
-            naive_would_miss > 0,
-            "no near-tie a naive filter would miss"
+            naive_wrong > 0,
+            "no near-tie defeats a filter without margin"
         );
     }
 }

@@ -15,14 +15,15 @@ pub struct CheckArgs {
     scene: SceneArgs,
     /// Threads to plan for (0 = all cores; default: the scene's `run.threads`). With
     /// `--workers`, threads of each worker (default: the cores shared out among them, as
-    /// `grainflow run --workers` does).
+    /// `grainflow run --workers` does; a cluster's `grainflow coordinator` plans for one
+    /// thread per worker: give `--threads 1` to see its blocks).
     #[arg(long)]
     threads: Option<usize>,
-    /// Also show how this many workers would share the blocks at the start of the run:
+    /// Also show how this many workers would share the blocks at the start of a fresh run:
     /// each worker's blocks, share of the estimated load and share of it in blocks with no
     /// neighbour on another worker (what it computes while halos travel).
-    #[arg(long, default_value_t = 0)]
-    workers: u32,
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    workers: Option<u32>,
     /// With --workers: the placement file the run would be given (lines `block worker`),
     /// checked against the blocks and workers, instead of the Hilbert-curve placement.
     #[arg(long, requires = "workers")]
@@ -40,11 +41,16 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     let path = &args.scene.scene;
     let scene = scene::load(path, &args.scene.overrides)?;
     let threads = match (args.workers, args.threads) {
-        (0, t) => t.unwrap_or(scene.run.threads),
-        (w, Some(t)) if t > 0 => w as usize * t,
-        (w, _) => {
+        (None, t) => t.unwrap_or(scene.run.threads),
+        (Some(w), t) => {
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            w as usize * (cores / w as usize).max(1)
+            let per_worker = match t {
+                Some(0) | None => (cores / w as usize).max(1),
+                Some(t) => t,
+            };
+            per_worker.checked_mul(w as usize).with_context(|| {
+                format!("--workers {w} --threads {per_worker}: too many threads in all")
+            })?
         }
     };
     let plan = match plan(&scene, threads) {
@@ -109,8 +115,8 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Plane { .. })).count(),
         scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Box { .. })).count(),
     );
-    if args.workers > 0 {
-        print_placement(&args, &scene, &plan)?;
+    if let Some(workers) = args.workers {
+        print_placement(&args, workers, &scene, &plan)?;
     }
     for s in grainflow::sweep::cost::suggestions(&scene) {
         println!("suggest    {s}");
@@ -122,14 +128,14 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The `workers` lines: how `--workers` workers would share the blocks.
+/// The `workers` lines: how `workers` workers would share the blocks.
 fn print_placement(
     args: &CheckArgs,
+    workers: u32,
     scene: &scene::Scene,
     plan: &grainflow::sim::Plan,
 ) -> anyhow::Result<()> {
     let path = &args.scene.scene;
-    let workers = args.workers;
     let start = StartPlacement::preview(scene, plan, workers, args.placement.as_deref())
         .with_context(|| format!("{}: placement on {workers} workers", path.display()))?;
     let how = match &args.placement {

@@ -5,6 +5,8 @@ use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Duration;
 
+use anyhow::Context;
+
 use super::cluster::{self, CoordinatorOptions};
 use super::local_cluster::LocalCluster;
 use super::recovery::Recovery;
@@ -136,6 +138,12 @@ fn run_on_local_workers(
         Some(0) | None => cores.checked_div(args.workers).unwrap_or(1).max(1),
         Some(t) => t,
     };
+    let threads = per_worker.checked_mul(args.workers).with_context(|| {
+        format!(
+            "--workers {} --threads {per_worker}: too many threads in all",
+            args.workers
+        )
+    })?;
     let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
     let text = cluster::read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
@@ -176,7 +184,7 @@ fn run_on_local_workers(
             scene,
             &args.output,
             Executor::Distributed(Box::new(setup)),
-            Some(args.workers * per_worker),
+            Some(threads),
             resume,
         );
         if let Ok(spawned) = started_rx.try_recv() {

@@ -56,7 +56,7 @@ pub struct DistSetup {
     pub listen: SocketAddr,
     /// Number of workers.
     pub workers: usize,
-    /// A placement file (lines `block worker`, see [`placement::read_placement_file`]);
+    /// A placement file (lines `block worker`, see [`super::placement::read_placement_file`]);
     /// `None` places blocks along a Hilbert curve.
     pub placement_file: Option<PathBuf>,
     /// The coordinator's credential.
@@ -85,7 +85,7 @@ pub struct DistSummary {
     /// Estimated load imbalance of the placement (max / mean worker load).
     pub imbalance: f64,
     /// Per worker, the share of its estimated load in blocks without a neighbour on another
-    /// worker, at the start (see [`placement::interior_shares`]).
+    /// worker, at the start (see [`super::placement::interior_shares`]).
     pub interior: Vec<f64>,
     /// Halo bytes sent between workers per step, averaged over the run.
     pub halo_bytes_per_step: f64,
