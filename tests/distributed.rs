@@ -77,6 +77,18 @@ fn run(scene: &Path, out: &Path, extra: &[&str]) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// What `grainflow check` prints for `scene` with `extra` arguments.
+fn check(scene: &Path, extra: &[&str]) -> String {
+    let o = grainflow()
+        .arg("check")
+        .arg(scene)
+        .args(extra)
+        .output()
+        .expect("start grainflow check");
+    common::check(&o, &format!("grainflow check {extra:?}"));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 /// Blocks per worker, from the run summary's `worker K: N blocks` lines.
 fn blocks_per_worker(summary: &str) -> Vec<usize> {
     summary
@@ -151,14 +163,7 @@ fn workers_write_the_same_files_as_an_in_process_run() {
         let out = dir.path().join(what.replace([' ', ','], "_"));
         let summary = run(&scene, &out, &args);
         // `grainflow check` previews the placement the run started with.
-        let check = grainflow()
-            .arg("check")
-            .arg(&scene)
-            .args(&args)
-            .output()
-            .expect("start grainflow check");
-        common::check(&check, &format!("grainflow check {args:?}"));
-        let preview = String::from_utf8_lossy(&check.stdout);
+        let preview = check(&scene, &args);
         let (previewed, started) = (placement_figures(&preview), placement_figures(&summary));
         assert!(
             !started.0.is_empty() && !started.1.is_empty(),
@@ -186,14 +191,7 @@ fn workers_write_the_same_files_as_an_in_process_run() {
         &dir.path().join("auto"),
         &[&auto[..], &["--no-output"]].concat(),
     );
-    let check = grainflow()
-        .arg("check")
-        .arg(&scene)
-        .args(auto)
-        .output()
-        .expect("start grainflow check");
-    common::check(&check, "grainflow check, automatic blocks");
-    let preview = String::from_utf8_lossy(&check.stdout);
+    let preview = check(&scene, &auto);
     // `blocks     2 × 2 × 3 = 12 on …` (check) or `…, blocks [2, 2, 3] on …` (run).
     let grid = |text: &str| -> Vec<u32> {
         let line = text

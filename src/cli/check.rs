@@ -40,18 +40,9 @@ pub struct CheckArgs {
 pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     let path = &args.scene.scene;
     let scene = scene::load(path, &args.scene.overrides)?;
-    let threads = match (args.workers, args.threads) {
-        (None, t) => t.unwrap_or(scene.run.threads),
-        (Some(w), t) => {
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            let per_worker = match t {
-                Some(0) | None => (cores / w as usize).max(1),
-                Some(t) => t,
-            };
-            per_worker.checked_mul(w as usize).with_context(|| {
-                format!("--workers {w} --threads {per_worker}: too many threads in all")
-            })?
-        }
+    let threads = match args.workers {
+        None => args.threads.unwrap_or(scene.run.threads),
+        Some(w) => super::run::local_worker_threads(w as usize, args.threads)?.1,
     };
     let plan = match plan(&scene, threads) {
         Ok(p) => p,
@@ -147,7 +138,7 @@ fn print_placement(
         plan.threads / workers as usize,
         start.imbalance
     );
-    for (w, (blocks, load)) in start.per_worker(workers).into_iter().enumerate() {
+    for (w, (blocks, load)) in start.per_worker().into_iter().enumerate() {
         let interior = start.interior.get(w).copied().unwrap_or(0.0);
         let note = if blocks > 0 && interior == 0.0 {
             " (nothing to compute while the halos travel)"

@@ -133,17 +133,7 @@ fn run_on_local_workers(
     log_level: &str,
     log_json: bool,
 ) -> anyhow::Result<()> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let per_worker = match args.threads {
-        Some(0) | None => cores.checked_div(args.workers).unwrap_or(1).max(1),
-        Some(t) => t,
-    };
-    let threads = per_worker.checked_mul(args.workers).with_context(|| {
-        format!(
-            "--workers {} --threads {per_worker}: too many threads in all",
-            args.workers
-        )
-    })?;
+    let (per_worker, threads) = local_worker_threads(args.workers, args.threads)?;
     let slowdowns = parse_slowdowns(&args.worker_slowdown, args.workers)?;
     let text = cluster::read_scene_text(&args.scene.scene)?;
     let hash = sim::distributed::scene_hash(&text, &args.scene.overrides);
@@ -195,6 +185,24 @@ fn run_on_local_workers(
     })?;
     // Workers finish right after the coordinator; a failed one is worth knowing.
     local.wait(Duration::from_secs(10))
+}
+
+/// The compute threads of each of `workers` local worker processes and in all, for
+/// `--threads` (threads of each worker; 0 or absent: the cores shared out among them, at
+/// least one each). `grainflow check --workers` plans with the same figures.
+pub(super) fn local_worker_threads(
+    workers: usize,
+    threads: Option<usize>,
+) -> anyhow::Result<(usize, usize)> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per_worker = match threads {
+        Some(0) | None => cores.checked_div(workers).unwrap_or(1).max(1),
+        Some(t) => t,
+    };
+    let total = per_worker.checked_mul(workers).with_context(|| {
+        format!("--workers {workers} --threads {per_worker}: too many threads in all")
+    })?;
+    Ok((per_worker, total))
 }
 
 /// Parses `--worker-slowdown K:F` options for `workers` local workers.

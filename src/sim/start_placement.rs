@@ -73,9 +73,10 @@ impl StartPlacement {
     }
 
     /// Per worker: its blocks and its share of the estimated load.
-    pub fn per_worker(&self, workers: u32) -> Vec<(usize, f64)> {
+    pub fn per_worker(&self) -> Vec<(usize, f64)> {
         let total: f64 = self.loads.iter().sum();
-        let mut out = vec![(0usize, 0.0f64); workers as usize];
+        // One interior share per worker.
+        let mut out = vec![(0usize, 0.0f64); self.interior.len()];
         for (&w, &l) in self.placement.iter().zip(&self.loads) {
             if let Some(slot) = out.get_mut(w as usize) {
                 slot.0 += 1;

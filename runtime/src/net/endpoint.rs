@@ -116,13 +116,15 @@ fn endpoint_on(
     socket: UdpSocket,
     server: Option<quinn::ServerConfig>,
 ) -> Result<Endpoint, NetError> {
+    let bind = |source| NetError::Bind { addr, source };
     let mut config = quinn::EndpointConfig::default();
-    config
-        .max_udp_payload_size(MAX_UDP_PAYLOAD)
-        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()))
-        .map_err(|source| NetError::Bind { addr, source })?;
-    Endpoint::new(config, server, socket, Arc::new(quinn::TokioRuntime))
-        .map_err(|source| NetError::Bind { addr, source })
+    config.max_udp_payload_size(MAX_UDP_PAYLOAD).map_err(|e| {
+        bind(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            e.to_string(),
+        ))
+    })?;
+    Endpoint::new(config, server, socket, Arc::new(quinn::TokioRuntime)).map_err(bind)
 }
 
 /// The kind of path a connection takes, which sets the size of the packets it sends.
