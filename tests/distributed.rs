@@ -478,6 +478,19 @@ fn migrations(summary: &str) -> Option<(u64, u64)> {
     Some((n, e))
 }
 
+/// Worker `k`'s share of its compute time spent off the CPU, from a run's summary line
+/// `worker k: … compute C s (O s of it off the CPU), …`.
+fn off_cpu_share(summary: &str, k: u32) -> Option<f64> {
+    let line = summary
+        .lines()
+        .find(|l| l.trim_start().starts_with(&format!("worker {k}:")))?;
+    let after = line.split(", compute ").nth(1)?;
+    let mut words = after.split_whitespace();
+    let compute: f64 = words.next()?.parse().ok()?;
+    let off: f64 = words.nth(1)?.trim_start_matches('(').parse().ok()?;
+    (after.contains("s of it off the CPU)") && compute > 0.0).then_some(off / compute)
+}
+
 #[test]
 fn blocks_migrating_every_window_give_the_in_process_files() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -560,6 +573,15 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
                     "{what}: every block moves at every boundary"
                 );
             }
+        }
+        if what.ends_with("slow worker") {
+            // The slowdown sleeps twice each block step's own time: at least two thirds of
+            // the slowed worker's compute time is off the CPU, and its summary says so.
+            let share = off_cpu_share(&summary, 1).unwrap_or_else(|| panic!("{what}: {summary}"));
+            assert!(
+                share > 0.6,
+                "{what}: off the CPU {share:.3} of compute: {summary}"
+            );
         }
         assert_same_files(&files(&out), &reference, what);
     }

@@ -24,6 +24,7 @@ pub mod dist;
 pub mod exec;
 pub mod net;
 pub mod snapshot;
+mod thread_cpu;
 
 pub use actor::{Actor, ActorId, Inbox, Outbox, StepOutput};
 pub use snapshot::{pack, unpack, SnapshotError};

@@ -67,6 +67,39 @@ fn actors_come_back_sorted_with_stats() {
     assert!((0.0..=1.0).contains(&s.busy_fraction()));
 }
 
+/// Time an actor sleeps inside its step is compute time off the CPU: the statistics count
+/// all of it there, and the CPU time they report leaves it out.
+#[cfg(unix)]
+#[test]
+fn time_slept_inside_steps_is_compute_off_the_cpu() {
+    let (steps, nap) = (20u64, Duration::from_millis(2));
+    let mut cells = grid(3, 3);
+    for c in &mut cells {
+        c.nap_us = u64::try_from(nap.as_micros()).expect("small");
+    }
+    let napped = nap * u32::try_from(cells.len() as u64 * steps).expect("small");
+    let (out, _) = within_timeout(move || run(2, cells, 0..steps));
+    let s = &out.stats;
+    let cpu = s.compute_cpu.expect("thread CPU time on Unix");
+    let off = s.off_cpu().expect("thread CPU time on Unix");
+    assert!(
+        s.compute >= napped,
+        "compute {:?} < {napped:?} slept",
+        s.compute
+    );
+    assert!(
+        cpu <= s.compute,
+        "CPU {cpu:?} above compute {:?}",
+        s.compute
+    );
+    // A sleep lasts at least what was asked and uses (next to) no CPU.
+    assert!(
+        off.as_secs_f64() >= 0.95 * napped.as_secs_f64(),
+        "off the CPU {off:?}, slept {napped:?}"
+    );
+    assert_eq!(off, s.compute - cpu);
+}
+
 #[test]
 fn more_threads_than_actors_are_not_spawned() {
     let (out, _) = within_timeout(|| run(8, grid(2, 1), 0..5));

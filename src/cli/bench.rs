@@ -146,10 +146,12 @@ fn lattice(nx: u32, ny: u32, nz: u32) -> Vec<String> {
     ]
 }
 
-/// What a child `grainflow run` printed: particle-steps/s, and for a distributed run the
-/// halo bytes, network microseconds and network threads' CPU microseconds per step.
+/// What a child `grainflow run` printed: particle-steps/s, the share of its compute time
+/// its compute threads spent off the CPU (%), and for a distributed run the halo bytes,
+/// network microseconds and network threads' CPU microseconds per step.
 struct ChildRun {
     rate: f64,
+    off_cpu_percent: Option<f64>,
     halo_bytes: Option<f64>,
     network_us: Option<f64>,
     network_thread_us: Option<f64>,
@@ -176,8 +178,10 @@ fn child_run(args: &BenchArgs, sets: &[String], extra: &[&str]) -> anyhow::Resul
     argv.extend(["--set".to_string(), format!("time.steps={}", args.steps)]);
     let text = run_child(&argv)?;
     let workers = text.lines().find(|l| l.starts_with("workers: "));
+    let wall = text.lines().find(|l| l.starts_with("wall "));
     Ok(ChildRun {
         rate: rate_of(&text).context("child did not report its rate")?,
+        off_cpu_percent: wall.and_then(|l| number_after(l, " % (")),
         halo_bytes: workers.and_then(|l| number_after(l, "halo ")),
         network_us: workers.and_then(|l| number_after(l, "network ")),
         network_thread_us: workers.and_then(|l| number_after(l, "network threads' CPU ")),
@@ -252,8 +256,11 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
             let mut sets = scene_sets.clone();
             sets.push(format!("run.blocks={blocks}"));
             let r = child_run(args, &sets, extra)?;
+            let off = r.off_cpu_percent.map_or(String::new(), |p| {
+                format!(", compute {p:4.1} % off the CPU")
+            });
             eprintln!(
-                "  {label:<30} {blocks:<8} {:>10.3e} particle-steps/s",
+                "  {label:<30} {blocks:<8} {:>10.3e} particle-steps/s{off}",
                 r.rate
             );
             round.push(r.rate);
@@ -296,14 +303,16 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
             ratio_text(rates.ratio(a, b))
         );
     }
-    // The `--workers 2` configurations.
+    // The `--workers 2` configurations, and the in-process runs they are compared with.
     for (k, blocks) in [(3, cubic), (5, tall)] {
-        if let Some(r) = &fastest[k] {
+        if let (Some(r), Some(local)) = (&fastest[k], &fastest[k - 1]) {
             println!(
-                "  --workers 2, blocks {blocks}: halo {:.0} bytes/step between workers, network {:.1} µs/step, network threads' CPU {:.1} µs/step (both workers)",
+                "  --workers 2, blocks {blocks}: halo {:.0} bytes/step between workers, network {:.1} µs/step, network threads' CPU {:.1} µs/step (both workers); compute threads off the CPU {:.1} % of their compute time (in-process 2 threads: {:.1} %)",
                 r.halo_bytes.unwrap_or(f64::NAN),
                 r.network_us.unwrap_or(f64::NAN),
-                r.network_thread_us.unwrap_or(f64::NAN)
+                r.network_thread_us.unwrap_or(f64::NAN),
+                r.off_cpu_percent.unwrap_or(f64::NAN),
+                local.off_cpu_percent.unwrap_or(f64::NAN)
             );
         }
     }

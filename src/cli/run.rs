@@ -284,8 +284,14 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
     );
     let busy = s.compute.as_secs_f64();
     let idle = s.idle.as_secs_f64();
+    let off = s.off_cpu.map_or(String::new(), |t| {
+        format!(
+            " ({:.1} % of it off the CPU)",
+            100.0 * t.as_secs_f64() / busy.max(1e-12)
+        )
+    });
     println!(
-        "wall {wall:.3} s, {:.3e} particle-steps/s; compute {:.1} %, waiting {:.1} % of thread time; {} list rebuilds",
+        "wall {wall:.3} s, {:.3e} particle-steps/s; compute {:.1} %{off}, waiting {:.1} % of thread time; {} list rebuilds",
         s.particle_steps_per_second,
         100.0 * busy / (busy + idle).max(1e-12),
         100.0 * idle / (busy + idle).max(1e-12),
@@ -334,8 +340,12 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
             let thread = w.network_thread.map_or(String::new(), |t| {
                 format!(" (network thread's CPU {:.3} s)", t.as_secs_f64())
             });
+            let off = grainflow_runtime::exec::off_cpu(w.compute, w.compute_cpu)
+                .map_or(String::new(), |t| {
+                    format!(" ({:.3} s of it off the CPU)", t.as_secs_f64())
+                });
             println!(
-                "  worker {}: {} blocks{interior} on {} thread(s), compute {c:.3} s, waiting {i:.3} s, network {:.3} s{thread}",
+                "  worker {}: {} blocks{interior} on {} thread(s), compute {c:.3} s{off}, waiting {i:.3} s, network {:.3} s{thread}",
                 w.worker,
                 w.actors,
                 w.threads,

@@ -17,6 +17,10 @@ pub(crate) struct Timing {
     pub(crate) wall: Duration,
     pub(crate) compute: Duration,
     pub(crate) idle: Duration,
+    /// The compute threads' CPU time inside blocks (meaningless once `cpu_unknown`).
+    pub(crate) compute_cpu: Duration,
+    /// Some executor run did not know its threads' CPU time.
+    pub(crate) cpu_unknown: bool,
     pub(crate) distributed: Option<DistSummary>,
 }
 
@@ -26,6 +30,21 @@ impl Timing {
         self.wall += stats.wall;
         self.compute += stats.compute;
         self.idle += stats.idle;
+        self.add_cpu(stats.compute_cpu);
+    }
+
+    /// Adds compute threads' CPU time (`None`: unknown, and so is the total).
+    pub(crate) fn add_cpu(&mut self, cpu: Option<Duration>) {
+        match cpu {
+            Some(t) => self.compute_cpu += t,
+            None => self.cpu_unknown = true,
+        }
+    }
+
+    /// Time the compute threads spent off the CPU while computing, if known.
+    pub(crate) fn off_cpu(&self) -> Option<Duration> {
+        let cpu = (!self.cpu_unknown).then_some(self.compute_cpu);
+        grainflow_runtime::exec::off_cpu(self.compute, cpu)
     }
 }
 

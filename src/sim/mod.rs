@@ -155,6 +155,9 @@ pub struct RunSummary {
     pub compute: Duration,
     /// Idle (waiting) time summed over threads.
     pub idle: Duration,
+    /// Part of `compute` the threads spent off the CPU (preempted by other threads or
+    /// processes, or the machine's core held by its host), where the system tells.
+    pub off_cpu: Option<Duration>,
     /// Workers, placement and traffic, for a distributed run.
     pub distributed: Option<DistSummary>,
     /// Time steps run (the plan's count, or an adaptive run's own).
@@ -544,6 +547,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         wall: timing.wall,
         compute: timing.compute,
         idle: timing.idle,
+        off_cpu: timing.off_cpu(),
         distributed: timing.distributed,
         rebuilds,
         handoffs,

@@ -53,7 +53,6 @@ pub mod protocol;
 mod segment;
 mod shell;
 mod stats;
-mod thread_cpu;
 pub mod wire;
 mod worker;
 mod worker_peers;

@@ -443,8 +443,7 @@ impl Worker {
             });
             totals.add_network_thread(net_before, self.network_thread_cpu());
             let (reported, t, n) = driven;
-            totals.compute += t.compute;
-            totals.idle += t.idle;
+            totals.pool.add(&t);
             totals.threads = totals.threads.max(n);
             if let Err(err) = reported {
                 shared.halt();
@@ -475,7 +474,7 @@ impl Worker {
     /// a hang (a network thread too busy to answer within a second gives none).
     fn network_thread_cpu(&self) -> Option<Duration> {
         let rt = self.runtime.as_ref()?;
-        let reading = rt.spawn(async { super::thread_cpu::current_thread_cpu() });
+        let reading = rt.spawn(async { crate::thread_cpu::current_thread_cpu() });
         // The timer is made inside the runtime's context, where `block_on` polls it.
         rt.block_on(async { tokio::time::timeout(Duration::from_secs(1), reading).await })
             .ok()?
@@ -496,8 +495,9 @@ impl Worker {
             worker: a.node,
             actors: actors.len(),
             threads: totals.threads,
-            compute: totals.compute,
-            idle: totals.idle,
+            compute: totals.pool.compute,
+            idle: totals.pool.idle,
+            compute_cpu: totals.pool.compute_cpu,
             network,
             network_thread: totals.network_thread,
             halo_bytes: totals.halo_bytes,

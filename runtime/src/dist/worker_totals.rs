@@ -7,13 +7,12 @@ use std::time::Duration;
 use super::halo::Batcher;
 use super::protocol::Assignment;
 use crate::actor::ActorId;
+use crate::exec::ThreadStats;
 
 /// A worker's figures, summed over the segments of its run.
 pub(crate) struct Totals {
-    /// Compute time of the pool's threads.
-    pub(crate) compute: Duration,
-    /// Time the pool's threads waited.
-    pub(crate) idle: Duration,
+    /// Compute, waiting and compute CPU time of the pool's threads.
+    pub(crate) pool: ThreadStats,
     /// The most compute threads a segment used.
     pub(crate) threads: usize,
     /// Time spent encoding and batching halos.
@@ -31,8 +30,7 @@ pub(crate) struct Totals {
 impl Totals {
     pub(crate) fn new(a: &Assignment) -> Self {
         Self {
-            compute: Duration::ZERO,
-            idle: Duration::ZERO,
+            pool: ThreadStats::new(),
             threads: 0,
             batching: Duration::ZERO,
             network_thread: None,

@@ -409,6 +409,7 @@ impl LocalExecutor {
             wall: began.elapsed(),
             compute: totals.compute,
             idle: totals.idle,
+            compute_cpu: totals.compute_cpu,
             threads: used,
             steps: reduced_to - steps.start,
             actor_compute,

@@ -28,9 +28,10 @@ pub use error::ExecError;
 pub use local::{
     Frozen, LocalExecutor, RunOutcome, Segment, SegmentEnd, Start, DEFAULT_REDUCER_LAG,
 };
-pub use stats::ExecStats;
+pub use stats::{off_cpu, ExecStats};
 
 // The pieces a distributed worker reuses to run its share of the actors.
 pub(crate) use pool::run_pool;
 pub(crate) use scheduler::{Completion, Event, Outlet, Shared};
+pub(crate) use stats::ThreadStats;
 pub(crate) use topology::{Link, Topology};

@@ -21,7 +21,7 @@ pub(crate) fn run_pool<A: Actor, T>(
     outlet: &dyn Outlet<A::Message>,
     drive: impl FnOnce(&Receiver<Event<A::Report>>) -> T,
 ) -> (T, ThreadStats, usize) {
-    let mut totals = ThreadStats::default();
+    let mut totals = ThreadStats::new();
     let mut used = 0;
     let driven = thread::scope(|scope| {
         // Created first: if anything below unwinds, the threads are told to stop before
@@ -54,10 +54,7 @@ pub(crate) fn run_pool<A: Actor, T>(
         drop(stop);
         for handle in handles {
             match handle.join() {
-                Ok(t) => {
-                    totals.compute += t.compute;
-                    totals.idle += t.idle;
-                }
+                Ok(t) => totals.add(&t),
                 Err(payload) => std::panic::resume_unwind(payload),
             }
         }

@@ -36,6 +36,7 @@ use super::mailbox::Mailbox;
 use super::stats::ThreadStats;
 use super::topology::{Link, Topology};
 use crate::actor::{Actor, ActorId, Inbox};
+use crate::thread_cpu::current_thread_cpu;
 
 /// Where compute threads hand the messages of a step that are for actors on other nodes.
 pub(crate) trait Outlet<M>: Sync {
@@ -324,7 +325,7 @@ impl<A: Actor> Shared<A> {
     ) -> ThreadStats {
         let _stop = StopOnDrop(self);
         let (start, end) = (self.steps.start, self.steps.end);
-        let mut stats = ThreadStats::default();
+        let mut stats = ThreadStats::new();
         let mut done: Vec<Completion<A::Report>> = Vec::new();
         // When the completions in `done` must be handed over at the latest, once this thread
         // went idle holding them (cleared whenever they are handed over).
@@ -385,6 +386,7 @@ impl<A: Actor> Shared<A> {
             let id = self.topo.id(i);
             let rank = (step, u64::from(id));
             let began = Instant::now();
+            let cpu_began = current_thread_cpu();
             let ran = catch_unwind(AssertUnwindSafe(|| {
                 if kind == START {
                     actor.start().map(|outbox| (outbox, None, false))
@@ -399,6 +401,10 @@ impl<A: Actor> Shared<A> {
             }
             let spent = began.elapsed();
             stats.compute += spent;
+            stats.compute_cpu = match (stats.compute_cpu, cpu_began, current_thread_cpu()) {
+                (Some(total), Some(b), Some(a)) => Some(total + a.saturating_sub(b)),
+                _ => None,
+            };
             let routed = match ran {
                 Ok(Ok((outbox, report, last))) => match self.topo.route(i, outbox) {
                     Ok(messages) => Ok((messages, report, last)),

@@ -17,6 +17,10 @@ pub struct ExecStats {
     pub compute: Duration,
     /// Time compute threads spent waiting for an actor to become ready, summed over threads.
     pub idle: Duration,
+    /// CPU time of the compute threads inside actors' `start` and `step`, as the system
+    /// counts it, summed over threads (`None` where it does not tell). `compute` minus this
+    /// is the time they spent off the CPU while computing: see [`ExecStats::off_cpu`].
+    pub compute_cpu: Option<Duration>,
     /// Number of compute threads used (the pool size, capped at the number of actors).
     pub threads: usize,
     /// Number of steps run (and reduced).
@@ -37,13 +41,47 @@ impl ExecStats {
             0.0
         }
     }
+
+    /// Time the compute threads spent off the CPU while inside actors (preempted by other
+    /// threads or processes, or the machine's core held by its host), summed over threads;
+    /// `None` where the system does not tell the threads' CPU time.
+    pub fn off_cpu(&self) -> Option<Duration> {
+        off_cpu(self.compute, self.compute_cpu)
+    }
+}
+
+/// `compute` wall time minus its CPU time `cpu` (none if unknown): the time spent off the
+/// CPU while computing.
+pub fn off_cpu(compute: Duration, cpu: Option<Duration>) -> Option<Duration> {
+    cpu.map(|cpu| compute.saturating_sub(cpu))
 }
 
 /// What one compute thread accounted.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct ThreadStats {
     /// Time inside `start` and `step`.
     pub(crate) compute: Duration,
     /// Time waiting for work.
     pub(crate) idle: Duration,
+    /// CPU time inside `start` and `step` (`None`: the system does not tell).
+    pub(crate) compute_cpu: Option<Duration>,
+}
+
+impl ThreadStats {
+    /// Nothing accounted yet.
+    pub(crate) fn new() -> Self {
+        Self {
+            compute: Duration::ZERO,
+            idle: Duration::ZERO,
+            compute_cpu: Some(Duration::ZERO),
+        }
+    }
+
+    /// Adds another thread's (or segment's) accounting; an unknown CPU time makes the sum's
+    /// unknown.
+    pub(crate) fn add(&mut self, other: &ThreadStats) {
+        self.compute += other.compute;
+        self.idle += other.idle;
+        self.compute_cpu = self.compute_cpu.zip(other.compute_cpu).map(|(a, b)| a + b);
+    }
 }

@@ -72,6 +72,8 @@ pub struct Cell {
     pub value: f64,
     /// Busy-loop iterations per step, to vary timings between cells.
     pub work: u32,
+    /// Microseconds slept at every step (time off the CPU inside the actor).
+    pub nap_us: u64,
     pub fault: Option<Fault>,
     /// How often `start` ran.
     pub starts: u32,
@@ -135,6 +137,7 @@ pub fn grid(w: usize, h: usize) -> Vec<Cell> {
                 neighbours: grid_neighbours(w, h, x, y),
                 value: initial(x, y),
                 work: ((x * 7 + y * 3) % 5) as u32 * 2_000,
+                nap_us: 0,
                 fault: None,
                 starts: 0,
                 steps_done: 0,
@@ -252,6 +255,9 @@ impl Actor for Cell {
         }
         self.value += ALPHA * acc;
         std::hint::black_box(spin(self.work));
+        if self.nap_us > 0 {
+            std::thread::sleep(std::time::Duration::from_micros(self.nap_us));
+        }
         match self.fault {
             Some(Fault::Error(s)) if s == step => return Err(Diverged(self.id, step)),
             Some(Fault::Panic(s)) if s == step => panic!("boom in cell {} at step {step}", self.id),

@@ -1,5 +1,11 @@
 //! CPU time of the calling thread, as the operating system counts it.
 //!
+//! Compute threads read it around every actor call: the wall time of a call minus its CPU
+//! time is the time the thread spent off the CPU while computing (preempted by other
+//! threads or processes, or the virtual machine's core held by its host), which a
+//! distributed run on shared cores loses to its network threads and an in-process run
+//! barely at all.
+//!
 //! A worker's `network` figure times grainflow's own code on the network thread (encoding,
 //! writing, decoding). The thread's whole cost is larger — quinn, TLS, system calls and the
 //! wake-ups themselves — about twice as large on loopback, and on a machine whose cores the
