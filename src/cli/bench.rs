@@ -167,6 +167,12 @@ fn number_after(line: &str, before: &str) -> Option<f64> {
         .ok()
 }
 
+/// The number just before `after` in `line` (from the previous space or parenthesis).
+fn number_before(line: &str, after: &str) -> Option<f64> {
+    let head = line.split(after).next().filter(|h| h.len() < line.len())?;
+    head.rsplit([' ', '(']).next()?.parse().ok()
+}
+
 /// Runs `grainflow run` in a child process with `extra` arguments and reads its summary.
 fn child_run(args: &BenchArgs, sets: &[String], extra: &[&str]) -> anyhow::Result<ChildRun> {
     let mut argv: Vec<String> = vec!["run".into(), args.scene.display().to_string()];
@@ -181,7 +187,7 @@ fn child_run(args: &BenchArgs, sets: &[String], extra: &[&str]) -> anyhow::Resul
     let wall = text.lines().find(|l| l.starts_with("wall "));
     Ok(ChildRun {
         rate: rate_of(&text).context("child did not report its rate")?,
-        off_cpu_percent: wall.and_then(|l| number_after(l, " % (")),
+        off_cpu_percent: wall.and_then(|l| number_before(l, " % of compute off the CPU")),
         halo_bytes: workers.and_then(|l| number_after(l, "halo ")),
         network_us: workers.and_then(|l| number_after(l, "network ")),
         network_thread_us: workers.and_then(|l| number_after(l, "network threads' CPU ")),
@@ -417,4 +423,19 @@ pub(super) fn own_peak_rss() -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_share_off_the_cpu_from_a_summary_line() {
+        let line = "wall 9.998 s, 1.280e7 particle-steps/s; compute 94.4 % (2.7 % of compute off the CPU), waiting 5.6 % of thread time; 16 list rebuilds";
+        assert_eq!(number_before(line, " % of compute off the CPU"), Some(2.7));
+        assert_eq!(number_after(line, "compute "), Some(94.4));
+        let without =
+            "wall 9.998 s, 1.280e7 particle-steps/s; compute 94.4 %, waiting 5.6 % of thread time";
+        assert_eq!(number_before(without, " % of compute off the CPU"), None);
+    }
 }

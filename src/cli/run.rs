@@ -286,7 +286,7 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
     let idle = s.idle.as_secs_f64();
     let off = s.off_cpu.map_or(String::new(), |t| {
         format!(
-            " ({:.1} % of it off the CPU)",
+            " ({:.1} % of compute off the CPU)",
             100.0 * t.as_secs_f64() / busy.max(1e-12)
         )
     });

@@ -241,13 +241,12 @@ pub(super) fn run<L: ContactLaw>(
         })
         .sum();
     let halo: u64 = stats.halo_bytes.iter().sum();
-    let cpus: Vec<Option<Duration>> = stats.workers.iter().map(|w| w.compute_cpu).collect();
-    let mut timing = Timing {
+    let compute_cpu: Option<Duration> = stats.workers.iter().map(|w| w.compute_cpu).sum();
+    let timing = Timing {
         wall: stats.stepping,
         compute: stats.workers.iter().map(|w| w.compute).sum(),
         idle: stats.workers.iter().map(|w| w.idle).sum(),
-        compute_cpu: Duration::ZERO,
-        cpu_unknown: false,
+        compute_cpu,
         distributed: Some(DistSummary {
             halo_bytes_per_step: halo as f64 / steps as f64,
             network_per_step: network / u32::try_from(steps).unwrap_or(u32::MAX),
@@ -262,9 +261,6 @@ pub(super) fn run<L: ContactLaw>(
             migrations: stats.migrations,
         }),
     };
-    for cpu in cpus {
-        timing.add_cpu(cpu);
-    }
     Ok((outcome.actors, timing))
 }
 

@@ -12,16 +12,26 @@ use crate::physics::ContactLaw;
 use super::{DistSummary, SimError};
 
 /// Where the time of a run went, whichever executor ran it.
-#[derive(Default)]
 pub(crate) struct Timing {
     pub(crate) wall: Duration,
     pub(crate) compute: Duration,
     pub(crate) idle: Duration,
-    /// The compute threads' CPU time inside blocks (meaningless once `cpu_unknown`).
-    pub(crate) compute_cpu: Duration,
-    /// Some executor run did not know its threads' CPU time.
-    pub(crate) cpu_unknown: bool,
+    /// The compute threads' CPU time inside blocks (`None`: some run did not know it).
+    pub(crate) compute_cpu: Option<Duration>,
     pub(crate) distributed: Option<DistSummary>,
+}
+
+impl Default for Timing {
+    /// Nothing accounted yet (the CPU time is known until a run does not know it).
+    fn default() -> Self {
+        Self {
+            wall: Duration::ZERO,
+            compute: Duration::ZERO,
+            idle: Duration::ZERO,
+            compute_cpu: Some(Duration::ZERO),
+            distributed: None,
+        }
+    }
 }
 
 impl Timing {
@@ -30,21 +40,12 @@ impl Timing {
         self.wall += stats.wall;
         self.compute += stats.compute;
         self.idle += stats.idle;
-        self.add_cpu(stats.compute_cpu);
-    }
-
-    /// Adds compute threads' CPU time (`None`: unknown, and so is the total).
-    pub(crate) fn add_cpu(&mut self, cpu: Option<Duration>) {
-        match cpu {
-            Some(t) => self.compute_cpu += t,
-            None => self.cpu_unknown = true,
-        }
+        self.compute_cpu = self.compute_cpu.zip(stats.compute_cpu).map(|(a, b)| a + b);
     }
 
     /// Time the compute threads spent off the CPU while computing, if known.
     pub(crate) fn off_cpu(&self) -> Option<Duration> {
-        let cpu = (!self.cpu_unknown).then_some(self.compute_cpu);
-        grainflow_runtime::exec::off_cpu(self.compute, cpu)
+        grainflow_runtime::exec::off_cpu(self.compute, self.compute_cpu)
     }
 }
 

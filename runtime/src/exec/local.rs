@@ -359,6 +359,8 @@ impl LocalExecutor {
                 wall: began.elapsed(),
                 steps: steps.end.saturating_sub(steps.start),
                 actor_compute,
+                // Nothing ran: no compute, on the CPU or off it.
+                compute_cpu: Some(Duration::ZERO),
                 ..ExecStats::default()
             };
             (actors.into_iter().map(|a| (a, None)).collect(), stats, None)

@@ -399,9 +399,11 @@ impl<A: Actor> Shared<A> {
             if self.slowdown > 1.0 {
                 std::thread::sleep(began.elapsed().mul_f64(self.slowdown - 1.0));
             }
+            // The CPU clock first: a call's CPU time never exceeds its wall time.
+            let cpu_ended = current_thread_cpu();
             let spent = began.elapsed();
             stats.compute += spent;
-            stats.compute_cpu = match (stats.compute_cpu, cpu_began, current_thread_cpu()) {
+            stats.compute_cpu = match (stats.compute_cpu, cpu_began, cpu_ended) {
                 (Some(total), Some(b), Some(a)) => Some(total + a.saturating_sub(b)),
                 _ => None,
             };

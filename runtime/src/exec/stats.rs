@@ -2,7 +2,9 @@
 //!
 //! Compute and idle are summed over the compute threads, so with `t` threads
 //! `compute + idle` is close to `t × wall`; the rest is scheduling overhead (locking,
-//! delivering messages) and thread start-up.
+//! delivering messages) and thread start-up. The threads' CPU time inside actors, where the
+//! system tells it, splits compute into time on the CPU and time off it (preempted, or the
+//! machine's core held by its host).
 
 use std::time::Duration;
 

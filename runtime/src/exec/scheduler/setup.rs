@@ -132,7 +132,8 @@ impl<A: Actor> Shared<A> {
     }
 
     /// Stretches every actor call to `factor` (≥ 1) times its duration by sleeping after it,
-    /// counted as compute: an emulated slower node. Results do not change.
+    /// counted as compute (and, being a sleep, as compute off the CPU): an emulated slower
+    /// node. Results do not change.
     pub(crate) fn with_slowdown(mut self, factor: f64) -> Self {
         self.slowdown = if factor.is_finite() {
             factor.max(1.0)
