@@ -59,10 +59,22 @@ impl Rates {
     /// one, the time ratio of `b` to `a`): from the best of each, and the median of the
     /// rounds' own ratios (robust to a round disturbed by other load).
     fn ratio(&self, a: usize, b: usize) -> (f64, f64) {
-        let mut per_round: Vec<f64> = self.rounds.iter().map(|r| r[a] / r[b]).collect();
+        self.ratio_of_fastest(&[a], &[b])
+    }
+
+    /// As [`Rates::ratio`], each side being the fastest of its configurations `a` and `b`
+    /// (in each round for the median).
+    fn ratio_of_fastest(&self, a: &[usize], b: &[usize]) -> (f64, f64) {
+        let fastest = |r: &[f64], of: &[usize]| of.iter().map(|&c| r[c]).fold(0.0, f64::max);
+        let mut per_round: Vec<f64> = self
+            .rounds
+            .iter()
+            .map(|r| fastest(r, a) / fastest(r, b))
+            .collect();
         per_round.sort_by(f64::total_cmp);
         let median = per_round[per_round.len() / 2];
-        (self.best(a) / self.best(b), median)
+        let best = |of: &[usize]| of.iter().map(|&c| self.best(c)).fold(0.0, f64::max);
+        (best(a) / best(b), median)
     }
 }
 
@@ -309,6 +321,12 @@ fn bench_distributed(args: &BenchArgs) -> anyhow::Result<()> {
             ratio_text(rates.ratio(a, b))
         );
     }
+    // What a user compares: each way of running on its faster layout.
+    println!(
+        "  {:<52} {} (speed ratio; target >= 0.90)",
+        "--workers 2 / in-process 2 threads, faster layouts:",
+        ratio_text(rates.ratio_of_fastest(&[3, 5], &[2, 4]))
+    );
     // The `--workers 2` configurations, and the in-process runs they are compared with.
     for (k, blocks) in [(3, cubic), (5, tall)] {
         if let (Some(r), Some(local)) = (&fastest[k], &fastest[k - 1]) {
@@ -437,5 +455,19 @@ mod tests {
         let without =
             "wall 9.998 s, 1.280e7 particle-steps/s; compute 94.4 %, waiting 5.6 % of thread time";
         assert_eq!(number_before(without, " % of compute off the CPU"), None);
+    }
+
+    #[test]
+    fn the_fastest_configurations_are_compared_round_by_round() {
+        let rates = Rates {
+            rounds: vec![
+                vec![1.0, 4.0, 2.0, 3.0],
+                vec![2.0, 1.0, 4.0, 1.0],
+                vec![1.0, 3.0, 1.0, 2.0],
+            ],
+        };
+        // Best of all rounds: max(4, 3) / max(2, 4); per round 4/2, 2/4, 3/1: median 2.
+        assert_eq!(rates.ratio_of_fastest(&[1, 3], &[0, 2]), (1.0, 2.0));
+        assert_eq!(rates.ratio(3, 2), (0.75, 1.5));
     }
 }
