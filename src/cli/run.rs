@@ -51,7 +51,8 @@ pub struct RunArgs {
     #[command(flatten)]
     coordinator: CoordinatorOptions,
     /// With --workers: make local worker process K's compute F times slower (repeatable),
-    /// e.g. `--worker-slowdown 1:2`.
+    /// e.g. `--worker-slowdown 1:2`. Processes get their worker ids in the order they
+    /// join; the summary shows the slowed one by its compute off the CPU.
     #[arg(long, value_name = "K:F")]
     worker_slowdown: Vec<String>,
     #[command(flatten)]
