@@ -1,10 +1,10 @@
 //! CPU time of the calling thread, as the operating system counts it.
 //!
-//! Compute threads read it around every actor call: the wall time of a call minus its CPU
-//! time is the time the thread spent off the CPU while computing (preempted by other
-//! threads or processes, or the virtual machine's core held by its host), which a
-//! distributed run on shared cores loses to its network threads and an in-process run
-//! barely at all.
+//! Compute threads read it when they start and end: their wall time minus the time they
+//! waited for work minus their CPU time is the time they spent off the CPU while busy
+//! (preempted by other threads or processes, or the virtual machine's core held by its
+//! host), which a distributed run on shared cores loses to its network threads and an
+//! in-process run barely at all. (About 1 µs a reading here: too dear for every block step.)
 //!
 //! A worker's `network` figure times grainflow's own code on the network thread (encoding,
 //! writing, decoding). The thread's whole cost is larger — quinn, TLS, system calls and the

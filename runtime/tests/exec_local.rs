@@ -68,7 +68,7 @@ fn actors_come_back_sorted_with_stats() {
 }
 
 /// Time an actor sleeps inside its step is compute time off the CPU: the statistics count
-/// all of it there, and the CPU time they report leaves it out.
+/// all of it as compute, and all of it as off the CPU.
 #[cfg(unix)]
 #[test]
 fn time_slept_inside_steps_is_compute_off_the_cpu() {
@@ -80,24 +80,25 @@ fn time_slept_inside_steps_is_compute_off_the_cpu() {
     let napped = nap * u32::try_from(cells.len() as u64 * steps).expect("small");
     let (out, _) = within_timeout(move || run(2, cells, 0..steps));
     let s = &out.stats;
-    let cpu = s.compute_cpu.expect("thread CPU time on Unix");
-    let off = s.off_cpu().expect("thread CPU time on Unix");
+    let off = s.off_cpu.expect("thread CPU time on Unix");
     assert!(
         s.compute >= napped,
         "compute {:?} < {napped:?} slept",
         s.compute
     );
+    // Off the CPU is part of the two threads' time that was not waiting.
+    let threads = u32::try_from(s.threads).expect("small");
     assert!(
-        cpu <= s.compute,
-        "CPU {cpu:?} above compute {:?}",
-        s.compute
+        off <= s.wall * threads - s.idle.min(s.wall * threads),
+        "off the CPU {off:?} above the threads' busy time (wall {:?}, idle {:?})",
+        s.wall,
+        s.idle
     );
     // A sleep lasts at least what was asked and uses (next to) no CPU.
     assert!(
         off.as_secs_f64() >= 0.95 * napped.as_secs_f64(),
         "off the CPU {off:?}, slept {napped:?}"
     );
-    assert_eq!(off, s.compute - cpu);
 }
 
 #[test]

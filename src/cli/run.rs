@@ -341,10 +341,9 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
             let thread = w.network_thread.map_or(String::new(), |t| {
                 format!(" (network thread's CPU {:.3} s)", t.as_secs_f64())
             });
-            let off = grainflow_runtime::exec::off_cpu(w.compute, w.compute_cpu)
-                .map_or(String::new(), |t| {
-                    format!(" ({:.3} s of it off the CPU)", t.as_secs_f64())
-                });
+            let off = w.off_cpu.map_or(String::new(), |t| {
+                format!(" ({:.3} s of it off the CPU)", t.as_secs_f64())
+            });
             println!(
                 "  worker {}: {} blocks{interior} on {} thread(s), compute {c:.3} s{off}, waiting {i:.3} s, network {:.3} s{thread}",
                 w.worker,

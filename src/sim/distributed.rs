@@ -241,12 +241,12 @@ pub(super) fn run<L: ContactLaw>(
         })
         .sum();
     let halo: u64 = stats.halo_bytes.iter().sum();
-    let compute_cpu: Option<Duration> = stats.workers.iter().map(|w| w.compute_cpu).sum();
+    let off_cpu: Option<Duration> = stats.workers.iter().map(|w| w.off_cpu).sum();
     let timing = Timing {
         wall: stats.stepping,
         compute: stats.workers.iter().map(|w| w.compute).sum(),
         idle: stats.workers.iter().map(|w| w.idle).sum(),
-        compute_cpu,
+        off_cpu,
         distributed: Some(DistSummary {
             halo_bytes_per_step: halo as f64 / steps as f64,
             network_per_step: network / u32::try_from(steps).unwrap_or(u32::MAX),

@@ -16,19 +16,19 @@ pub(crate) struct Timing {
     pub(crate) wall: Duration,
     pub(crate) compute: Duration,
     pub(crate) idle: Duration,
-    /// The compute threads' CPU time inside blocks (`None`: some run did not know it).
-    pub(crate) compute_cpu: Option<Duration>,
+    /// The compute threads' time off the CPU (`None`: some run did not know it).
+    pub(crate) off_cpu: Option<Duration>,
     pub(crate) distributed: Option<DistSummary>,
 }
 
 impl Default for Timing {
-    /// Nothing accounted yet (the CPU time is known until a run does not know it).
+    /// Nothing accounted yet (the time off the CPU is known until a run does not know it).
     fn default() -> Self {
         Self {
             wall: Duration::ZERO,
             compute: Duration::ZERO,
             idle: Duration::ZERO,
-            compute_cpu: Some(Duration::ZERO),
+            off_cpu: Some(Duration::ZERO),
             distributed: None,
         }
     }
@@ -40,12 +40,7 @@ impl Timing {
         self.wall += stats.wall;
         self.compute += stats.compute;
         self.idle += stats.idle;
-        self.compute_cpu = self.compute_cpu.zip(stats.compute_cpu).map(|(a, b)| a + b);
-    }
-
-    /// Time the compute threads spent off the CPU while computing, if known.
-    pub(crate) fn off_cpu(&self) -> Option<Duration> {
-        grainflow_runtime::exec::off_cpu(self.compute, self.compute_cpu)
+        self.off_cpu = self.off_cpu.zip(stats.off_cpu).map(|(a, b)| a + b);
     }
 }
 

@@ -155,8 +155,9 @@ pub struct RunSummary {
     pub compute: Duration,
     /// Idle (waiting) time summed over threads.
     pub idle: Duration,
-    /// Part of `compute` the threads spent off the CPU (preempted by other threads or
-    /// processes, or the machine's core held by its host), where the system tells.
+    /// Time the compute threads spent off the CPU while not waiting for work (preempted by
+    /// other threads or processes, or the machine's core held by its host), where the
+    /// system tells.
     pub off_cpu: Option<Duration>,
     /// Workers, placement and traffic, for a distributed run.
     pub distributed: Option<DistSummary>,
@@ -547,7 +548,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         wall: timing.wall,
         compute: timing.compute,
         idle: timing.idle,
-        off_cpu: timing.off_cpu(),
+        off_cpu: timing.off_cpu,
         distributed: timing.distributed,
         rebuilds,
         handoffs,

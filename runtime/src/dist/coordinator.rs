@@ -508,7 +508,7 @@ impl Coordinator {
                             if f.is_none() && epochs.count(j as u32) == 0 {
                                 let stats = WorkerStats {
                                     worker: j as u32,
-                                    compute_cpu: Some(Duration::ZERO),
+                                    off_cpu: Some(Duration::ZERO),
                                     ..WorkerStats::default()
                                 };
                                 *f = Some((stats, Vec::new()));

@@ -19,10 +19,9 @@ pub struct WorkerStats {
     pub compute: Duration,
     /// Time its compute threads waited for work (a ready actor), summed over threads.
     pub idle: Duration,
-    /// CPU time of its compute threads inside actors, as the system counts it, summed over
-    /// threads (`None` where it does not tell); `compute` minus this is the time they spent
-    /// off the CPU while computing (see [`crate::exec::off_cpu`]).
-    pub compute_cpu: Option<Duration>,
+    /// Time its compute threads spent off the CPU while not waiting for work, summed over
+    /// threads (`None` where the system does not tell; see [`crate::exec::ExecStats`]).
+    pub off_cpu: Option<Duration>,
     /// Time spent on halo traffic: encoding and batching on compute threads, plus the
     /// network thread's writing (including waiting for flow-control credit) and decoding.
     pub network: Duration,

@@ -497,7 +497,7 @@ impl Worker {
             threads: totals.threads,
             compute: totals.pool.compute,
             idle: totals.pool.idle,
-            compute_cpu: totals.pool.compute_cpu,
+            off_cpu: totals.pool.off_cpu,
             network,
             network_thread: totals.network_thread,
             halo_bytes: totals.halo_bytes,

@@ -11,7 +11,7 @@ use crate::exec::ThreadStats;
 
 /// A worker's figures, summed over the segments of its run.
 pub(crate) struct Totals {
-    /// Compute, waiting and compute CPU time of the pool's threads.
+    /// Compute, waiting and off-CPU time of the pool's threads.
     pub(crate) pool: ThreadStats,
     /// The most compute threads a segment used.
     pub(crate) threads: usize,

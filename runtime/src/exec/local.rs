@@ -359,8 +359,8 @@ impl LocalExecutor {
                 wall: began.elapsed(),
                 steps: steps.end.saturating_sub(steps.start),
                 actor_compute,
-                // Nothing ran: no compute, on the CPU or off it.
-                compute_cpu: Some(Duration::ZERO),
+                // Nothing ran: no time off the CPU.
+                off_cpu: Some(Duration::ZERO),
                 ..ExecStats::default()
             };
             (actors.into_iter().map(|a| (a, None)).collect(), stats, None)
@@ -411,7 +411,7 @@ impl LocalExecutor {
             wall: began.elapsed(),
             compute: totals.compute,
             idle: totals.idle,
-            compute_cpu: totals.compute_cpu,
+            off_cpu: totals.off_cpu,
             threads: used,
             steps: reduced_to - steps.start,
             actor_compute,

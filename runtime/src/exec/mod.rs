@@ -28,7 +28,7 @@ pub use error::ExecError;
 pub use local::{
     Frozen, LocalExecutor, RunOutcome, Segment, SegmentEnd, Start, DEFAULT_REDUCER_LAG,
 };
-pub use stats::{off_cpu, ExecStats};
+pub use stats::ExecStats;
 
 // The pieces a distributed worker reuses to run its share of the actors.
 pub(crate) use pool::run_pool;

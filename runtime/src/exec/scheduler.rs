@@ -326,6 +326,10 @@ impl<A: Actor> Shared<A> {
         let _stop = StopOnDrop(self);
         let (start, end) = (self.steps.start, self.steps.end);
         let mut stats = ThreadStats::new();
+        // The CPU clock is read at the ends of the loop only (it is a system call, too dear
+        // for every block step of a small block): what the thread did not spend waiting for
+        // work, it spent on the CPU or off it.
+        let (span, cpu_at_start) = (Instant::now(), current_thread_cpu());
         let mut done: Vec<Completion<A::Report>> = Vec::new();
         // When the completions in `done` must be handed over at the latest, once this thread
         // went idle holding them (cleared whenever they are handed over).
@@ -339,6 +343,10 @@ impl<A: Actor> Shared<A> {
         loop {
             if state.stop || state.finished == self.topo.len() {
                 flush(&mut done);
+                let busy = span.elapsed().saturating_sub(stats.idle);
+                stats.off_cpu = cpu_at_start
+                    .zip(current_thread_cpu())
+                    .map(|(b, a)| busy.saturating_sub(a.saturating_sub(b)));
                 return stats;
             }
             let Some(Reverse((step, kind, _, i))) = state.ready.pop() else {
@@ -386,7 +394,6 @@ impl<A: Actor> Shared<A> {
             let id = self.topo.id(i);
             let rank = (step, u64::from(id));
             let began = Instant::now();
-            let cpu_began = current_thread_cpu();
             let ran = catch_unwind(AssertUnwindSafe(|| {
                 if kind == START {
                     actor.start().map(|outbox| (outbox, None, false))
@@ -399,14 +406,8 @@ impl<A: Actor> Shared<A> {
             if self.slowdown > 1.0 {
                 std::thread::sleep(began.elapsed().mul_f64(self.slowdown - 1.0));
             }
-            // The CPU clock first: a call's CPU time never exceeds its wall time.
-            let cpu_ended = current_thread_cpu();
             let spent = began.elapsed();
             stats.compute += spent;
-            stats.compute_cpu = match (stats.compute_cpu, cpu_began, cpu_ended) {
-                (Some(total), Some(b), Some(a)) => Some(total + a.saturating_sub(b)),
-                _ => None,
-            };
             let routed = match ran {
                 Ok(Ok((outbox, report, last))) => match self.topo.route(i, outbox) {
                     Ok(messages) => Ok((messages, report, last)),

@@ -2,9 +2,9 @@
 //!
 //! Compute and idle are summed over the compute threads, so with `t` threads
 //! `compute + idle` is close to `t × wall`; the rest is scheduling overhead (locking,
-//! delivering messages) and thread start-up. The threads' CPU time inside actors, where the
-//! system tells it, splits compute into time on the CPU and time off it (preempted, or the
-//! machine's core held by its host).
+//! delivering messages) and thread start-up. The threads' CPU clocks, where the system tells
+//! them, give the part of the time they did not wait that they spent off the CPU
+//! (preempted, or the machine's core held by its host).
 
 use std::time::Duration;
 
@@ -19,10 +19,11 @@ pub struct ExecStats {
     pub compute: Duration,
     /// Time compute threads spent waiting for an actor to become ready, summed over threads.
     pub idle: Duration,
-    /// CPU time of the compute threads inside actors' `start` and `step`, as the system
-    /// counts it, summed over threads (`None` where it does not tell). `compute` minus this
-    /// is the time they spent off the CPU while computing: see [`ExecStats::off_cpu`].
-    pub compute_cpu: Option<Duration>,
+    /// Time the compute threads spent off the CPU while not waiting for work (running
+    /// actors or scheduling them): preempted by other threads or processes, or the
+    /// machine's core held by its host. Their wall time minus `idle` minus their CPU time
+    /// as the system counts it, summed over threads; `None` where it does not tell.
+    pub off_cpu: Option<Duration>,
     /// Number of compute threads used (the pool size, capped at the number of actors).
     pub threads: usize,
     /// Number of steps run (and reduced).
@@ -43,19 +44,6 @@ impl ExecStats {
             0.0
         }
     }
-
-    /// Time the compute threads spent off the CPU while inside actors (preempted by other
-    /// threads or processes, or the machine's core held by its host), summed over threads;
-    /// `None` where the system does not tell the threads' CPU time.
-    pub fn off_cpu(&self) -> Option<Duration> {
-        off_cpu(self.compute, self.compute_cpu)
-    }
-}
-
-/// `compute` wall time minus its CPU time `cpu` (none if unknown): the time spent off the
-/// CPU while computing.
-pub fn off_cpu(compute: Duration, cpu: Option<Duration>) -> Option<Duration> {
-    cpu.map(|cpu| compute.saturating_sub(cpu))
 }
 
 /// What one compute thread accounted.
@@ -65,8 +53,8 @@ pub(crate) struct ThreadStats {
     pub(crate) compute: Duration,
     /// Time waiting for work.
     pub(crate) idle: Duration,
-    /// CPU time inside `start` and `step` (`None`: the system does not tell).
-    pub(crate) compute_cpu: Option<Duration>,
+    /// Time off the CPU while not waiting (`None`: the system does not tell).
+    pub(crate) off_cpu: Option<Duration>,
 }
 
 impl ThreadStats {
@@ -75,15 +63,15 @@ impl ThreadStats {
         Self {
             compute: Duration::ZERO,
             idle: Duration::ZERO,
-            compute_cpu: Some(Duration::ZERO),
+            off_cpu: Some(Duration::ZERO),
         }
     }
 
-    /// Adds another thread's (or segment's) accounting; an unknown CPU time makes the sum's
-    /// unknown.
+    /// Adds another thread's (or segment's) accounting; an unknown time off the CPU makes
+    /// the sum's unknown.
     pub(crate) fn add(&mut self, other: &ThreadStats) {
         self.compute += other.compute;
         self.idle += other.idle;
-        self.compute_cpu = self.compute_cpu.zip(other.compute_cpu).map(|(a, b)| a + b);
+        self.off_cpu = self.off_cpu.zip(other.off_cpu).map(|(a, b)| a + b);
     }
 }
