@@ -77,8 +77,9 @@ fn output_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
 }
 
 /// Asserts that the output directories `want` and `got` hold the same files, byte for
-/// byte (the checkpoint aside, which a finished run removes).
-fn assert_same_output(cwd: &Path, want: &str, got: &str) {
+/// byte, the checkpoint aside: a finished run of fixed steps with checkpoints (`got`)
+/// keeps that of its last step, an adaptive one removes its own.
+fn assert_same_output(cwd: &Path, scene: &str, want: &str, got: &str) {
     let (a, b) = (output_files(&cwd.join(want)), output_files(&cwd.join(got)));
     let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b), "the same files in {got}");
@@ -87,9 +88,13 @@ fn assert_same_output(cwd: &Path, want: &str, got: &str) {
     for ((name, x), (_, y)) in a.iter().zip(&b) {
         assert!(x == y, "{name} differs between {want} and {got}");
     }
-    assert!(
-        !cwd.join(got).join("checkpoint.gfc").exists(),
-        "a finished run keeps its checkpoint"
+    let adaptive = std::fs::read_to_string(cwd.join(scene))
+        .expect("read the scene")
+        .contains("\"adaptive\"");
+    let kept = cwd.join(got).join("checkpoint.gfc").exists();
+    assert_eq!(
+        kept, !adaptive,
+        "{got}: checkpoint kept {kept}, adaptive {adaptive}"
     );
 }
 
@@ -103,7 +108,7 @@ fn resume_each(cwd: &Path, scene: &str, on: &[(&str, &[&str])]) {
         extra.push("--resume");
         let summary = run_ok(&run_args(scene, dir, &extra), cwd);
         assert_resumed(&summary);
-        assert_same_output(cwd, "straight", dir);
+        assert_same_output(cwd, scene, "straight", dir);
     }
 }
 
@@ -256,12 +261,15 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     copy_output(&cwd.join("killed"), &cwd.join("copied"));
     copy_output(&cwd.join("killed"), &cwd.join("reused"));
 
-    // Rerunning without --resume would destroy the interrupted run's state: refused.
-    let rerun = run_err(&run_args(&scene, "killed", &[]), cwd);
-    assert!(
-        rerun.contains("--resume") && rerun.contains("step 2000"),
-        "{rerun}"
-    );
+    // Rerunning without --resume would destroy the interrupted run's state: refused, with
+    // another duration too (the checkpoint could continue to it).
+    for steps in [&[][..], &["--set", "time.steps=10"][..]] {
+        let rerun = run_err(&run_args(&scene, "killed", steps), cwd);
+        assert!(
+            rerun.contains("--resume") && rerun.contains("step 2000"),
+            "{rerun}"
+        );
+    }
     assert!(checkpoint.exists());
     // The checkpoint of another scene, a damaged one, a missing one.
     let other_scene = ["--resume", "--set", "materials.glass.friction=0.3"];
@@ -293,12 +301,79 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     assert!(foreign.contains("not the statistics"), "{foreign}");
 
     // A fresh run of another scene into a directory drops the checkpoint there.
-    let fresh = ["--set", "time.steps=10"];
+    let fresh = [
+        "--set",
+        "materials.glass.friction=0.3",
+        "--set",
+        "output.checkpoint_every=0",
+    ];
     run_ok(&run_args(&scene, "reused", &fresh), cwd);
     assert!(
         !cwd.join("reused/checkpoint.gfc").exists(),
         "the stale checkpoint is still there"
     );
+}
+
+/// A finished run keeps the checkpoint of its last step, from which `--resume` with a
+/// larger `time.steps` continues it, in-process or on workers, to the files of a run that
+/// went straight to the new end: its statistics, series and final state, byte for byte
+/// (the first run's last frame, at a step its VTK interval does not ask for, removed).
+#[test]
+fn a_finished_run_extended_ends_as_a_straight_run_to_the_new_end() {
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    let cwd = tmp.path();
+    let scene = scene(cwd);
+    let steps = |n: &'static str| ["--set", n];
+    let straight = [
+        &steps("time.steps=6000")[..],
+        &["--threads", "2", "--set", "output.checkpoint_every=0"],
+    ]
+    .concat();
+    run_ok(&run_args(&scene, "straight", &straight), cwd);
+
+    // 3500 steps: checkpoints at 1000, 2000, 3000 and the last step; a frame at 3500.
+    let first = run_ok(&run_args(&scene, "first", &steps("time.steps=3500")), cwd);
+    assert!(
+        first.contains("the last at step 3500") && first.contains("kept"),
+        "{first}"
+    );
+    let last_frame = cwd.join("first/frames/step000003500_block00000.vtp");
+    assert!(last_frame.exists(), "no last frame");
+    copy_output(&cwd.join("first"), &cwd.join("on_workers"));
+
+    let longer = [
+        &steps("time.steps=6000")[..],
+        &["--resume", "--threads", "1"],
+    ]
+    .concat();
+    let summary = run_ok(&run_args(&scene, "first", &longer), cwd);
+    assert!(
+        summary.contains("resumed from the checkpoint of step 3500"),
+        "{summary}"
+    );
+    assert!(!last_frame.exists(), "the first run's last frame lingers");
+    assert_same_output(cwd, &scene, "straight", "first");
+
+    let longer = [
+        &steps("time.steps=6000")[..],
+        &["--resume", "--workers", "2"],
+    ]
+    .concat();
+    let summary = run_ok(&run_args(&scene, "on_workers", &longer), cwd);
+    assert!(
+        summary.contains("resumed from the checkpoint of step 3500"),
+        "{summary}"
+    );
+    assert_same_output(cwd, &scene, "straight", "on_workers");
+
+    // Not back before the checkpoint; a fresh run may replace a finished run's.
+    let shorter = [&steps("time.steps=5000")[..], &["--resume"]].concat();
+    let refused = run_err(&run_args(&scene, "first", &shorter), cwd);
+    assert!(refused.contains("past this run's end"), "{refused}");
+    run_ok(&run_args(&scene, "first", &steps("time.steps=2000")), cwd);
+    assert!(output_files(&cwd.join("first"))
+        .iter()
+        .all(|(name, _)| !name.contains("step000003000")));
 }
 
 // Linux only: elsewhere local workers outlive a coordinator killed with SIGKILL by a few
@@ -365,7 +440,7 @@ fn a_run_on_workers_that_loses_one_recovers_from_its_checkpoint() {
         stderr.contains("new worker processes resume from") && stderr.contains("checkpoint.gfc"),
         "{stderr}"
     );
-    assert_same_output(cwd, "straight", "lossy");
+    assert_same_output(cwd, &scene, "straight", "lossy");
 }
 
 /// Starts `grainflow` with `args` in `cwd`, its stdout piped.
@@ -467,7 +542,7 @@ fn a_cluster_run_that_loses_a_worker_recovers_with_a_replacement() {
     let survivors = vec![(a, "the surviving worker"), (c, "the replacement")];
     let (stdout, _) = finish_cluster(coordinator, log, survivors);
     assert!(!stdout.contains("regrouped"), "{stdout}");
-    assert_same_output(cwd, "straight", "cluster");
+    assert_same_output(cwd, &scene, "straight", "cluster");
 }
 
 #[cfg(target_os = "linux")]
@@ -488,7 +563,7 @@ fn a_cluster_run_that_loses_a_node_for_good_goes_on_with_the_others() {
     let line = "regrouped: only 2 of 3 workers rejoined within 3 s: the run goes on with 2";
     assert!(stdout.contains(line), "{stdout}\n{log}");
     assert!(stdout.contains("2 worker(s)"), "{stdout}");
-    assert_same_output(cwd, "straight", "cluster");
+    assert_same_output(cwd, &scene, "straight", "cluster");
 }
 
 /// Adaptive steps (`time.dt = "adaptive"`): the blocks end the run at its end time, in
@@ -519,7 +594,7 @@ fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
         .and_then(|n| n.parse::<u64>().ok());
     assert!(written.is_some_and(|n| n >= 10), "{through}");
     assert!(through.contains("adaptive steps"), "{through}");
-    assert_same_output(cwd, "straight", "through");
+    assert_same_output(cwd, &scene, "straight", "through");
 
     let frame = cwd.join("killed/frames/step000002500_block00003.vtp");
     kill_after(

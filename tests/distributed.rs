@@ -29,7 +29,8 @@ fn write_scene(dir: &Path) -> PathBuf {
     path
 }
 
-/// Every output file of a run, relative path → bytes.
+/// Every output file of a run, relative path → bytes, but the checkpoint (a finished run
+/// with checkpoints keeps that of its last step; the runs compared with have none).
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -38,6 +39,8 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
             let path = entry.expect("entry").path();
             if path.is_dir() {
                 stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "gfc") {
+                continue;
             } else {
                 let rel = path.strip_prefix(dir).expect("prefix");
                 out.push((
@@ -504,13 +507,12 @@ fn blocks_migrating_every_window_give_the_in_process_files() {
                 assert_eq!(moved % 24, 0, "{what}: whole windows move");
                 assert!(moved >= 24 * 9 && moved < 24 * epochs, "{what}: {moved}");
                 assert!(
-                    summary.contains("checkpoints: 7 written"),
-                    "{what}: checkpoints at 400, 800, …, 2800: {summary}"
+                    summary.contains("checkpoints: 8 written"),
+                    "{what}: checkpoints at 400, 800, …, 2800 and the last step: {summary}"
                 );
-                let dir = &out;
                 assert!(
-                    !dir.join("checkpoint.gfc").exists(),
-                    "{what}: left a checkpoint"
+                    out.join("checkpoint.gfc").exists(),
+                    "{what}: the finished run's checkpoint is gone"
                 );
             } else {
                 assert_eq!(

@@ -64,12 +64,13 @@ fn checkpoints_hold_what_the_local_executor_freezes() {
     let stats = &ran.outcome.as_ref().expect("ok").stats;
     assert!(stats.migrations > 0, "{what}: actors moved");
     let steps: Vec<u64> = ran.checkpoints.iter().map(|(at, _)| *at).collect();
-    assert_eq!(steps, [6, 12, 18, 24, 30, 36], "{what}");
+    // Every multiple of 6, and the last step (the checkpoint a finished run keeps).
+    assert_eq!(steps, [6, 12, 18, 24, 30, 36, 39], "{what}");
     // Every step before a checkpoint is reduced when it is handed over (its statistics
     // are in the file the checkpoint continues).
     assert_eq!(
         ran.reduced_before_checkpoints,
-        [6, 12, 18, 24, 30, 36],
+        [6, 12, 18, 24, 30, 36, 39],
         "{what}"
     );
     for (at, frozen) in &ran.checkpoints {
@@ -93,7 +94,7 @@ fn a_run_resumed_from_a_checkpoint_on_other_workers_ends_as_an_uncut_one() {
     let ran = run_cluster(grid(W, H), setup);
     assert!(ran.outcome.is_ok(), "{:?}", ran.outcome.err());
     let steps: Vec<u64> = ran.checkpoints.iter().map(|(at, _)| *at).collect();
-    assert_eq!(steps, [18, 36]);
+    assert_eq!(steps, [18, 36, 39]);
     let (_, frozen) = &ran.checkpoints[0];
     for workers in [3usize, 1] {
         let what = format!("resumed at 18 on {workers} workers");

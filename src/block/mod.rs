@@ -282,6 +282,13 @@ impl<L: ContactLaw> Block<L> {
         self.params.frame_dir = dir;
     }
 
+    /// Makes actor step `step` the block's last, as a run continued past the end its
+    /// checkpoint's run was given must (fixed steps: the state frozen before any earlier
+    /// step does not depend on where the run ends).
+    pub fn set_last_step(&mut self, step: u64) {
+        self.params.last_step = step;
+    }
+
     /// Actor steps run so far (time steps × the integrator's substeps, the last one
     /// included).
     pub fn steps_run(&self) -> u64 {

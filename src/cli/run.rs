@@ -75,7 +75,8 @@ pub struct ResumeArg {
     /// Continue an interrupted run from its last checkpoint (`output.checkpoint_every`):
     /// the output directory's `checkpoint.gfc`, or `--resume=FILE`. Give the same scene
     /// and `--set` overrides as the run that wrote it; the threads, the workers and
-    /// in-process or not may differ.
+    /// in-process or not may differ, and so may `time.steps` (or `time.end`): a finished
+    /// run keeps its last checkpoint, and `--resume --set time.steps=N` extends it to N.
     #[arg(long, value_name = "FILE", require_equals = true)]
     #[allow(clippy::option_option)]
     resume: Option<Option<PathBuf>>,
@@ -368,8 +369,14 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
         println!("resumed from the checkpoint of step {step}");
     }
     if let (Some(step), Some(path)) = (c.last_step, &c.path) {
+        // A fixed-step run keeps the checkpoint of its last step (see `sim::checkpoint`).
+        let kept = if step == s.steps && s.plan.adaptive.is_none() {
+            "; kept: --resume --set time.steps=N continues this run to step N"
+        } else {
+            ""
+        };
         println!(
-            "checkpoints: {} written in {:.3} s, the last at step {step} ({:.1} MB, {})",
+            "checkpoints: {} written in {:.3} s, the last at step {step} ({:.1} MB, {}){kept}",
             c.written,
             c.writing.as_secs_f64(),
             c.bytes as f64 / 1e6,

@@ -67,13 +67,20 @@ impl VtkSeries {
         self.write_collection()
     }
 
-    /// The series an interrupted run had listed up to its checkpoint, to continue: the
-    /// `.pvd` is rewritten at once with just `entries` (the pieces written after the
-    /// checkpoint are written again by the resumed run).
-    pub fn resume(dir: &Path, name: &str, entries: Vec<SeriesEntry>) -> io::Result<Self> {
+    /// The series a run had listed up to its checkpoint of time step `from`, to continue:
+    /// the `.pvd` is rewritten at once with just `entries`, and the pieces of steps `from`
+    /// and later are removed (the resumed run writes again those its intervals ask for;
+    /// a finished run's last frame, which a longer run does not write, must not linger).
+    pub fn resume(
+        dir: &Path,
+        name: &str,
+        entries: Vec<SeriesEntry>,
+        from: u64,
+    ) -> io::Result<Self> {
         let mut series = Self::new(dir, name)?;
         series.entries = entries;
         series.write_collection()?;
+        remove_pieces_from(&dir.join("frames"), from)?;
         Ok(series)
     }
 
@@ -120,6 +127,37 @@ impl VtkSeries {
 /// Where block `block` writes its piece of step `step`, relative to the output directory.
 pub fn piece_file(step: u64, block: u32) -> String {
     format!("frames/step{step:09}_block{block:05}.vtp")
+}
+
+/// The time step of a piece's file name (`step{step:09}_block{block:05}.vtp`), if it is one.
+fn piece_step(name: &str) -> Option<u64> {
+    let rest = name.strip_prefix("step")?.strip_suffix(".vtp")?;
+    let (step, block) = rest.split_once("_block")?;
+    let digits = |s: &str, n: usize| s.len() == n && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(step, 9) && digits(block, 5))
+        .then(|| step.parse().ok())
+        .flatten()
+}
+
+/// Removes the pieces of steps `from` and later from the directory `frames` (none there:
+/// nothing to do); other files stay.
+fn remove_pieces_from(frames: &Path, from: u64) -> io::Result<()> {
+    let entries = match std::fs::read_dir(frames) {
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
+        entries => entries?,
+    };
+    for entry in entries {
+        let entry = entry?;
+        let name = entry.file_name();
+        let later = name
+            .to_str()
+            .and_then(piece_step)
+            .is_some_and(|step| step >= from);
+        if later {
+            std::fs::remove_file(entry.path())?;
+        }
+    }
+    Ok(())
 }
 
 /// An appended-data array description.
@@ -252,6 +290,28 @@ pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()
 mod tests {
     use super::*;
     use glam::DVec3;
+
+    #[test]
+    fn pieces_of_later_steps_are_removed_on_resume() {
+        assert_eq!(piece_step(&piece_file(1234, 7)[7..]), Some(1234));
+        assert_eq!(piece_step("step000001234_block00007.vtp.tmp"), None);
+        assert_eq!(piece_step("step1234_block00007.vtp"), None);
+        let dir = tempfile::tempdir().expect("temporary directory");
+        let frames = dir.path().join("frames");
+        std::fs::create_dir_all(&frames).expect("frames");
+        for name in [piece_file(10, 0), piece_file(20, 1), piece_file(30, 0)] {
+            std::fs::write(dir.path().join(name), b"x").expect("piece");
+        }
+        std::fs::write(frames.join("notes.txt"), b"x").expect("other");
+        let series = VtkSeries::resume(dir.path(), "s", Vec::new(), 20).expect("resume");
+        assert!(series.collection_path().exists());
+        let mut left: Vec<String> = std::fs::read_dir(&frames)
+            .expect("list")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["notes.txt", &piece_file(10, 0)[7..]]);
+    }
 
     #[test]
     fn piece_declares_consistent_offsets_and_sizes() {

@@ -437,13 +437,21 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     }
     let out_dir = scene.output.dir.clone();
     let frame_dir = opts.write_output.then(|| out_dir.clone());
+    let last_step = last_actor_step(scene, &plan);
     let (start, budget, header) = match (&opts.resume, identity) {
         (Some(path), Some(identity)) => {
-            let (header, mut frozen) = checkpoint::load::<L>(path, identity, &model)?;
+            let (header, mut frozen) =
+                checkpoint::load::<L>(path, scene, identity, &model, plan.steps, last_step)?;
             drop(particles);
             // `run_on` planned the decomposition of the header it read: this one, unless
             // the file changed since (the blocks are the checkpoint's either way).
             plan.blocks = header.blocks;
+            // The output intervals are those of the run being continued (their defaults
+            // follow the step count, which a continued run may change).
+            if let Some(first) = frozen.first() {
+                plan.vtk_every = first.actor.params().frame_every;
+                plan.stats_every = first.actor.params().stats_every;
+            }
             for f in &mut frozen {
                 f.actor.set_frame_dir(frame_dir.clone());
             }
@@ -462,13 +470,14 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     let resumed = header.as_ref().map(|h| (&h.reducer, h.time_steps));
     let mut reducer = Reducer::for_run(scene, opts, &plan, budget, moving_walls, resumed)?;
     let first_step = header.as_ref().map_or(0, |h| h.step);
-    let steps = first_step..last_actor_step(scene, &plan) + 1;
+    let steps = first_step..last_step + 1;
     let mut checkpoints = checkpoint::Checkpoints {
         path: opts
             .write_output
             .then(|| out_dir.join(checkpoint::FILE_NAME)),
         every: scene.output.checkpoint_every.saturating_mul(substeps),
         substeps,
+        run_steps: last_step / substeps,
         identity: identity.unwrap_or_default(),
         model: model.clone(),
         blocks: plan.blocks,
@@ -532,8 +541,13 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         let path = out_dir.join("final_state.csv");
         final_state.write_csv(&path).map_err(io_err(&path))?;
     }
-    if let (true, Some(path)) = (with_checkpoints, &checkpoints.path) {
-        // The run is complete: its checkpoint would only resume what is done.
+    if let (true, Some(path)) = (
+        with_checkpoints && plan.adaptive.is_some(),
+        &checkpoints.path,
+    ) {
+        // An adaptive run ends where its blocks find the end time, not at a cut: its last
+        // checkpoint would only resume what is done. A fixed-step run keeps the one of its
+        // last step, from which a longer run continues.
         checkpoint::remove(path)?;
     }
     let particles = final_state.len();

@@ -97,10 +97,12 @@ impl Reducer {
                 || "grainflow".to_string(),
                 |s| s.to_string_lossy().into_owned(),
             );
-            let vtk = match state.and_then(|s| s.series.clone()) {
+            let vtk = match (resumed, state.and_then(|s| s.series.clone())) {
                 // The name of the series being continued, whatever the scene file is called.
-                Some((name, entries)) => VtkSeries::resume(out_dir, &name, entries),
-                None => VtkSeries::new(out_dir, &name),
+                (Some((_, step)), Some((name, entries))) => {
+                    VtkSeries::resume(out_dir, &name, entries, step)
+                }
+                _ => VtkSeries::new(out_dir, &name),
             }
             .map_err(io_err(out_dir))?;
             (Some(stats), Some(vtk))

@@ -45,8 +45,9 @@ pub(crate) fn boundary_wait(failure_timeout: Duration) -> Duration {
 
 /// Where a run is cut into segments: load-balancing windows of `segment` steps from the
 /// run's first step `origin`, and checkpoints at every multiple of `checkpoint` (0: none of
-/// either kind). A run over `..end` is never cut for a checkpoint at `end - 1`, its last
-/// step, which only completes the velocities (the run ends right after it anyway).
+/// either kind). A run over `..end` that writes checkpoints also cuts at `end - 1`, before
+/// its last step (which only completes the velocities): the checkpoint there is the one a
+/// finished run keeps, from which a longer run continues.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Cuts {
     /// The run's first step, where windows start.
@@ -81,24 +82,25 @@ impl Cuts {
 
     /// Whether the boundary at `at`, in a run ending at `end`, is a checkpoint.
     pub fn is_checkpoint(&self, at: u64, end: u64) -> bool {
-        self.checkpoint > 0
-            && at % self.checkpoint == 0
-            && next_checkpoint(at.saturating_sub(1), self.checkpoint, end) == at
+        self.checkpoint > 0 && at > 0 && at < end && (at % self.checkpoint == 0 || at + 1 == end)
     }
 }
 
 /// The first checkpoint step after `at` for checkpoints every `every` steps (0: none) in a
-/// run ending at `end`, or `end` if none comes before the run's last step.
+/// run ending at `end`: the next multiple of `every`, else the run's last step `end - 1`
+/// (where a finished run's checkpoint is taken), else `end`.
 pub fn next_checkpoint(at: u64, every: u64, end: u64) -> u64 {
     if every == 0 {
         return end;
     }
-    let cut = (at / every).saturating_add(1).saturating_mul(every);
-    if cut.saturating_add(1) >= end {
-        end
-    } else {
-        cut
+    let last = end.saturating_sub(1);
+    if at >= last {
+        return end;
     }
+    (at / every)
+        .saturating_add(1)
+        .saturating_mul(every)
+        .min(last)
 }
 
 /// What a worker keeps across the segments of a run.
@@ -523,8 +525,8 @@ mod tests {
             at = cuts.next(at, 40);
             ends.push(at);
         }
-        // Windows at 13, 23, 33; checkpoints at 6, 12, …, 36 (not 39: the last step).
-        assert_eq!(ends, [6, 12, 13, 18, 23, 24, 30, 33, 36, 40]);
+        // Windows at 13, 23, 33; checkpoints at 6, 12, …, 36 and 39 (the last step).
+        assert_eq!(ends, [6, 12, 13, 18, 23, 24, 30, 33, 36, 39, 40]);
         let windows: Vec<u64> = ends
             .iter()
             .copied()
@@ -536,9 +538,19 @@ mod tests {
             .copied()
             .filter(|&e| cuts.is_checkpoint(e, 40))
             .collect();
-        assert_eq!(saved, [6, 12, 18, 24, 30, 36]);
-        assert!(!cuts.is_checkpoint(36, 37), "the run's last step");
-        assert_eq!(next_checkpoint(30, 6, 37), 37);
+        assert_eq!(saved, [6, 12, 18, 24, 30, 36, 39]);
+        assert!(cuts.is_checkpoint(36, 37), "the run's last step");
+        assert!(!cuts.is_checkpoint(37, 37), "the run's end");
+        assert!(!cuts.is_checkpoint(0, 37), "the run's start");
+        assert_eq!(next_checkpoint(30, 6, 37), 36);
+        assert_eq!(next_checkpoint(36, 6, 37), 37);
         assert_eq!(next_checkpoint(29, 6, 37), 30);
+        assert_eq!(
+            next_checkpoint(31, 6, 35),
+            34,
+            "the last step before the multiple"
+        );
+        assert_eq!(next_checkpoint(0, 0, 35), 35, "no checkpoints");
+        assert_eq!(next_checkpoint(0, 6, 1), 1, "a run of its last step only");
     }
 }

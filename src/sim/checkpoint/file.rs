@@ -28,8 +28,9 @@ pub const FILE_NAME: &str = "checkpoint.gfc";
 
 const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The format version this build writes and reads (2: the header says where the run that
+/// wrote it ends, and the scene's identity leaves out its duration).
+pub const VERSION: u32 = 2;
 
 /// What [`Header::writer`] says of this build.
 pub(crate) fn this_writer() -> String {
@@ -45,7 +46,7 @@ pub(crate) struct Header {
     /// The program that wrote it (`grainflow` and its version): a block layout of another
     /// build may not decode.
     pub writer: String,
-    /// SHA-256 of the scene as run (see [`super::scene_identity`]).
+    /// SHA-256 of the scene as run, its duration aside (see [`super::scene_identity`]).
     pub scene: [u8; 32],
     /// The composed contact law's name (a second check that the block type matches).
     pub model: String,
@@ -55,8 +56,19 @@ pub(crate) struct Header {
     pub step: u64,
     /// Time steps done (`step` over the integrator's substeps).
     pub time_steps: u64,
+    /// The time steps of the run that wrote it: a checkpoint at the last of them is a
+    /// finished run's, which a longer run may continue (see [`Header::finished`]).
+    pub run_steps: u64,
     /// The reducer's state after reducing every step before `step`.
     pub reducer: ReducerState,
+}
+
+impl Header {
+    /// Whether the run that wrote it had run every step but its last (which completes the
+    /// velocities): the checkpoint a finished run keeps.
+    pub(crate) fn finished(&self) -> bool {
+        self.time_steps == self.run_steps
+    }
 }
 
 /// Why a checkpoint could not be written or read.
@@ -107,12 +119,24 @@ pub enum CheckpointError {
         detail: String,
     },
     /// A fresh run would overwrite the checkpoint of an interrupted run of the same scene.
-    #[error("{path} holds this run's state at step {step} (the run was interrupted): continue it with --resume, or delete the file to start afresh")]
+    #[error("{path} holds this scene's state at step {step} of {steps} (the run was interrupted): continue it with --resume (any time.steps past {step} may be given), or delete the file to start afresh")]
     Unfinished {
         /// The checkpoint.
         path: PathBuf,
         /// Its time step.
         step: u64,
+        /// The time steps of the run that wrote it.
+        steps: u64,
+    },
+    /// The checkpoint lies past the end of the run asked to continue it.
+    #[error("checkpoint {path} is at step {step}, past this run's end at step {steps}: continue it with time.steps of {step} or more (--set time.steps=N)")]
+    PastEnd {
+        /// The checkpoint.
+        path: PathBuf,
+        /// Its time step.
+        step: u64,
+        /// This run's time steps.
+        steps: u64,
     },
     /// The blocks do not decode: written by another build.
     #[error("checkpoint {path} was written by {writer}, whose block layout this {this} cannot read: resume it with the grainflow that wrote it")]
@@ -425,6 +449,7 @@ mod tests {
             blocks: [1, 1, 3],
             step: 40,
             time_steps: 40,
+            run_steps: 80,
             reducer: ReducerState::default(),
         }
     }

@@ -8,6 +8,11 @@
 //! go on from where they were frozen. Freezing and resuming are bitwise neutral, so a run
 //! with checkpoints, and a run resumed from one, end in the state of a run that went straight
 //! through, and write the same statistics and VTK series.
+//!
+//! A finished run keeps the checkpoint of its last step (taken before that step, which
+//! only completes the velocities): the state frozen at a step does not depend on where the
+//! run was to end, so a run of the same scene with more `time.steps` resumes from it and
+//! writes the files of a run that went straight to the new end.
 
 mod file;
 
@@ -49,8 +54,10 @@ pub struct CheckpointLog {
 /// The SHA-256 that identifies what a run computes: the scene (given without its particles)
 /// and its initial `particles`, leaving out what does not change the results (the scene
 /// file's path, the output directory, the thread count, the checkpoint interval), so a run
-/// may resume from another directory, with other threads or another interval. The
-/// particles are hashed as they are encoded, without a copy.
+/// may resume from another directory, with other threads or another interval; and leaving
+/// out the duration (`time.steps`, `time.end`) but with adaptive steps, so that a run may
+/// be continued past the end it was first given. The particles are hashed as they are
+/// encoded, without a copy.
 pub(crate) fn scene_identity(
     scene: &Scene,
     particles: &InitialParticles,
@@ -60,6 +67,10 @@ pub(crate) fn scene_identity(
     s.output.dir = PathBuf::new();
     s.output.checkpoint_every = 0;
     s.run.threads = 0;
+    if !is_adaptive(scene) {
+        s.time.steps = None;
+        s.time.end = None;
+    }
     let mut sink = file::Hashing::new(std::io::sink());
     let config = bincode::config::standard();
     let hashed = bincode::serde::encode_into_std_write(&s, &mut sink, config)
@@ -68,19 +79,25 @@ pub(crate) fn scene_identity(
     Ok(sink.finish().1)
 }
 
-/// Before a fresh run into an output directory: a checkpoint of this very run there (an
-/// interrupted run: a finished one removes its own) is refused to be overwritten, with the
-/// way to continue it; one of another scene is removed, since the run rewrites the
-/// statistics and the series it would continue.
+/// Whether the scene's time steps are adaptive (its blocks plan their steps to its end).
+fn is_adaptive(scene: &Scene) -> bool {
+    matches!(scene.time.dt, crate::scene::TimeStepSpec::Adaptive { .. })
+}
+
+/// Before a fresh run into an output directory: a checkpoint of an interrupted run of this
+/// scene there is refused to be overwritten, with the way to continue it; a finished run's,
+/// or one of another scene, is removed, since the run rewrites the statistics and the
+/// series it would continue.
 pub(crate) fn before_fresh_run(path: &Path, identity: [u8; 32]) -> Result<(), SimError> {
     if !path.exists() {
         return Ok(());
     }
     if let Ok(header) = file::read_header(path) {
-        if header.scene == identity {
+        if header.scene == identity && !header.finished() {
             return Err(CheckpointError::Unfinished {
                 path: path.to_path_buf(),
                 step: header.time_steps,
+                steps: header.run_steps,
             }
             .into());
         }
@@ -113,13 +130,18 @@ pub(crate) type FrozenBlocks<L> = Vec<Frozen<Block<L>>>;
 /// step by a checkpoint (the runtime's type, which the distributed executor takes too).
 pub(crate) type Start<L> = grainflow_runtime::exec::Start<Block<L>>;
 
-/// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`.
+/// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`,
+/// to run to time step `steps` (at or past the checkpoint's step). The blocks are made to
+/// end at that run's last actor step, `last_step`.
 pub(crate) fn load<L: ContactLaw>(
     path: &Path,
+    scene: &Scene,
     identity: [u8; 32],
     model: &str,
+    steps: u64,
+    last_step: u64,
 ) -> Result<(Header, FrozenBlocks<L>), SimError> {
-    let (header, frozen) = file::read(path, |h| {
+    let (header, mut frozen): (Header, FrozenBlocks<L>) = file::read(path, |h| {
         if h.model != model {
             return Err(CheckpointError::OtherRun {
                 path: path.to_path_buf(),
@@ -127,13 +149,28 @@ pub(crate) fn load<L: ContactLaw>(
             });
         }
         if h.scene != identity {
+            let detail = if is_adaptive(scene) {
+                "its scene, particles or overrides differ from this run's; with adaptive time steps, time.end counts too: such a run cannot be continued to another end"
+            } else {
+                "its scene, particles or overrides differ from this run's (time.steps and time.end may differ)"
+            };
             return Err(CheckpointError::OtherRun {
                 path: path.to_path_buf(),
-                detail: "its scene, particles or overrides differ from this run's, time.steps and time.end included: a run cannot be extended yet".into(),
+                detail: detail.into(),
+            });
+        }
+        if h.time_steps > steps {
+            return Err(CheckpointError::PastEnd {
+                path: path.to_path_buf(),
+                step: h.time_steps,
+                steps,
             });
         }
         Ok(())
     })?;
+    for f in &mut frozen {
+        f.actor.set_last_step(last_step);
+    }
     Ok((header, frozen))
 }
 
@@ -145,6 +182,8 @@ pub(crate) struct Checkpoints {
     pub(crate) every: u64,
     /// Actor steps per time step.
     pub(crate) substeps: u64,
+    /// The run's time steps (with adaptive steps, the budget's).
+    pub(crate) run_steps: u64,
     /// The run's identity ([`scene_identity`]).
     pub(crate) identity: [u8; 32],
     /// The contact law's name.
@@ -165,9 +204,9 @@ impl Checkpoints {
         }
     }
 
-    /// The first checkpoint step after `at`, or `end` (the run's last actor step, which
-    /// only completes the velocities, is no checkpoint step: the run ends there anyway).
-    /// The rule is the distributed runtime's, so both cut a run at the same steps.
+    /// The first checkpoint step after `at`, the run's last actor step `end - 1` (whose
+    /// checkpoint a finished run keeps), or `end`. The rule is the distributed runtime's,
+    /// so both cut a run at the same steps.
     fn next_cut(&self, at: u64, end: u64) -> u64 {
         grainflow_runtime::dist::next_checkpoint(at, self.interval(), end)
     }
@@ -198,6 +237,7 @@ impl Checkpoints {
             blocks: self.blocks,
             step,
             time_steps: step / self.substeps.max(1),
+            run_steps: self.run_steps,
             reducer: r.state(),
         };
         match file::write(path, &header, frozen) {
