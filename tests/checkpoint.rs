@@ -374,6 +374,41 @@ fn a_finished_run_extended_ends_as_a_straight_run_to_the_new_end() {
     assert!(output_files(&cwd.join("first"))
         .iter()
         .all(|(name, _)| !name.contains("step000003000")));
+
+    // Output intervals left to their defaults follow time.steps: the continued run keeps
+    // the first run's (VTK every 3000 / 50 = 60 steps, statistics every 30).
+    let text = std::fs::read_to_string(&scene).expect("read the scene");
+    let defaults = cwd.join("defaults.toml");
+    let text: Vec<&str> = text
+        .lines()
+        .filter(|l| !l.starts_with("vtk_every") && !l.starts_with("stats_every"))
+        .collect();
+    std::fs::write(&defaults, text.join("\n")).expect("write the scene");
+    let defaults = defaults.to_string_lossy().into_owned();
+    run_ok(
+        &run_args(&defaults, "defaults", &steps("time.steps=3000")),
+        cwd,
+    );
+    let longer = [&steps("time.steps=6000")[..], &["--resume"]].concat();
+    run_ok(&run_args(&defaults, "defaults", &longer), cwd);
+    let explicit = [
+        "--set",
+        "time.steps=6000",
+        "--set",
+        "output.vtk_every=60",
+        "--set",
+        "output.stats_every=30",
+        "--set",
+        "output.checkpoint_every=0",
+    ];
+    run_ok(&run_args(&defaults, "explicit", &explicit), cwd);
+    let a = output_files(&cwd.join("defaults"));
+    let b = output_files(&cwd.join("explicit"));
+    assert_eq!(a.len(), b.len(), "the same files");
+    assert!(
+        a == b,
+        "a run continued with default intervals keeps its first run's"
+    );
 }
 
 // Linux only: elsewhere local workers outlive a coordinator killed with SIGKILL by a few

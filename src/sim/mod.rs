@@ -449,8 +449,17 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
             // The output intervals are those of the run being continued (their defaults
             // follow the step count, which a continued run may change).
             if let Some(first) = frozen.first() {
-                plan.vtk_every = first.actor.params().frame_every;
-                plan.stats_every = first.actor.params().stats_every;
+                let kept = first.actor.params();
+                let (vtk, stats) = (kept.frame_every, kept.stats_every);
+                let vtk_differs = opts.write_output && vtk != plan.vtk_every;
+                if vtk_differs || stats != plan.stats_every {
+                    tracing::warn!(
+                        "the resumed run keeps the output intervals of the run that wrote its checkpoint: output.vtk_every = {vtk}, output.stats_every = {stats} (this scene's are {} and {})",
+                        plan.vtk_every,
+                        plan.stats_every
+                    );
+                }
+                (plan.vtk_every, plan.stats_every) = (vtk, stats);
             }
             for f in &mut frozen {
                 f.actor.set_frame_dir(frame_dir.clone());

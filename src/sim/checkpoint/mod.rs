@@ -56,8 +56,9 @@ pub struct CheckpointLog {
 /// file's path, the output directory, the thread count, the checkpoint interval), so a run
 /// may resume from another directory, with other threads or another interval; and leaving
 /// out the duration (`time.steps`, `time.end`) but with adaptive steps, so that a run may
-/// be continued past the end it was first given. The particles are hashed as they are
-/// encoded, without a copy.
+/// be continued past the end it was first given, and the output intervals, whose defaults
+/// follow the duration (a resumed run keeps those of its checkpoint's run). The particles
+/// are hashed as they are encoded, without a copy.
 pub(crate) fn scene_identity(
     scene: &Scene,
     particles: &InitialParticles,
@@ -71,6 +72,8 @@ pub(crate) fn scene_identity(
         s.time.steps = None;
         s.time.end = None;
     }
+    s.output.vtk_every = None;
+    s.output.stats_every = None;
     let mut sink = file::Hashing::new(std::io::sink());
     let config = bincode::config::standard();
     let hashed = bincode::serde::encode_into_std_write(&s, &mut sink, config)
