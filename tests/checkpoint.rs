@@ -365,15 +365,21 @@ fn a_finished_run_extended_ends_as_a_straight_run_to_the_new_end() {
         "{summary}"
     );
     assert_same_output(cwd, &scene, "straight", "on_workers");
+    // Resumed at its own end: a run of the last step alone, which keeps the checkpoint.
+    let summary = run_ok(&run_args(&scene, "on_workers", &longer), cwd);
+    assert!(
+        summary.contains("resumed from the checkpoint of step 6000"),
+        "{summary}"
+    );
+    assert_same_output(cwd, &scene, "straight", "on_workers");
 
     // Not back before the checkpoint; a fresh run may replace a finished run's.
     let shorter = [&steps("time.steps=5000")[..], &["--resume"]].concat();
     let refused = run_err(&run_args(&scene, "first", &shorter), cwd);
     assert!(refused.contains("past this run's end"), "{refused}");
-    run_ok(&run_args(&scene, "first", &steps("time.steps=2000")), cwd);
-    assert!(output_files(&cwd.join("first"))
-        .iter()
-        .all(|(name, _)| !name.contains("step000003000")));
+    let fresh = run_ok(&run_args(&scene, "first", &steps("time.steps=2000")), cwd);
+    assert!(fresh.contains("the last at step 2000"), "{fresh}");
+    assert!(!fresh.contains("resumed"), "{fresh}");
 
     // Output intervals left to their defaults follow time.steps: the continued run keeps
     // the first run's (VTK every 3000 / 50 = 60 steps, statistics every 30).

@@ -95,12 +95,16 @@ fn a_run_resumed_from_a_checkpoint_on_other_workers_ends_as_an_uncut_one() {
     assert!(ran.outcome.is_ok(), "{:?}", ran.outcome.err());
     let steps: Vec<u64> = ran.checkpoints.iter().map(|(at, _)| *at).collect();
     assert_eq!(steps, [18, 36, 39]);
-    let (_, frozen) = &ran.checkpoints[0];
-    for workers in [3usize, 1] {
-        let what = format!("resumed at 18 on {workers} workers");
+    // From a checkpoint mid-run, and from the last step's (a one-step run: what resuming a
+    // finished run, or recovering a loss in its last step, runs).
+    let resumes = [(0, 3usize), (0, 1), (2, 2)];
+    for (k, workers) in resumes {
+        let (at, frozen) = &ran.checkpoints[k];
+        let at = *at;
+        let what = format!("resumed at {at} on {workers} workers");
         let placement = (0..N).map(|k| (k % workers) as u32).collect();
         let mut setup = Setup::new(workers, 2, placement, 40);
-        setup.steps = 18..40;
+        setup.steps = at..40;
         setup.resume = Some(
             frozen
                 .iter()
@@ -115,9 +119,12 @@ fn a_run_resumed_from_a_checkpoint_on_other_workers_ends_as_an_uncut_one() {
         let outcome = ran.outcome.unwrap_or_else(|e| panic!("{what}: {e}"));
         assert_eq!(bits(&outcome.actors), bits(&want_cells), "{what}");
         let steps: Vec<u64> = ran.reduced.iter().map(|(s, _, _)| *s).collect();
-        assert_eq!(steps, (18..40).collect::<Vec<_>>(), "{what}");
+        assert_eq!(steps, (at..40).collect::<Vec<_>>(), "{what}");
         let sums: Vec<u64> = ran.reduced.iter().map(|(_, _, s)| s.to_bits()).collect();
-        let want: Vec<u64> = want_sums[18..].iter().map(|s| s.to_bits()).collect();
+        let want: Vec<u64> = want_sums[at as usize..]
+            .iter()
+            .map(|s| s.to_bits())
+            .collect();
         assert_eq!(sums, want, "{what}: reduced sums differ");
         assert!(
             ran.workers.iter().all(Result::is_ok),

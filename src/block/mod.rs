@@ -283,8 +283,9 @@ impl<L: ContactLaw> Block<L> {
     }
 
     /// Makes actor step `step` the block's last, as a run continued past the end its
-    /// checkpoint's run was given must (fixed steps: the state frozen before any earlier
-    /// step does not depend on where the run ends).
+    /// checkpoint's run was given must (with fixed steps the state frozen before any
+    /// earlier step does not depend on where the run ends; with adaptive ones, whose end
+    /// cannot change, it is the same budget).
     pub fn set_last_step(&mut self, step: u64) {
         self.params.last_step = step;
     }

@@ -441,7 +441,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     let (start, budget, header) = match (&opts.resume, identity) {
         (Some(path), Some(identity)) => {
             let (header, mut frozen) =
-                checkpoint::load::<L>(path, scene, identity, &model, plan.steps, last_step)?;
+                checkpoint::load::<L>(path, scene, identity, &model, last_step, substeps)?;
             drop(particles);
             // `run_on` planned the decomposition of the header it read: this one, unless
             // the file changed since (the blocks are the checkpoint's either way).
@@ -470,7 +470,8 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         _ => {
             if let (true, Some(identity)) = (opts.write_output, identity) {
                 // A fresh run rewrites the output a checkpoint there would continue.
-                checkpoint::before_fresh_run(&out_dir.join(checkpoint::FILE_NAME), identity)?;
+                let path = out_dir.join(checkpoint::FILE_NAME);
+                checkpoint::before_fresh_run(&path, scene, identity)?;
             }
             let p = prepare(scene, particles, opts, &plan, faces, &law);
             (checkpoint::Start::Fresh(p.blocks), p.budget, None)
@@ -550,13 +551,20 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         let path = out_dir.join("final_state.csv");
         final_state.write_csv(&path).map_err(io_err(&path))?;
     }
-    if let (true, Some(path)) = (
-        with_checkpoints && plan.adaptive.is_some(),
-        &checkpoints.path,
-    ) {
-        // An adaptive run ends where its blocks find the end time, not at a cut: its last
-        // checkpoint would only resume what is done. A fixed-step run keeps the one of its
-        // last step, from which a longer run continues.
+    // A fixed-step run keeps the checkpoint of its last step, from which a longer run
+    // continues: the one it wrote there, or the one it resumed from if that was already
+    // this run's last step's. Any other left in place would only resume what is done: an
+    // adaptive run's (it ends where its blocks find the end time, not at a cut), an earlier
+    // one when the last could not be written, or a resumed run's when it wrote none.
+    let resumed_at_end = header
+        .as_ref()
+        .is_some_and(|h| h.finished() && h.time_steps == plan.steps);
+    let kept = plan.adaptive.is_none()
+        && match checkpoints.log.last_step {
+            Some(step) => step == plan.steps,
+            None => resumed_at_end,
+        };
+    if let (true, false, Some(path)) = (with_checkpoints, kept, &checkpoints.path) {
         checkpoint::remove(path)?;
     }
     let particles = final_state.len();

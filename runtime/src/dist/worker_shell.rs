@@ -25,7 +25,7 @@ use std::time::Duration;
 use tokio::sync::mpsc::{Receiver, UnboundedSender};
 use tokio::sync::Notify;
 
-use crate::net::handshake::HANDSHAKE_TIMEOUT;
+use crate::net::handshake::{HandshakeError, HANDSHAKE_TIMEOUT};
 use crate::net::{CloseCode, FrameReader};
 
 use super::error::DistError;
@@ -33,7 +33,7 @@ use super::halo::{FramePieces, HaloSink};
 use super::protocol::{
     decode_to_worker, Assignment, EpochTable, Failure, Migrant, ToCoordinator, ToWorker,
 };
-use super::shell::{describe, Closer};
+use super::shell::{closed_orderly, describe, Closer};
 use super::worker_peers::{link_peer, LinkProbe};
 
 /// What the network thread tells the worker's driver.
@@ -453,14 +453,17 @@ pub(crate) fn spawn_shell(
                 let (ep, net) = (ep.clone(), net.clone());
                 tokio::spawn(async move {
                     let local = Hello::new(net.scene_hash(), net.node(), Role::Worker);
+                    // An error is (whether the peer closed orderly, in words).
+                    let failed = |e: transport::NetError| (closed_orderly(&e), describe(&e));
                     let linked = async {
                         let name = addr.ip().to_string();
-                        let conn = transport::connect(&ep, addr, &name)
-                            .await
-                            .map_err(|e| e.to_string())?;
+                        let conn = transport::connect(&ep, addr, &name).await.map_err(failed)?;
                         let (stream, hello) = transport::client_handshake(&conn, &local)
                             .await
-                            .map_err(|e| e.to_string())?;
+                            .map_err(|e| match e {
+                                HandshakeError::Net(e) => failed(e),
+                                other => (false, other.to_string()),
+                            })?;
                         let close = closer!(conn.clone());
                         let probe: LinkProbe = Arc::new(move || transport::link_stats(&conn));
                         if hello.node_id != peer || hello.role != Role::Worker {
@@ -469,7 +472,7 @@ pub(crate) fn spawn_shell(
                                 hello.node_id, hello.role
                             );
                             close(CloseCode::Protocol, &why);
-                            return Err(why);
+                            return Err((false, why));
                         }
                         Ok((stream, close, probe))
                     };
@@ -477,7 +480,13 @@ pub(crate) fn spawn_shell(
                         Ok((stream, close, probe)) => {
                             link_peer(&net, peer, frames, stream, close, probe)
                         }
-                        Err(reason) => net.fail_peer(peer, reason),
+                        // The peer's run ended while the link was being set up (a run of
+                        // one step may end before it is up): the whole run is complete,
+                        // since a worker ends only on the coordinator's `Finish`.
+                        Err((true, reason)) => {
+                            tracing::debug!(peer, %reason, "peer finished before the link was up");
+                        }
+                        Err((false, reason)) => net.fail_peer(peer, reason),
                     }
                 });
             })

@@ -46,7 +46,8 @@ pub(crate) struct Header {
     /// The program that wrote it (`grainflow` and its version): a block layout of another
     /// build may not decode.
     pub writer: String,
-    /// SHA-256 of the scene as run, its duration aside (see [`super::scene_identity`]).
+    /// SHA-256 of the scene as run, its duration and output intervals aside (see
+    /// [`super::scene_identity`]).
     pub scene: [u8; 32],
     /// The composed contact law's name (a second check that the block type matches).
     pub model: String,
@@ -95,7 +96,7 @@ pub enum CheckpointError {
         path: PathBuf,
     },
     /// Another format version.
-    #[error("checkpoint {path} has format version {found}; this grainflow reads version {VERSION}: resume it with the grainflow that wrote it")]
+    #[error("checkpoint {path} has format version {found}; this grainflow reads version {VERSION}: resume it with the grainflow that wrote it, or delete it to start afresh")]
     Version {
         /// The file.
         path: PathBuf,
@@ -119,14 +120,14 @@ pub enum CheckpointError {
         detail: String,
     },
     /// A fresh run would overwrite the checkpoint of an interrupted run of the same scene.
-    #[error("{path} holds this scene's state at step {step} of {steps} (the run was interrupted): continue it with --resume (any time.steps past {step} may be given), or delete the file to start afresh")]
+    #[error("{path} holds this scene's state at step {step} (the run was interrupted): continue it with --resume{extend}, or delete the file to start afresh")]
     Unfinished {
         /// The checkpoint.
         path: PathBuf,
         /// Its time step.
         step: u64,
-        /// The time steps of the run that wrote it.
-        steps: u64,
+        /// How its duration may be given (empty with adaptive steps, whose end is fixed).
+        extend: String,
     },
     /// The checkpoint lies past the end of the run asked to continue it.
     #[error("checkpoint {path} is at step {step}, past this run's end at step {steps}: continue it with time.steps of {step} or more (--set time.steps=N)")]

@@ -87,23 +87,35 @@ fn is_adaptive(scene: &Scene) -> bool {
     matches!(scene.time.dt, crate::scene::TimeStepSpec::Adaptive { .. })
 }
 
-/// Before a fresh run into an output directory: a checkpoint of an interrupted run of this
-/// scene there is refused to be overwritten, with the way to continue it; a finished run's,
-/// or one of another scene, is removed, since the run rewrites the statistics and the
-/// series it would continue.
-pub(crate) fn before_fresh_run(path: &Path, identity: [u8; 32]) -> Result<(), SimError> {
+/// Before a fresh run of `scene` into an output directory: a checkpoint of an interrupted
+/// run of this scene there, or one this build cannot read (another format version: it may
+/// be an interrupted run's), is refused to be overwritten, with the way to continue it; a
+/// finished run's, or one of another scene, is removed, since the run rewrites the
+/// statistics and the series it would continue.
+pub(crate) fn before_fresh_run(
+    path: &Path,
+    scene: &Scene,
+    identity: [u8; 32],
+) -> Result<(), SimError> {
     if !path.exists() {
         return Ok(());
     }
-    if let Ok(header) = file::read_header(path) {
-        if header.scene == identity && !header.finished() {
+    match file::read_header(path) {
+        Ok(header) if header.scene == identity && !header.finished() => {
+            let extend = if is_adaptive(scene) {
+                String::new()
+            } else {
+                format!(" (with any time.steps from {} on)", header.time_steps)
+            };
             return Err(CheckpointError::Unfinished {
                 path: path.to_path_buf(),
                 step: header.time_steps,
-                steps: header.run_steps,
+                extend,
             }
             .into());
         }
+        Err(e @ CheckpointError::Version { .. }) => return Err(e.into()),
+        _ => {}
     }
     remove(path)
 }
@@ -133,17 +145,19 @@ pub(crate) type FrozenBlocks<L> = Vec<Frozen<Block<L>>>;
 /// step by a checkpoint (the runtime's type, which the distributed executor takes too).
 pub(crate) type Start<L> = grainflow_runtime::exec::Start<Block<L>>;
 
-/// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`,
-/// to run to time step `steps` (at or past the checkpoint's step). The blocks are made to
-/// end at that run's last actor step, `last_step`.
+/// Reads the checkpoint at `path` for a run of the scene `identity` with the law `model`
+/// whose last actor step is `last_step` (at or past the checkpoint's; `substeps` actor
+/// steps a time step; with adaptive steps, the budget's end). The blocks are made to end
+/// there.
 pub(crate) fn load<L: ContactLaw>(
     path: &Path,
     scene: &Scene,
     identity: [u8; 32],
     model: &str,
-    steps: u64,
     last_step: u64,
+    substeps: u64,
 ) -> Result<(Header, FrozenBlocks<L>), SimError> {
+    let steps = last_step / substeps.max(1);
     let (header, mut frozen): (Header, FrozenBlocks<L>) = file::read(path, |h| {
         if h.model != model {
             return Err(CheckpointError::OtherRun {
