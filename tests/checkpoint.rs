@@ -5,98 +5,14 @@
 //! for another scene, when damaged or when missing, with a message that says so; and a
 //! fresh run must remove the checkpoint its output directory held.
 
+mod checkpoint_cli;
 mod common;
-use common::{children_of, grainflow, pour_scene};
+use checkpoint_cli::{assert_same_output, copy_output, run_args, run_err, run_ok, scene};
+use common::children_of;
 
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// The pour scene (hand-offs between blocks, friction and rolling histories) run long
-/// enough to be killed mid-way, with a checkpoint every 1000 of its 20 000 steps.
-fn scene(dir: &Path) -> String {
-    let text = pour_scene("hertz", "constant")
-        .replace("steps = 3000", "steps = 20000")
-        .replace(
-            "[run]\nseed = 11",
-            "[run]\nseed = 11\nblocks = [2, 2, 1]\n\n[output]\nvtk_every = 2500\nstats_every = 100\ncheckpoint_every = 1000",
-        );
-    assert!(
-        text.contains("checkpoint_every"),
-        "the scene was not rewritten"
-    );
-    let path = dir.join("pour.toml");
-    std::fs::write(&path, text).expect("write the scene");
-    path.to_string_lossy().into_owned()
-}
-
-/// `grainflow run SCENE -q --out OUT` with `extra` arguments.
-fn run_args<'a>(scene: &'a str, out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut args = vec!["run", scene, "-q", "--out", out];
-    args.extend_from_slice(extra);
-    args
-}
-
-fn run_ok(args: &[&str], cwd: &Path) -> String {
-    let out = grainflow(args, cwd);
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{args:?} failed: {}\n{stdout}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
-}
-
-fn run_err(args: &[&str], cwd: &Path) -> String {
-    let out = grainflow(args, cwd);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
-    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
-    stderr
-}
-
-/// Every file of `dir` and `dir/frames` but the checkpoint, as (name, bytes), sorted.
-fn output_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files = Vec::new();
-    for sub in [dir.to_path_buf(), dir.join("frames")] {
-        for entry in std::fs::read_dir(&sub).expect("list the output") {
-            let path = entry.expect("entry").path();
-            let name = path
-                .strip_prefix(dir)
-                .expect("inside")
-                .display()
-                .to_string();
-            if path.is_file() && !name.ends_with(".gfc") {
-                files.push((name, std::fs::read(&path).expect("read")));
-            }
-        }
-    }
-    files.sort();
-    files
-}
-
-/// Asserts that the output directories `want` and `got` hold the same files, byte for
-/// byte, the checkpoint aside: a finished run of fixed steps with checkpoints (`got`)
-/// keeps that of its last step, an adaptive one removes its own.
-fn assert_same_output(cwd: &Path, scene: &str, want: &str, got: &str) {
-    let (a, b) = (output_files(&cwd.join(want)), output_files(&cwd.join(got)));
-    let names = |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&a), names(&b), "the same files in {got}");
-    assert!(a.iter().any(|(n, _)| n == "final_state.csv"));
-    assert!(a.iter().any(|(n, _)| n.ends_with(".vtp")));
-    for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{name} differs between {want} and {got}");
-    }
-    let adaptive = std::fs::read_to_string(cwd.join(scene))
-        .expect("read the scene")
-        .contains("\"adaptive\"");
-    let kept = cwd.join(got).join("checkpoint.gfc").exists();
-    assert_eq!(
-        kept, !adaptive,
-        "{got}: checkpoint kept {kept}, adaptive {adaptive}"
-    );
-}
 
 /// Resumes the run of `scene` in each output directory of `on` with its arguments, and
 /// asserts that it continued from a checkpoint (that of step 2000, as the kill past frame
@@ -219,20 +135,6 @@ fn kill_after(args: &[&str], cwd: &Path, frame: &Path) {
     );
 }
 
-/// Copies the output directory `from` (its files and `frames/`) to `to`.
-fn copy_output(from: &Path, to: &Path) {
-    for sub in ["", "frames"] {
-        std::fs::create_dir_all(to.join(sub)).expect("create the copy");
-        for entry in std::fs::read_dir(from.join(sub)).expect("list") {
-            let path = entry.expect("entry").path();
-            if path.is_file() {
-                let name = path.file_name().expect("a name");
-                std::fs::copy(&path, to.join(sub).join(name)).expect("copy");
-            }
-        }
-    }
-}
-
 #[test]
 fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     let (tmp, scene) = with_straight_run("1");
@@ -311,109 +213,6 @@ fn a_killed_run_resumed_from_its_checkpoint_ends_as_if_never_stopped() {
     assert!(
         !cwd.join("reused/checkpoint.gfc").exists(),
         "the stale checkpoint is still there"
-    );
-}
-
-/// A finished run keeps the checkpoint of its last step, from which `--resume` with a
-/// larger `time.steps` continues it, in-process or on workers, to the files of a run that
-/// went straight to the new end: its statistics, series and final state, byte for byte
-/// (the first run's last frame, at a step its VTK interval does not ask for, removed).
-#[test]
-fn a_finished_run_extended_ends_as_a_straight_run_to_the_new_end() {
-    let tmp = tempfile::tempdir().expect("temporary directory");
-    let cwd = tmp.path();
-    let scene = scene(cwd);
-    let steps = |n: &'static str| ["--set", n];
-    let straight = [
-        &steps("time.steps=6000")[..],
-        &["--threads", "2", "--set", "output.checkpoint_every=0"],
-    ]
-    .concat();
-    run_ok(&run_args(&scene, "straight", &straight), cwd);
-
-    // 3500 steps: checkpoints at 1000, 2000, 3000 and the last step; a frame at 3500.
-    let first = run_ok(&run_args(&scene, "first", &steps("time.steps=3500")), cwd);
-    assert!(
-        first.contains("the last at step 3500") && first.contains("kept"),
-        "{first}"
-    );
-    let last_frame = cwd.join("first/frames/step000003500_block00000.vtp");
-    assert!(last_frame.exists(), "no last frame");
-    copy_output(&cwd.join("first"), &cwd.join("on_workers"));
-
-    let longer = [
-        &steps("time.steps=6000")[..],
-        &["--resume", "--threads", "1"],
-    ]
-    .concat();
-    let summary = run_ok(&run_args(&scene, "first", &longer), cwd);
-    assert!(
-        summary.contains("resumed from the checkpoint of step 3500"),
-        "{summary}"
-    );
-    assert!(!last_frame.exists(), "the first run's last frame lingers");
-    assert_same_output(cwd, &scene, "straight", "first");
-
-    let longer = [
-        &steps("time.steps=6000")[..],
-        &["--resume", "--workers", "2"],
-    ]
-    .concat();
-    let summary = run_ok(&run_args(&scene, "on_workers", &longer), cwd);
-    assert!(
-        summary.contains("resumed from the checkpoint of step 3500"),
-        "{summary}"
-    );
-    assert_same_output(cwd, &scene, "straight", "on_workers");
-    // Resumed at its own end: a run of the last step alone, which keeps the checkpoint.
-    let summary = run_ok(&run_args(&scene, "on_workers", &longer), cwd);
-    assert!(
-        summary.contains("resumed from the checkpoint of step 6000"),
-        "{summary}"
-    );
-    assert_same_output(cwd, &scene, "straight", "on_workers");
-
-    // Not back before the checkpoint; a fresh run may replace a finished run's.
-    let shorter = [&steps("time.steps=5000")[..], &["--resume"]].concat();
-    let refused = run_err(&run_args(&scene, "first", &shorter), cwd);
-    assert!(refused.contains("past this run's end"), "{refused}");
-    let fresh = run_ok(&run_args(&scene, "first", &steps("time.steps=2000")), cwd);
-    assert!(fresh.contains("the last at step 2000"), "{fresh}");
-    assert!(!fresh.contains("resumed"), "{fresh}");
-
-    // Output intervals left to their defaults follow time.steps: the continued run keeps
-    // the first run's (VTK every 3000 / 50 = 60 steps, statistics every 30).
-    let text = std::fs::read_to_string(&scene).expect("read the scene");
-    let defaults = cwd.join("defaults.toml");
-    let text: Vec<&str> = text
-        .lines()
-        .filter(|l| !l.starts_with("vtk_every") && !l.starts_with("stats_every"))
-        .collect();
-    std::fs::write(&defaults, text.join("\n")).expect("write the scene");
-    let defaults = defaults.to_string_lossy().into_owned();
-    run_ok(
-        &run_args(&defaults, "defaults", &steps("time.steps=3000")),
-        cwd,
-    );
-    let longer = [&steps("time.steps=6000")[..], &["--resume"]].concat();
-    run_ok(&run_args(&defaults, "defaults", &longer), cwd);
-    let explicit = [
-        "--set",
-        "time.steps=6000",
-        "--set",
-        "output.vtk_every=60",
-        "--set",
-        "output.stats_every=30",
-        "--set",
-        "output.checkpoint_every=0",
-    ];
-    run_ok(&run_args(&defaults, "explicit", &explicit), cwd);
-    let a = output_files(&cwd.join("defaults"));
-    let b = output_files(&cwd.join("explicit"));
-    assert_eq!(a.len(), b.len(), "the same files");
-    assert!(
-        a == b,
-        "a run continued with default intervals keeps its first run's"
     );
 }
 
