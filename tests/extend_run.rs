@@ -56,6 +56,17 @@ fn a_finished_run_extended_ends_as_a_straight_run_to_the_new_end() {
     let fresh = run_ok(&run_args(&scene, "first", &steps("time.steps=2000")), cwd);
     assert!(fresh.contains("the last at step 2000"), "{fresh}");
     assert!(!fresh.contains("resumed"), "{fresh}");
+    // Its directory holds its own pieces alone (the extended run's of 2500–6000 are gone).
+    let pieces: Vec<String> = output_files(&cwd.join("first"))
+        .into_iter()
+        .map(|(name, _)| name)
+        .filter(|name| name.ends_with(".vtp"))
+        .collect();
+    assert!(!pieces.is_empty());
+    assert!(
+        pieces.iter().all(|n| n.as_str() < "frames/step000002001"),
+        "{pieces:?}"
+    );
 
     // Output intervals left to their defaults follow time.steps: the continued run keeps
     // the first run's (VTK every 3000 / 50 = 60 steps, statistics every 30).

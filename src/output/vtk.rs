@@ -39,6 +39,15 @@ impl VtkSeries {
         })
     }
 
+    /// The series of a fresh run: as [`VtkSeries::new`], and the pieces an earlier run left
+    /// in `dir/frames/` are removed, so that the directory holds this run's alone (the
+    /// `.pvd` and the statistics are rewritten anyway).
+    pub fn fresh(dir: &Path, name: &str) -> io::Result<Self> {
+        let series = Self::new(dir, name)?;
+        remove_pieces_from(&dir.join("frames"), 0)?;
+        Ok(series)
+    }
+
     /// Writes one frame (`pieces` in block-id order) at step `step`, time `time` (s).
     pub fn write_frame(
         &mut self,
@@ -292,7 +301,7 @@ mod tests {
     use glam::DVec3;
 
     #[test]
-    fn pieces_of_later_steps_are_removed_on_resume() {
+    fn earlier_pieces_are_removed_on_resume_and_fresh_runs() {
         assert_eq!(piece_step(&piece_file(1234, 7)[7..]), Some(1234));
         assert_eq!(piece_step("step000001234_block00007.vtp.tmp"), None);
         assert_eq!(piece_step("step1234_block00007.vtp"), None);
@@ -311,6 +320,12 @@ mod tests {
             .collect();
         left.sort();
         assert_eq!(left, ["notes.txt", &piece_file(10, 0)[7..]]);
+        VtkSeries::fresh(dir.path(), "s").expect("fresh");
+        let left: Vec<String> = std::fs::read_dir(&frames)
+            .expect("list")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(left, ["notes.txt"], "a fresh run keeps no earlier piece");
     }
 
     #[test]

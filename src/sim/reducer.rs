@@ -102,7 +102,7 @@ impl Reducer {
                 (Some((_, step)), Some((name, entries))) => {
                     VtkSeries::resume(out_dir, &name, entries, step)
                 }
-                _ => VtkSeries::new(out_dir, &name),
+                _ => VtkSeries::fresh(out_dir, &name),
             }
             .map_err(io_err(out_dir))?;
             (Some(stats), Some(vtk))
