@@ -19,7 +19,7 @@ use std::time::Duration;
 
 use grainflow_runtime::dist::DistError;
 
-use crate::block::{AdaptiveRule, Block, BlockError, BlockGrid, BlockParams, StepRule};
+use crate::block::{Block, BlockError, BlockGrid, BlockParams};
 use crate::output::{FinalState, StatsRow};
 use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
@@ -29,6 +29,7 @@ use crate::walls::{self, WallError, WallFace};
 pub use checkpoint::{CheckpointError, CheckpointLog};
 pub use distributed::{serve_worker, DistSetup, DistSummary, Executor, WorkerOptions};
 use local::{exec_error, run_local, run_local_segments, Timing};
+use plan::{last_actor_step, step_rule};
 pub use plan::{plan, Plan};
 use reducer::Reducer;
 
@@ -368,44 +369,6 @@ fn prepare<L: ContactLaw>(
         .map(|(b, p)| Block::new(b as u32, params.clone(), law.clone(), p))
         .collect();
     Prepared { blocks, budget }
-}
-
-/// How the run sizes its steps: fixed, or adaptive with the scene's contact modes, particle
-/// sizes, gravity and wall speeds.
-fn step_rule(scene: &Scene, plan: &Plan, faces: &[WallFace]) -> StepRule {
-    let Some(a) = &plan.adaptive else {
-        return StepRule::Fixed;
-    };
-    StepRule::Adaptive(AdaptiveRule {
-        fraction: a.fraction,
-        window: a.every,
-        dt_max: plan.critical.dt,
-        dt_min: plan.dt * ADAPTIVE_FLOOR,
-        end: plan.end.unwrap_or(0.0),
-        model: a.model.clone(),
-        r_min: a.min_radius,
-        r_max: plan.max_radius,
-        gravity: scene.gravity.length(),
-        wall_speed: faces
-            .iter()
-            .map(|f| f.velocity.length())
-            .fold(0.0, f64::max),
-    })
-}
-
-/// The adaptive step's floor, as a fraction of the fixed-fraction step: below it the run
-/// stops as diverged (and the executor's step budget follows from it).
-const ADAPTIVE_FLOOR: f64 = 1e-3;
-
-/// The last actor step of a run: the time steps times the integrator's substeps; with
-/// adaptive steps, the budget the floor allows (the blocks end the run at the end time).
-fn last_actor_step(scene: &Scene, plan: &Plan) -> u64 {
-    let k = crate::block::clock::substeps(scene.time.integrator);
-    let steps = match (&plan.adaptive, plan.end) {
-        (Some(_), Some(end)) => crate::scene::TimeSpec::steps_for(end, plan.dt * ADAPTIVE_FLOOR),
-        _ => plan.steps,
-    };
-    steps.saturating_mul(k)
 }
 
 fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSummary, SimError> {

@@ -1,11 +1,14 @@
 //! Planning a run from a validated scene: the time step (checked against the critical step),
-//! the number of steps, and the block decomposition.
+//! the number of steps, the block decomposition, and what the blocks take from them (how
+//! they size their steps, their last actor step).
 
 use glam::DVec3;
 
+use crate::block::{AdaptiveRule, StepRule};
 use crate::physics::timestep::{critical_time_step, CriticalStep, ParticleExtent};
 use crate::physics::StepModel;
 use crate::scene::{BlocksSpec, Scene, TimeStepSpec};
+use crate::walls::WallFace;
 
 use super::SimError;
 
@@ -198,6 +201,44 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
         vtk_every,
         stats_every,
     })
+}
+
+/// How the run sizes its steps: fixed, or adaptive with the scene's contact modes, particle
+/// sizes, gravity and wall speeds.
+pub(crate) fn step_rule(scene: &Scene, plan: &Plan, faces: &[WallFace]) -> StepRule {
+    let Some(a) = &plan.adaptive else {
+        return StepRule::Fixed;
+    };
+    StepRule::Adaptive(AdaptiveRule {
+        fraction: a.fraction,
+        window: a.every,
+        dt_max: plan.critical.dt,
+        dt_min: plan.dt * ADAPTIVE_FLOOR,
+        end: plan.end.unwrap_or(0.0),
+        model: a.model.clone(),
+        r_min: a.min_radius,
+        r_max: plan.max_radius,
+        gravity: scene.gravity.length(),
+        wall_speed: faces
+            .iter()
+            .map(|f| f.velocity.length())
+            .fold(0.0, f64::max),
+    })
+}
+
+/// The adaptive step's floor, as a fraction of the fixed-fraction step: below it the run
+/// stops as diverged (and the executor's step budget follows from it).
+const ADAPTIVE_FLOOR: f64 = 1e-3;
+
+/// The last actor step of a run: the time steps times the integrator's substeps; with
+/// adaptive steps, the budget the floor allows (the blocks end the run at the end time).
+pub(crate) fn last_actor_step(scene: &Scene, plan: &Plan) -> u64 {
+    let k = crate::block::clock::substeps(scene.time.integrator);
+    let steps = match (&plan.adaptive, plan.end) {
+        (Some(_), Some(end)) => crate::scene::TimeSpec::steps_for(end, plan.dt * ADAPTIVE_FLOOR),
+        _ => plan.steps,
+    };
+    steps.saturating_mul(k)
 }
 
 #[cfg(test)]
