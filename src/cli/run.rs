@@ -369,8 +369,7 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
         println!("resumed from the checkpoint of step {step}");
     }
     if let (Some(step), Some(path)) = (c.last_step, &c.path) {
-        // A fixed-step run keeps the checkpoint of its last step (see `sim::checkpoint`).
-        let kept = if step == s.steps && s.plan.adaptive.is_none() {
+        let kept = if c.kept {
             "; kept: --resume --set time.steps=N continues this run to step N"
         } else {
             ""

@@ -312,20 +312,19 @@ mod tests {
             std::fs::write(dir.path().join(name), b"x").expect("piece");
         }
         std::fs::write(frames.join("notes.txt"), b"x").expect("other");
+        let left = || {
+            let mut names: Vec<String> = std::fs::read_dir(&frames)
+                .expect("list")
+                .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+                .collect();
+            names.sort();
+            names
+        };
         let series = VtkSeries::resume(dir.path(), "s", Vec::new(), 20).expect("resume");
         assert!(series.collection_path().exists());
-        let mut left: Vec<String> = std::fs::read_dir(&frames)
-            .expect("list")
-            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
-            .collect();
-        left.sort();
-        assert_eq!(left, ["notes.txt", &piece_file(10, 0)[7..]]);
+        assert_eq!(left(), ["notes.txt", &piece_file(10, 0)[7..]]);
         VtkSeries::fresh(dir.path(), "s").expect("fresh");
-        let left: Vec<String> = std::fs::read_dir(&frames)
-            .expect("list")
-            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
-            .collect();
-        assert_eq!(left, ["notes.txt"], "a fresh run keeps no earlier piece");
+        assert_eq!(left(), ["notes.txt"], "a fresh run keeps no earlier piece");
     }
 
     #[test]

@@ -530,6 +530,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     if let (true, false, Some(path)) = (with_checkpoints, kept, &checkpoints.path) {
         checkpoint::remove(path)?;
     }
+    checkpoints.log.kept = kept && checkpoints.path.is_some();
     let particles = final_state.len();
     Ok(RunSummary {
         steps: steps_run,

@@ -49,6 +49,9 @@ pub struct CheckpointLog {
     pub path: Option<PathBuf>,
     /// The last checkpoint that could not be written, and why.
     pub failed: Option<String>,
+    /// The run finished and kept the checkpoint of its last step, from which a run with
+    /// more `time.steps` continues it.
+    pub kept: bool,
 }
 
 /// The SHA-256 that identifies what a run computes: the scene (given without its particles)
