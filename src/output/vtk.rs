@@ -26,6 +26,9 @@ pub struct VtkSeries {
     dir: PathBuf,
     name: String,
     entries: Vec<SeriesEntry>,
+    /// The first step whose pieces this series removed from `frames/` when it was set up
+    /// (`None`: it removed none).
+    cleared_from: Option<u64>,
 }
 
 impl VtkSeries {
@@ -36,6 +39,7 @@ impl VtkSeries {
             dir: dir.to_path_buf(),
             name: name.to_string(),
             entries: Vec::new(),
+            cleared_from: None,
         })
     }
 
@@ -43,8 +47,9 @@ impl VtkSeries {
     /// in `dir/frames/` are removed, so that the directory holds this run's alone (the
     /// `.pvd` and the statistics are rewritten anyway).
     pub fn fresh(dir: &Path, name: &str) -> io::Result<Self> {
-        let series = Self::new(dir, name)?;
-        remove_pieces_from(&dir.join("frames"), 0)?;
+        let mut series = Self::new(dir, name)?;
+        remove_pieces(dir, 0)?;
+        series.cleared_from = Some(0);
         Ok(series)
     }
 
@@ -89,13 +94,27 @@ impl VtkSeries {
         let mut series = Self::new(dir, name)?;
         series.entries = entries;
         series.write_collection()?;
-        remove_pieces_from(&dir.join("frames"), from)?;
+        remove_pieces(dir, from)?;
+        series.cleared_from = Some(from);
         Ok(series)
     }
 
     /// The series' name (its `.pvd` is `name.pvd`).
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The output directory (the `.pvd`'s; pieces go to its `frames/`).
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The first step whose pieces were removed from `frames/` when this series was set up
+    /// ([`VtkSeries::fresh`]: 0, [`VtkSeries::resume`]: its step; `None` for
+    /// [`VtkSeries::new`]). Workers whose output directory is not this one (another host's
+    /// disk) remove the same pieces from theirs.
+    pub fn cleared_from(&self) -> Option<u64> {
+        self.cleared_from
     }
 
     /// The pieces listed so far, in order.
@@ -148,10 +167,11 @@ fn piece_step(name: &str) -> Option<u64> {
         .flatten()
 }
 
-/// Removes the pieces of steps `from` and later from the directory `frames` (none there:
+/// Removes the pieces of steps `from` and later from `out_dir/frames/` (no such directory:
 /// nothing to do); other files stay.
-fn remove_pieces_from(frames: &Path, from: u64) -> io::Result<()> {
-    let entries = match std::fs::read_dir(frames) {
+pub fn remove_pieces(out_dir: &Path, from: u64) -> io::Result<()> {
+    let frames = out_dir.join("frames");
+    let entries = match std::fs::read_dir(&frames) {
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
         entries => entries?,
     };

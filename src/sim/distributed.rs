@@ -105,11 +105,20 @@ pub struct DistSummary {
     pub migrations: u64,
 }
 
-/// What the coordinator tells every worker: enough to pick the block type.
+/// What the coordinator tells every worker: enough to pick the block type, and which old
+/// VTK pieces to remove.
 #[derive(Debug, Serialize, Deserialize)]
 struct Job {
     model: ModelSpec,
     materials: Vec<MaterialProps>,
+    /// The output directory, as the blocks write to it, and the first step whose pieces the
+    /// coordinator removed from its `frames/` (every earlier piece on a fresh run, those
+    /// from the checkpoint's step on when resuming; `None`: no VTK output). Each worker
+    /// removes the same from its own: the directory a relative path names on another
+    /// host, or on a disk of its own, is not the coordinator's. Done before the worker is
+    /// ready, so no worker's removal can meet another's new pieces (the run starts once
+    /// every worker is ready).
+    old_pieces: Option<(PathBuf, u64)>,
 }
 
 /// The hash that identifies a run's scene: SHA-256 of the scene text and its overrides.
@@ -168,6 +177,10 @@ pub(super) fn run<L: ContactLaw>(
     let job = Job {
         model: scene.model,
         materials: scene.materials.iter().map(|m| m.props.clone()).collect(),
+        old_pieces: reducer
+            .vtk
+            .as_ref()
+            .and_then(|v| Some((v.dir().to_path_buf(), v.cleared_from()?))),
     };
     let job =
         grainflow_runtime::pack(&job).map_err(|e| SimError::Distributed(DistError::Snapshot(e)))?;
@@ -311,6 +324,16 @@ pub fn serve_worker(opts: WorkerOptions, joined: impl FnOnce([u8; 32])) -> Resul
         }
     };
     tracing::info!(node = worker.node(), steps = ?worker.steps(), "joined the run");
+    if let Some((dir, from)) = &job.old_pieces {
+        // Pieces left behind only cost disk and confusion, not the run: warn and go on.
+        if let Err(e) = crate::output::vtk::remove_pieces(dir, *from) {
+            let frames = dir.join("frames");
+            tracing::warn!(
+                "cannot remove the old VTK pieces in {}: {e}",
+                frames.display()
+            );
+        }
+    }
     dispatch(&job.model, &job.materials, RunShare { worker })
 }
 
