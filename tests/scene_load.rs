@@ -71,6 +71,14 @@ fn examples_load() {
     assert_eq!(t.gravity, DVec3::ZERO);
     assert_eq!(t.time.steps, Some(20_000), "end / dt = 1e-3 / 5e-8");
     assert_eq!(t.model.tangential, TangentialModel::None);
+
+    let d =
+        scene::load(&examples().join("rotating_drum.toml"), &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(d.particles.len(), 2000);
+    assert!(matches!(d.walls[0].shape, WallShape::Cylinder { radius, .. } if radius == 0.05));
+    assert!(
+        matches!(d.walls[0].motion, grainflow::walls::WallMotion::Rotate { omega, .. } if omega == 3.0)
+    );
 }
 
 #[test]
@@ -156,11 +164,12 @@ normal = [0.0, 0.0, 2.0]
 material = "glass"
 
 [[walls]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.01, 0.01, 0.01]
+type = "cylinder"
+point = [0.005, 0.005, 0.0]
+axis = [0.0, 0.0, 1.0]
+radius = 0.01
 material = "glass"
-rotate = { origin = [0.005, 0.005, 0.0], axis = [0.0, 0.0, 1.0], omega = 3.0 }
+rotate = { origin = [0.005, 0.005, 0.02], axis = [0.0, 0.0, -1.0], omega = 3.0 }
 
 [[particles]]
 type = "lattice"
@@ -189,6 +198,9 @@ fn materials_and_walls() {
     assert!(matches!(s.walls[0].shape, WallShape::Plane { normal, .. } if normal == DVec3::Z));
     assert!(
         matches!(s.walls[1].motion, grainflow::walls::WallMotion::Rotate { omega, .. } if omega == 3.0)
+    );
+    assert!(
+        matches!(s.walls[1].shape, WallShape::Cylinder { axis, radius, .. } if axis == DVec3::Z && radius == 0.01)
     );
 }
 

@@ -217,7 +217,7 @@ impl<L: ContactLaw> Block<L> {
             let face = &self.params.walls[self.wall_list.face[k] as usize];
             let xi = self.p.x[i];
             let ri = self.p.radius[i];
-            let dist = face.distance(xi, t);
+            let (dist, normal) = face.contact(xi, t);
             if dist >= ri {
                 if L::HAS_HISTORY {
                     self.wall_history[k] = L::History::default();
@@ -232,12 +232,13 @@ impl<L: ContactLaw> Block<L> {
             summary.wall_contacts += 1;
             let wi = self.p.omega[i];
             let kin = ContactKinematics {
-                n: face.normal,
+                n: normal,
                 overlap,
                 distance: dist,
                 r_eff: ri,
                 m_eff: 1.0 / self.p.inv_mass[i],
-                v_rel: self.p.v[i] - face.velocity,
+                // The wall's point of contact: the sphere's centre less its distance.
+                v_rel: self.p.v[i] - face.surface_velocity(xi - normal * dist),
                 w_lever: if L::ROTATES { wi * ri } else { DVec3::ZERO },
                 w_rel: if L::ROLLS { wi } else { DVec3::ZERO },
             };

@@ -98,13 +98,21 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     println!("output     {}", scene.output.dir.display());
     let t = grainflow::physics::terms(&scene.model);
     let yes = |b: bool| if b { "yes" } else { "no" };
+    let walls_of_kind = |kind: &str| {
+        scene
+            .walls
+            .iter()
+            .filter(|w| w.shape.kind() == kind)
+            .count()
+    };
     println!(
-        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es)",
+        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es), {} cylinder(s)",
         yes(t.history),
         yes(t.rotation),
         yes(t.rolling),
-        scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Plane { .. })).count(),
-        scene.walls.iter().filter(|w| matches!(w.shape, grainflow::walls::WallShape::Box { .. })).count(),
+        walls_of_kind("plane"),
+        walls_of_kind("box"),
+        walls_of_kind("cylinder"),
     );
     if let Some(workers) = args.workers {
         print_placement(&args, workers, &scene, &plan)?;

@@ -216,7 +216,8 @@ pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, Sc
 }
 
 const WALL_KEYS: &[&str] = &[
-    "type", "name", "material", "point", "normal", "min", "max", "velocity", "rotate",
+    "type", "name", "material", "point", "normal", "min", "max", "axis", "radius", "velocity",
+    "rotate",
 ];
 
 /// `[[walls]]`.
@@ -229,9 +230,24 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
         let t = w.table()?;
         t.check_keys(WALL_KEYS)?;
         let ty = t
-            .req("type", ": \"plane\" (point, normal) or \"box\" (min, max)")?
-            .choice(&["plane", "box"])?;
-        let (shape, own): (WallShape, &[&str]) = if ty == "plane" {
+            .req(
+                "type",
+                ": \"plane\" (point, normal), \"box\" (min, max) or \"cylinder\" (point, axis, radius)",
+            )?
+            .choice(&["plane", "box", "cylinder"])?;
+        let (shape, own): (WallShape, &[&str]) = if ty == "cylinder" {
+            let point = t
+                .req("point", ": a point on the cylinder's axis [x, y, z] in m")?
+                .vec3()?;
+            let axis = unit(&t.req("axis", ": the axis' direction [x, y, z]")?)?;
+            let radius = t.num("radius", None, |v| v > 0.0, "must be > 0 (m)")?;
+            let shape = WallShape::Cylinder {
+                point,
+                axis,
+                radius,
+            };
+            (shape, &["point", "axis", "radius"])
+        } else if ty == "plane" {
             let point = t
                 .req("point", ": a point on the plane [x, y, z] in m")?
                 .vec3()?;
@@ -254,7 +270,7 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
             }
             (WallShape::Box { min, max }, &["min", "max"])
         };
-        for geometric in ["point", "normal", "min", "max"] {
+        for geometric in ["point", "normal", "min", "max", "axis", "radius"] {
             if !own.contains(&geometric) {
                 if let Some(g) = t.get(geometric) {
                     return Err(g.invalid(format!(
@@ -276,15 +292,24 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
             (Some(v), None) => WallMotion::Translate {
                 velocity: v.vec3()?,
             },
-            (None, Some(r)) => {
-                let r = r.table()?;
+            (None, Some(field)) => {
+                let r = field.table()?;
                 r.check_keys(&["origin", "axis", "omega"])?;
+                let origin = r
+                    .req("origin", ": a point on the axis [x, y, z] in m")?
+                    .vec3()?;
+                let axis = unit(&r.req("axis", ": axis direction [x, y, z]")?)?;
+                if !shape.turns_onto_itself(origin, axis) {
+                    return Err(field.invalid(match ty {
+                        "cylinder" => "a cylinder wall turns about its own axis only, so that its geometry stays (rotate.axis along its axis, rotate.origin on it)",
+                        "plane" => "a plane wall turns about its normal only, so that its geometry stays (rotate.axis along its normal: a turntable)",
+                        _ => "a box wall cannot turn, its geometry would move (give velocity, or build it of planes)",
+                    }));
+                }
                 WallMotion::Rotate {
-                    origin: r
-                        .req("origin", ": a point on the axis [x, y, z] in m")?
-                        .vec3()?,
-                    axis: unit(&r.req("axis", ": axis direction [x, y, z]")?)?,
-                    omega: r.num("omega", None, |_| true, "")?,
+                    origin,
+                    axis,
+                    omega: r.num("omega", None, f64::is_finite, "must be finite (rad/s)")?,
                 }
             }
             (None, None) => WallMotion::Fixed,

@@ -384,7 +384,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     let model = law.describe();
     let substeps = crate::block::clock::substeps(scene.time.integrator);
     // Moving walls can add energy, so the energy watch is off with them.
-    let moving_walls = faces.iter().any(|f| f.velocity != glam::DVec3::ZERO);
+    let moving_walls = faces.iter().any(WallFace::moves);
     let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
     if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
         // The packing test executor's segments must reach their ends; checkpoints, in

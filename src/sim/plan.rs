@@ -221,7 +221,7 @@ pub(crate) fn step_rule(scene: &Scene, plan: &Plan, faces: &[WallFace]) -> StepR
         gravity: scene.gravity.length(),
         wall_speed: faces
             .iter()
-            .map(|f| f.velocity.length())
+            .map(|f| f.max_surface_speed(scene.domain_min, scene.domain_max))
             .fold(0.0, f64::max),
     })
 }

@@ -31,8 +31,6 @@ pub struct Probe {
 pub struct CostReport {
     /// The terms of the scene's law.
     pub terms: LawTerms,
-    /// Plane and box walls in the scene.
-    pub walls: (usize, usize),
     /// Steps of each probe.
     pub steps: u64,
     /// The full model first, then each term switched off.
@@ -91,14 +89,6 @@ pub fn probe_costs(
 ) -> Result<CostReport, sim::SimError> {
     let scene = scene::load(path, overrides).map_err(|e| sim::SimError::Exec(e.to_string()))?;
     let law = terms(&scene.model);
-    let mut planes = 0;
-    let mut boxes = 0;
-    for w in &scene.walls {
-        match w.shape {
-            crate::walls::WallShape::Plane { .. } => planes += 1,
-            crate::walls::WallShape::Box { .. } => boxes += 1,
-        }
-    }
     let mut variants: Vec<(String, Option<String>)> = vec![("nothing".into(), None)];
     if law.rolling {
         variants.push((
@@ -146,7 +136,6 @@ pub fn probe_costs(
     }
     Ok(CostReport {
         terms: law,
-        walls: (planes, boxes),
         steps,
         probes,
         suggestions: suggestions(&scene),

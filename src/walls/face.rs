@@ -1,22 +1,50 @@
-//! Wall faces: the flat pieces the contact kernel sees. A plane is one face; an
-//! axis-aligned box is six inward-facing faces. Each face has its own index, so a particle in
-//! a box corner keeps one contact history per face it touches and nothing is counted twice.
+//! Wall faces: the pieces the contact kernel sees. A plane is one face; an axis-aligned box
+//! is six inward-facing faces; a cylinder is one face, curved. Each face has its own index,
+//! so a particle in a box corner keeps one contact history per face it touches and nothing is
+//! counted twice.
+//!
+//! A face moves in one of two ways: its geometry translates (`velocity`), or its surface
+//! turns about an axis that maps it onto itself (`spin`: a drum about its axis, a turntable
+//! about its normal), so its geometry stays where it is and only the surface velocity that
+//! friction feels is not zero.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::{WallMotion, WallShape, WallSpec};
 
-/// A flat wall face: the half-space boundary `{(x − point(t))·normal = 0}`, particles on the
-/// side the normal points to.
+/// The geometry of a face.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum FaceShape {
+    /// The half-space boundary `{(x − point(t))·normal = 0}`, particles on the side the
+    /// normal points to.
+    Plane {
+        /// Unit normal towards the particles.
+        normal: DVec3,
+    },
+    /// The inside of the cylinder of axis `point(t) + s·axis` and radius `radius`.
+    Cylinder {
+        /// Unit axis direction.
+        axis: DVec3,
+        /// Inner radius (m).
+        radius: f64,
+    },
+}
+
+/// A wall face.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WallFace {
-    /// A point on the face at t = 0 (m).
+    /// A point on the face (a plane) or on its axis (a cylinder) at t = 0 (m).
     pub point: DVec3,
-    /// Unit normal towards the particles.
-    pub normal: DVec3,
+    /// Its geometry.
+    pub shape: FaceShape,
     /// Translation velocity (m/s); zero for fixed faces.
     pub velocity: DVec3,
+    /// Angular velocity of the surface (rad/s, right-hand rule) about the axis through
+    /// `spin_origin`; zero unless the wall turns.
+    pub spin: DVec3,
+    /// A point on the axis the surface turns about (m).
+    pub spin_origin: DVec3,
     /// Material index.
     pub material: u16,
     /// Index of the wall (in the scene's list) this face belongs to.
@@ -26,8 +54,8 @@ pub struct WallFace {
 /// Why a wall cannot be turned into faces.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WallError {
-    /// The motion is not supported for this shape yet.
-    #[error("wall '{name}': {what} is not supported yet")]
+    /// The motion is not supported for this shape.
+    #[error("wall '{name}': {what} is not supported")]
     Unsupported {
         /// Wall name.
         name: String,
@@ -44,7 +72,61 @@ impl WallFace {
     /// side.
     #[inline]
     pub fn distance(&self, x: DVec3, t: f64) -> f64 {
-        (x - (self.point + self.velocity * t)).dot(self.normal)
+        self.contact(x, t).0
+    }
+
+    /// The signed distance (m) from `x` to the face at time `t` (s), positive on the
+    /// particle side, and the face's unit normal there, pointing towards `x` (zero on a
+    /// cylinder's axis, where no direction is nearer).
+    #[inline]
+    pub fn contact(&self, x: DVec3, t: f64) -> (f64, DVec3) {
+        let d = x - (self.point + self.velocity * t);
+        match self.shape {
+            FaceShape::Plane { normal } => (d.dot(normal), normal),
+            FaceShape::Cylinder { axis, radius } => {
+                let radial = d - axis * d.dot(axis);
+                let r = radial.length();
+                (radius - r, -radial.normalize_or_zero())
+            }
+        }
+    }
+
+    /// The velocity (m/s) of the face's surface at its point `x`.
+    #[inline]
+    pub fn surface_velocity(&self, x: DVec3) -> DVec3 {
+        if self.spin == DVec3::ZERO {
+            self.velocity
+        } else {
+            self.velocity + self.spin.cross(x - self.spin_origin)
+        }
+    }
+
+    /// Whether the face moves at all (translates or turns): such walls can put energy in.
+    pub fn moves(&self) -> bool {
+        self.velocity != DVec3::ZERO || self.spin != DVec3::ZERO
+    }
+
+    /// The largest speed (m/s) of the face's surface inside the box `[min, max]` (the
+    /// domain): for a turning plane, at the corner farthest from its axis.
+    pub fn max_surface_speed(&self, min: DVec3, max: DVec3) -> f64 {
+        let lever = match self.shape {
+            FaceShape::Cylinder { radius, .. } => radius,
+            FaceShape::Plane { .. } => {
+                let axis = self.spin.normalize_or_zero();
+                (0..8)
+                    .map(|k| {
+                        let corner = DVec3::new(
+                            if k & 1 == 0 { min.x } else { max.x },
+                            if k & 2 == 0 { min.y } else { max.y },
+                            if k & 4 == 0 { min.z } else { max.z },
+                        );
+                        let d = corner - self.spin_origin;
+                        (d - axis * d.dot(axis)).length()
+                    })
+                    .fold(0.0, f64::max)
+            }
+        };
+        self.velocity.length() + self.spin.length() * lever
     }
 }
 
@@ -52,45 +134,60 @@ impl WallFace {
 pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
     let mut out = Vec::new();
     for (w, spec) in walls.iter().enumerate() {
-        let velocity = match spec.motion {
-            WallMotion::Fixed => DVec3::ZERO,
-            WallMotion::Translate { velocity } => velocity,
-            WallMotion::Rotate { .. } => {
-                return Err(WallError::Unsupported {
-                    name: spec.name.clone(),
-                    what: "rotation of a plane or box".into(),
-                })
+        let (velocity, spin, spin_origin) = match spec.motion {
+            WallMotion::Fixed => (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO),
+            WallMotion::Translate { velocity } => (velocity, DVec3::ZERO, DVec3::ZERO),
+            WallMotion::Rotate {
+                origin,
+                axis,
+                omega,
+            } => {
+                if !spec.shape.turns_onto_itself(origin, axis) {
+                    return Err(WallError::Unsupported {
+                        name: spec.name.clone(),
+                        what: "a rotation that moves the wall's geometry (a cylinder turns \
+                               about its own axis, a plane about its normal)"
+                            .into(),
+                    });
+                }
+                (DVec3::ZERO, axis * omega, origin)
             }
         };
-        let wall = w as u16;
+        let face = |point: DVec3, shape: FaceShape| WallFace {
+            point,
+            shape,
+            velocity,
+            spin,
+            spin_origin,
+            material: spec.material,
+            wall: w as u16,
+        };
         match spec.shape {
-            WallShape::Plane { point, normal } => out.push(WallFace {
+            WallShape::Plane { point, normal } => out.push(face(
                 point,
-                normal: normal.normalize(),
-                velocity,
-                material: spec.material,
-                wall,
-            }),
+                FaceShape::Plane {
+                    normal: normal.normalize(),
+                },
+            )),
             WallShape::Box { min, max } => {
                 for axis in 0..3 {
                     let mut n = DVec3::ZERO;
                     n[axis] = 1.0;
-                    out.push(WallFace {
-                        point: min,
-                        normal: n,
-                        velocity,
-                        material: spec.material,
-                        wall,
-                    });
-                    out.push(WallFace {
-                        point: max,
-                        normal: -n,
-                        velocity,
-                        material: spec.material,
-                        wall,
-                    });
+                    out.push(face(min, FaceShape::Plane { normal: n }));
+                    out.push(face(max, FaceShape::Plane { normal: -n }));
                 }
             }
+            WallShape::Cylinder {
+                point,
+                axis,
+                radius,
+            } => out.push(face(
+                point,
+                FaceShape::Cylinder {
+                    axis: axis.normalize(),
+                    radius,
+                },
+            )),
         }
     }
     if out.len() > u16::MAX as usize {
@@ -137,5 +234,68 @@ mod tests {
         };
         let f = faces(&[spec]).unwrap();
         assert_eq!(f[0].distance(DVec3::new(0.0, 0.0, 1.0), 0.5), 0.5);
+    }
+
+    #[test]
+    fn a_cylinder_face_is_its_inside_and_its_normal_points_to_the_axis() {
+        let drum = WallSpec {
+            name: "drum".into(),
+            shape: WallShape::Cylinder {
+                point: DVec3::new(1.0, 0.0, 1.0),
+                axis: DVec3::new(0.0, 3.0, 0.0),
+                radius: 0.5,
+            },
+            material: 0,
+            motion: WallMotion::Rotate {
+                origin: DVec3::new(1.0, 7.0, 1.0),
+                axis: DVec3::Y,
+                omega: 2.0,
+            },
+        };
+        let f = faces(&[drum]).unwrap();
+        assert_eq!(f.len(), 1);
+        // 0.1 below the axis, anywhere along it: 0.4 from the wall, normal up.
+        let (dist, n) = f[0].contact(DVec3::new(1.0, -4.0, 0.9), 0.0);
+        assert!((dist - 0.4).abs() < 1e-15 && (n - DVec3::Z).length() < 1e-15);
+        // The surface at the bottom moves along +x at omega × radius (ω along +y).
+        let v = f[0].surface_velocity(DVec3::new(1.0, 0.0, 0.5));
+        assert!((v - DVec3::new(-1.0, 0.0, 0.0)).length() < 1e-15, "{v}");
+        assert!(f[0].moves());
+        assert!((f[0].max_surface_speed(DVec3::ZERO, DVec3::splat(2.0)) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn only_rotations_that_keep_the_geometry_are_taken() {
+        let spec = |shape, origin: DVec3, axis: DVec3| WallSpec {
+            name: "w".into(),
+            shape,
+            material: 0,
+            motion: WallMotion::Rotate {
+                origin,
+                axis: axis.normalize(),
+                omega: 1.0,
+            },
+        };
+        let plane = WallShape::Plane {
+            point: DVec3::ZERO,
+            normal: DVec3::Z,
+        };
+        let cylinder = WallShape::Cylinder {
+            point: DVec3::ZERO,
+            axis: DVec3::X,
+            radius: 1.0,
+        };
+        let cube = WallShape::Box {
+            min: DVec3::ZERO,
+            max: DVec3::ONE,
+        };
+        // A turntable about any vertical axis; a drum about its own axis, from any point on it.
+        assert!(faces(&[spec(plane, DVec3::new(3.0, 2.0, 0.0), DVec3::Z)]).is_ok());
+        assert!(faces(&[spec(cylinder, DVec3::new(5.0, 0.0, 0.0), DVec3::X)]).is_ok());
+        // Tilted, off the axis, or a box: the geometry would move.
+        assert!(faces(&[spec(plane, DVec3::ZERO, DVec3::new(0.0, 0.1, 1.0))]).is_err());
+        assert!(faces(&[spec(cylinder, DVec3::new(0.0, 0.1, 0.0), DVec3::X)]).is_err());
+        assert!(faces(&[spec(cylinder, DVec3::ZERO, DVec3::Y)]).is_err());
+        assert!(faces(&[spec(cube, DVec3::splat(0.5), DVec3::Z)]).is_err());
     }
 }

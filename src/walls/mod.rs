@@ -1,6 +1,7 @@
-//! Walls: planes and axis-aligned boxes, handled analytically as flat faces.
+//! Walls: planes, axis-aligned boxes and cylinders, handled analytically as faces; fixed,
+//! translating, or turning onto themselves (drums, turntables).
 pub mod face;
 pub mod spec;
 
-pub use face::{faces, WallError, WallFace};
+pub use face::{faces, FaceShape, WallError, WallFace};
 pub use spec::{WallMotion, WallShape, WallSpec};

@@ -44,6 +44,47 @@ pub enum WallShape {
         /// Upper corner (m).
         max: DVec3,
     },
+    /// Infinite circular cylinder with the particles inside (a drum: close it with planes).
+    Cylinder {
+        /// A point on its axis (m).
+        point: DVec3,
+        /// Unit axis direction.
+        axis: DVec3,
+        /// Inner radius (m).
+        radius: f64,
+    },
+}
+
+impl WallShape {
+    /// The shape's name in scene files (`type = "…"`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            WallShape::Plane { .. } => "plane",
+            WallShape::Box { .. } => "box",
+            WallShape::Cylinder { .. } => "cylinder",
+        }
+    }
+
+    /// Whether turning about the axis through `origin` along the unit vector `axis` maps
+    /// this shape onto itself, so that the wall's surface moves but its geometry stays: a
+    /// cylinder about its own axis, a plane about its normal. Directions and positions are
+    /// compared to within 1e-9 (relative; of the radius for a cylinder's axis).
+    pub fn turns_onto_itself(&self, origin: DVec3, axis: DVec3) -> bool {
+        const TOL: f64 = 1e-9;
+        match *self {
+            WallShape::Plane { normal, .. } => normal.normalize().cross(axis).length() <= TOL,
+            WallShape::Cylinder {
+                point,
+                axis: own,
+                radius,
+            } => {
+                let off = origin - point;
+                let off_axis = (off - own * off.dot(own)).length();
+                own.cross(axis).length() <= TOL && off_axis <= TOL * radius
+            }
+            WallShape::Box { .. } => false,
+        }
+    }
 }
 
 /// One wall of a scene.

@@ -31,7 +31,8 @@ use super::frame::{Frame, FrameKind, DEFAULT_MAX_FRAME_BYTES};
 /// runtime carries for the application too (2: ghost updates carry no positions; 3: a
 /// worker's final report gives its network thread's CPU time; 4: checkpoints of distributed
 /// runs, and runs resumed from one; 5: the final report gives its compute threads' time off
-/// the CPU; 6: the job names the old VTK pieces each worker removes).
+/// the CPU; 6: the job names the old VTK pieces each worker removes, and wall faces may be
+/// cylinders and turn).
 pub const PROTOCOL_VERSION: u32 = 6;
 
 /// Time each side gives the other to complete its part of the handshake.

@@ -64,12 +64,20 @@ pub(crate) fn box_clearance(min: DVec3, max: DVec3, x: DVec3, r: f64) -> f64 {
 }
 
 /// Clearance of a sphere from a wall: ≥ 0 when the sphere is on the particles' side (inside
-/// a box, on the side a plane's normal points to) without touching it, minus the overlap
+/// a box or a cylinder, on the side a plane's normal points to) without touching it, minus the overlap
 /// depth otherwise.
 pub(crate) fn wall_clearance(w: &WallSpec, x: DVec3, r: f64) -> f64 {
     match w.shape {
         WallShape::Plane { point, normal } => (x - point).dot(normal) - r,
         WallShape::Box { min, max } => box_clearance(min, max, x, r),
+        WallShape::Cylinder {
+            point,
+            axis,
+            radius,
+        } => {
+            let d = x - point;
+            radius - (d - axis * d.dot(axis)).length() - r
+        }
     }
 }
 

@@ -29,8 +29,9 @@ pub const FILE_NAME: &str = "checkpoint.gfc";
 const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 
 /// The format version this build writes and reads (2: the header says where the run that
-/// wrote it ends, and the scene's identity leaves out its duration).
-pub const VERSION: u32 = 2;
+/// wrote it ends, and the scene's identity leaves out its duration; 3: wall faces may be
+/// cylinders and turn).
+pub const VERSION: u32 = 3;
 
 /// What [`Header::writer`] says of this build.
 pub(crate) fn this_writer() -> String {

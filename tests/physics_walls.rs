@@ -1,0 +1,197 @@
+//! Cylinder walls and walls whose surface moves, against closed-form mechanics:
+//!
+//! - a sphere at rest at the bottom of a horizontal cylinder carries its weight on the
+//!   normal spring (walls are flat to the contact law: R* = r);
+//! - a sphere dropped onto a moving surface — a conveyor belt (a plane translating in its
+//!   own plane), a turntable (a plane turning about its normal) and a drum (a cylinder
+//!   turning about its axis) — is dragged by sliding friction until it rolls without
+//!   slip, at 2/7 of the surface's speed;
+//! - a rotating drum of 300 spheres gives the same bits on one block and one thread as on
+//!   eight blocks and two threads (the determinism contract with curved, turning walls).
+//!
+//! Every figure is printed (`cargo test --release --test physics_walls -- --nocapture`).
+
+mod common;
+use common::{assert_rel, bits, opts, v3};
+use std::path::Path;
+
+use glam::DVec3;
+use grainflow::scene::{self, BlocksSpec, Scene};
+use grainflow::sim::{self, RunSummary};
+
+const G: f64 = 9.81;
+
+fn load(text: &str) -> Scene {
+    scene::parse_str(text, Path::new("physics_walls.toml"), &[])
+        .unwrap_or_else(|e| panic!("test scene rejected: {e}\n{text}"))
+}
+
+fn run(scene: &Scene, threads: usize) -> RunSummary {
+    let mut o = opts(false);
+    o.threads = Some(threads);
+    sim::run(scene, &o).unwrap_or_else(|e| panic!("run failed: {e}"))
+}
+
+/// Material and contact sections: restitution 0.3 damps the normal and tangential springs'
+/// oscillations within a few milliseconds; kn = 1e4 N/m (Hooke).
+const BALL: &str = "[materials.ball]\ndensity = 2500.0\nkn = 1e4\nrestitution = 0.3\n\
+                    friction = 0.5\n\n[contact]\nnormal = \"hooke\"\ntangential = \"history\"\n\n";
+
+/// One sphere of radius `r` centred at `centre`, at rest.
+fn sphere(centre: DVec3, r: f64) -> String {
+    format!(
+        "[[particles]]\ntype = \"lattice\"\nradius = {r:?}\nmin = {}\ncount = [1, 1, 1]\n\n",
+        v3(centre - DVec3::splat(r))
+    )
+}
+
+/// A sphere (r = 5 mm, m = 1.31 g) released 1 nm above the bottom of a fixed horizontal
+/// cylinder of radius 20 mm settles where the normal spring carries its weight:
+/// kn δ = m g, δ = 1.28e-6 m. Asserted within 1 % after 0.1 s (the damped normal
+/// oscillation, period 2.3 ms, is gone); no drift along the axis or sideways.
+#[test]
+fn a_sphere_rests_in_a_cylinder_on_its_normal_spring() {
+    let (r, radius) = (0.005f64, 0.02);
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let axis_point = DVec3::new(0.0, 0.0, radius);
+    let text = format!(
+        "[domain]\nmin = [-0.03, -0.01, 0.0]\nmax = [0.03, 0.01, 0.05]\n\
+         gravity = [0.0, 0.0, -9.81]\n\n{BALL}\
+         [[walls]]\ntype = \"cylinder\"\npoint = {}\naxis = [0.0, 1.0, 0.0]\nradius = {radius:?}\n\n{}\
+         [time]\ndt = 1e-5\nsteps = 10000\n",
+        v3(axis_point),
+        sphere(DVec3::new(0.0, 0.0, r + 1e-9), r)
+    );
+    let s = run(&load(&text), 1);
+    let x = s.final_state.x[0];
+    let from_axis = DVec3::new(x.x, 0.0, x.z - axis_point.z).length();
+    let overlap = r - (radius - from_axis);
+    assert_rel("resting overlap in a cylinder", overlap, m * G / 1e4, 0.01);
+    assert!(
+        x.x.abs() < 1e-12 && x.y.abs() < 1e-12,
+        "the sphere left the bottom line: {x}"
+    );
+}
+
+/// A moving surface under a sphere (r = 5 mm) released at rest 1 nm above it: sliding
+/// friction μ m g accelerates the centre at μ g and spins the sphere at 5 μ g /(2 r), so the
+/// slip closes when the centre reaches 2/7 of the surface speed V (after
+/// t* = 2 V /(7 μ g) = 5.8 ms for V = 0.1 m/s); from then on it rolls without slip and no
+/// force acts along the surface: v = 2/7 V, |ω| r = 5/7 V. Measured at t = 0.06 s, once
+/// the tangential spring's start-up oscillation has died out. The turntable and the drum
+/// are 10 m across, so in 0.06 s the sphere moves 1.7 mm and the surface under it stays
+/// within 2e-4 of V in speed and direction (the drum's bottom tilts by 1.7e-4 rad, whose
+/// gravity changes the speed by under 0.3 %): asserted within 1 %.
+#[test]
+fn a_moving_surface_drags_a_sphere_to_two_sevenths_of_its_speed() {
+    let (r, speed) = (0.005, 0.1);
+    let (big, omega) = (10.0, speed / 10.0);
+    let at = |x: f64| DVec3::new(x, 0.0, 0.0);
+    // (name, wall, a point of the surface, the surface's velocity there)
+    let cases = [
+        (
+            "belt",
+            format!(
+                "type = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\
+                 velocity = [{speed:?}, 0.0, 0.0]"
+            ),
+            at(0.0),
+            DVec3::new(speed, 0.0, 0.0),
+        ),
+        (
+            "turntable",
+            format!(
+                "type = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\
+                 rotate = {{ origin = [0.0, 0.0, -1.0], axis = [0.0, 0.0, 1.0], omega = {omega:?} }}"
+            ),
+            at(big),
+            DVec3::new(0.0, speed, 0.0),
+        ),
+        (
+            "drum",
+            format!(
+                "type = \"cylinder\"\npoint = [0.0, 0.0, {big:?}]\naxis = [0.0, 1.0, 0.0]\n\
+                 radius = {big:?}\nrotate = {{ origin = [0.0, 3.0, {big:?}], axis = [0.0, 1.0, 0.0], omega = {omega:?} }}"
+            ),
+            at(0.0),
+            // ω ŷ × (−R ẑ) at the bottom.
+            DVec3::new(-speed, 0.0, 0.0),
+        ),
+    ];
+    for (name, wall, foot, surface) in cases {
+        let centre = foot + DVec3::new(0.0, 0.0, r + 1e-9);
+        let lo = centre - DVec3::new(0.02, 0.02, r + 1e-9);
+        let hi = centre + DVec3::new(0.02, 0.02, 0.02);
+        let text = format!(
+            "[domain]\nmin = {}\nmax = {}\ngravity = [0.0, 0.0, -9.81]\n\n{BALL}\
+             [[walls]]\n{wall}\n\n{}[time]\ndt = 1e-5\nsteps = 6000\n",
+            v3(lo),
+            v3(hi),
+            sphere(centre, r)
+        );
+        let s = run(&load(&text), 1);
+        let (v, w) = (s.final_state.v[0], s.final_state.omega[0]);
+        eprintln!("{name}: v = {v}, ω = {w}");
+        let along = surface.normalize();
+        assert_rel(
+            &format!("{name}: speed along the surface"),
+            v.dot(along),
+            2.0 / 7.0 * speed,
+            0.01,
+        );
+        assert!(
+            (v - along * v.dot(along)).length() < 0.01 * v.length(),
+            "{name}: the sphere does not follow the surface: v = {v}"
+        );
+        assert_rel(
+            &format!("{name}: rolling |ω| r"),
+            w.length() * r,
+            5.0 / 7.0 * speed,
+            0.01,
+        );
+    }
+}
+
+/// A turning drum (axis along y, closed by two planes) of 300 spheres: the final state
+/// after 10 000 steps, bit for bit, is the same on 1 block and 1 thread as on 2×2×2 blocks
+/// and 2 threads, with many spheres handed between blocks as the drum lifts them.
+#[test]
+fn a_rotating_drum_gives_the_same_bits_on_any_blocks() {
+    let text = "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.02, 0.01, 0.02]\n\
+                gravity = [0.0, 0.0, -9.81]\n\n\
+                [materials.glass]\ndensity = 2500.0\nkn = 400.0\nrestitution = 0.6\n\
+                friction = 0.5\n\n[contact]\nnormal = \"hooke\"\n\n\
+                [[walls]]\nname = \"drum\"\ntype = \"cylinder\"\npoint = [0.01, 0.0, 0.01]\n\
+                axis = [0.0, 1.0, 0.0]\nradius = 0.01\n\
+                rotate = { origin = [0.01, 0.0, 0.01], axis = [0.0, 1.0, 0.0], omega = 20.0 }\n\n\
+                [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n\n\
+                [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.01, 0.0]\nnormal = [0.0, -1.0, 0.0]\n\n\
+                [[particles]]\ntype = \"random_cylinder\"\nbase = [0.01, 0.0, 0.01]\naxis = \"y\"\n\
+                radius_cyl = 0.0095\nheight = 0.01\ncount = 300\n\
+                radius = { distribution = \"uniform\", min = 0.0004, max = 0.0006 }\n\n\
+                [time]\ndt_fraction = 0.15\nsteps = 10000\n\n[run]\nseed = 5\n";
+    let mut one = load(text);
+    one.run.blocks = BlocksSpec::Grid([1, 1, 1]);
+    let mut eight = one.clone();
+    eight.run.blocks = BlocksSpec::Grid([2, 2, 2]);
+    let a = run(&one, 1);
+    let b = run(&eight, 2);
+    assert!(b.handoffs > 0, "no sphere crossed a block face");
+    assert!(
+        bits(&a.final_state) == bits(&b.final_state),
+        "the drum's final state depends on the blocks: first difference at particle {:?}",
+        common::first_difference(&a.final_state, &b.final_state)
+    );
+    // The drum did lift the bed: its centre of mass moved against the rotation (ω > 0
+    // about +y carries the bottom towards −x and up the −x side).
+    let mean_x = a.final_state.x.iter().map(|x| x.x).sum::<f64>() / a.final_state.x.len() as f64;
+    let start_x = one.particles.x.iter().map(|x| x.x).sum::<f64>() / one.particles.x.len() as f64;
+    eprintln!(
+        "drum: {} hand-offs, bed's mean x {start_x:.5} → {mean_x:.5} m",
+        b.handoffs
+    );
+    assert!(
+        mean_x < start_x - 1e-4,
+        "the bed was not carried by the turning wall"
+    );
+}
