@@ -150,7 +150,7 @@ pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
                             .into(),
                     });
                 }
-                (DVec3::ZERO, axis * omega, origin)
+                (DVec3::ZERO, axis.normalize() * omega, origin)
             }
         };
         let face = |point: DVec3, shape: FaceShape| WallFace {

@@ -65,19 +65,22 @@ impl WallShape {
         }
     }
 
-    /// Whether turning about the axis through `origin` along the unit vector `axis` maps
+    /// Whether turning about the axis through `origin` along the direction `axis` maps
     /// this shape onto itself, so that the wall's surface moves but its geometry stays: a
     /// cylinder about its own axis, a plane about its normal. Directions and positions are
     /// compared to within 1e-9 (relative; of the radius for a cylinder's axis).
     pub fn turns_onto_itself(&self, origin: DVec3, axis: DVec3) -> bool {
         const TOL: f64 = 1e-9;
         match *self {
-            WallShape::Plane { normal, .. } => normal.normalize().cross(axis).length() <= TOL,
+            WallShape::Plane { normal, .. } => {
+                normal.normalize().cross(axis.normalize()).length() <= TOL
+            }
             WallShape::Cylinder {
                 point,
                 axis: own,
                 radius,
             } => {
+                let (own, axis) = (own.normalize(), axis.normalize());
                 let off = origin - point;
                 let off_axis = (off - own * off.dot(own)).length();
                 own.cross(axis).length() <= TOL && off_axis <= TOL * radius
