@@ -120,9 +120,11 @@ fn workers_clear_their_own_output_directory_as_the_coordinator_does() {
     let first = pieces(&worker_host.join("out"));
     let last_frame = "frames/step000003500_block00000.vtp".to_string();
     assert!(first.contains(&last_frame), "{first:?}");
+    // The coordinator draws the walls; the blocks' pieces are all on the workers' host.
+    let drawn = pieces(&coordinator_host.join("out"));
     assert!(
-        pieces(&coordinator_host.join("out")).is_empty(),
-        "pieces on the coordinator's host"
+        !drawn.is_empty() && drawn.iter().all(|n| n.ends_with("_walls.vtp")),
+        "{drawn:?}"
     );
 
     let longer = ["--set", "time.steps=6000", "--resume"];
@@ -134,7 +136,7 @@ fn workers_clear_their_own_output_directory_as_the_coordinator_does() {
     got.extend(
         output_files(&worker_host.join("out"))
             .into_iter()
-            .filter(|(name, _)| name.ends_with(".vtp")),
+            .filter(|(name, _)| name.contains("_block")),
     );
     got.sort();
     let want = output_files(&cwd.join("straight"));

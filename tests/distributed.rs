@@ -105,8 +105,12 @@ fn workers_write_the_same_files_as_an_in_process_run() {
     let names: Vec<&str> = reference.iter().map(|(n, _)| n.as_str()).collect();
     assert!(names.contains(&"final_state.csv") && names.contains(&"stats.csv"));
     assert!(names.contains(&"pour.pvd"));
-    // 24 blocks × 4 frames (steps 0, 1000, 2000, 3000).
-    assert_eq!(names.iter().filter(|n| n.ends_with(".vtp")).count(), 96);
+    // 24 blocks' pieces and the walls' drawing at each of the 4 frames.
+    assert_eq!(names.iter().filter(|n| n.contains("_block")).count(), 96);
+    assert_eq!(
+        names.iter().filter(|n| n.ends_with("_walls.vtp")).count(),
+        4
+    );
 
     // An uneven placement: worker 0 holds 3 blocks, worker 1 the other 21.
     let placement = dir.path().join("uneven.txt");

@@ -1,5 +1,6 @@
 //! VTK output that ParaView opens: one PolyData piece (`.vtp`, appended raw binary) per block
-//! per frame, and a `.pvd` collection listing every piece with its time and block as `part`.
+//! per frame, the walls' polygons per frame, and a `.pvd` collection listing every piece with
+//! its time and block as `part` (the walls: the block count).
 //!
 //! The `.pvd` is rewritten after every frame, so an interrupted run still leaves a series that
 //! opens.
@@ -10,7 +11,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use glam::DVec3;
+
+use super::polydata::{self, Array, Cells, PolyData};
 use crate::block::BlockFrame;
+use crate::walls::WallSpec;
 
 /// One dataset of the collection: a block's piece of one frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,6 +70,23 @@ impl VtkSeries {
         }
         let blocks: Vec<u32> = pieces.iter().map(|(b, _)| *b).collect();
         self.record_frame(step, time, &blocks)
+    }
+
+    /// Draws `walls` at step `step`, time `time` (s), planes and cylinders cut to the domain
+    /// `[lo, hi]`, and lists the drawing as part `part` (the block count: after every
+    /// block's) of the frame; the next [`VtkSeries::record_frame`] rewrites the `.pvd`.
+    pub fn write_walls(
+        &mut self,
+        step: u64,
+        time: f64,
+        part: u32,
+        walls: &[WallSpec],
+        domain: (DVec3, DVec3),
+    ) -> io::Result<()> {
+        let file = walls_file(step);
+        super::wall_mesh::write_walls(&self.dir.join(&file), walls, domain.0, domain.1, time)?;
+        self.entries.push(SeriesEntry { time, part, file });
+        Ok(())
     }
 
     /// Adds to the collection the pieces `blocks` (in block-id order) wrote at step `step`,
@@ -157,14 +179,21 @@ pub fn piece_file(step: u64, block: u32) -> String {
     format!("frames/step{step:09}_block{block:05}.vtp")
 }
 
-/// The time step of a piece's file name (`step{step:09}_block{block:05}.vtp`), if it is one.
+/// Where the walls of step `step` are drawn, relative to the output directory.
+pub fn walls_file(step: u64) -> String {
+    format!("frames/step{step:09}_walls.vtp")
+}
+
+/// The time step of a piece's file name (`step{step:09}_block{block:05}.vtp`, or the walls'
+/// `step{step:09}_walls.vtp`), if it is one.
 fn piece_step(name: &str) -> Option<u64> {
     let rest = name.strip_prefix("step")?.strip_suffix(".vtp")?;
-    let (step, block) = rest.split_once("_block")?;
     let digits = |s: &str, n: usize| s.len() == n && s.bytes().all(|b| b.is_ascii_digit());
-    (digits(step, 9) && digits(block, 5))
-        .then(|| step.parse().ok())
-        .flatten()
+    let step = match rest.split_once("_block") {
+        Some((step, block)) => (digits(step, 9) && digits(block, 5)).then_some(step)?,
+        None => rest.strip_suffix("_walls").filter(|step| digits(step, 9))?,
+    };
+    step.parse().ok()
 }
 
 /// Removes the pieces of steps `from` and later from `out_dir/frames/` (no such directory:
@@ -189,130 +218,25 @@ pub fn remove_pieces(out_dir: &Path, from: u64) -> io::Result<()> {
     Ok(())
 }
 
-/// An appended-data array description.
-struct Array<'a> {
-    name: &'a str,
-    ty: &'a str,
-    components: usize,
-    bytes: Vec<u8>,
-}
-
-fn f64s(values: impl Iterator<Item = f64>) -> Vec<u8> {
-    values.flat_map(|v| v.to_le_bytes()).collect()
-}
-
-fn vec3s<'a>(values: impl Iterator<Item = &'a glam::DVec3>) -> Vec<u8> {
-    f64s(values.flat_map(|v| [v.x, v.y, v.z]))
-}
-
 /// Writes one block's particles as a `.vtp` file.
 pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()> {
     let n = frame.id.len();
-    let point_data = vec![
-        Array {
-            name: "id",
-            ty: "Int64",
-            components: 1,
-            bytes: frame
-                .id
-                .iter()
-                .flat_map(|&i| (i as i64).to_le_bytes())
-                .collect(),
-        },
-        Array {
-            name: "radius",
-            ty: "Float64",
-            components: 1,
-            bytes: f64s(frame.radius.iter().copied()),
-        },
-        Array {
-            name: "velocity",
-            ty: "Float64",
-            components: 3,
-            bytes: vec3s(frame.v.iter()),
-        },
-        Array {
-            name: "angular_velocity",
-            ty: "Float64",
-            components: 3,
-            bytes: vec3s(frame.omega.iter()),
-        },
-        Array {
-            name: "force",
-            ty: "Float64",
-            components: 3,
-            bytes: vec3s(frame.force.iter()),
-        },
-        Array {
-            name: "block",
-            ty: "Int32",
-            components: 1,
-            bytes: std::iter::repeat_n(block as i32, n)
-                .flat_map(|b| b.to_le_bytes())
-                .collect(),
-        },
-    ];
-    let points = Array {
-        name: "Points",
-        ty: "Float64",
-        components: 3,
-        bytes: vec3s(frame.x.iter()),
+    let piece = PolyData {
+        points: Array::vec3s("Points", frame.x.iter().copied()),
+        point_data: vec![
+            Array::i64s("id", frame.id.iter().map(|&i| i as i64)),
+            Array::f64s("radius", frame.radius.iter().copied()),
+            Array::vec3s("velocity", frame.v.iter().copied()),
+            Array::vec3s("angular_velocity", frame.omega.iter().copied()),
+            Array::vec3s("force", frame.force.iter().copied()),
+            Array::i32s("block", std::iter::repeat_n(block as i32, n)),
+        ],
+        default_scalars: Some("radius"),
+        default_vectors: Some("velocity"),
+        cell_data: Vec::new(),
+        cells: Cells::Verts(n),
     };
-    let connectivity = Array {
-        name: "connectivity",
-        ty: "Int64",
-        components: 1,
-        bytes: (0..n as i64).flat_map(|i| i.to_le_bytes()).collect(),
-    };
-    let offsets = Array {
-        name: "offsets",
-        ty: "Int64",
-        components: 1,
-        bytes: (1..=n as i64).flat_map(|i| i.to_le_bytes()).collect(),
-    };
-
-    let mut w = BufWriter::new(File::create(path)?);
-    let mut offset = 0usize;
-    let mut decl = |w: &mut BufWriter<File>, a: &Array, indent: &str| -> io::Result<()> {
-        writeln!(
-            w,
-            "{indent}<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"appended\" offset=\"{offset}\"/>",
-            a.ty, a.name, a.components
-        )?;
-        offset += 8 + a.bytes.len();
-        Ok(())
-    };
-    writeln!(w, "<?xml version=\"1.0\"?>")?;
-    writeln!(w, "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">")?;
-    writeln!(w, "  <PolyData>")?;
-    writeln!(w, "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">")?;
-    writeln!(
-        w,
-        "      <PointData Scalars=\"radius\" Vectors=\"velocity\">"
-    )?;
-    for a in &point_data {
-        decl(&mut w, a, "        ")?;
-    }
-    writeln!(w, "      </PointData>")?;
-    writeln!(w, "      <Points>")?;
-    decl(&mut w, &points, "        ")?;
-    writeln!(w, "      </Points>")?;
-    writeln!(w, "      <Verts>")?;
-    decl(&mut w, &connectivity, "        ")?;
-    decl(&mut w, &offsets, "        ")?;
-    writeln!(w, "      </Verts>")?;
-    writeln!(w, "    </Piece>")?;
-    writeln!(w, "  </PolyData>")?;
-    writeln!(w, "  <AppendedData encoding=\"raw\">")?;
-    write!(w, "   _")?;
-    for a in point_data.iter().chain([&points, &connectivity, &offsets]) {
-        w.write_all(&(a.bytes.len() as u64).to_le_bytes())?;
-        w.write_all(&a.bytes)?;
-    }
-    writeln!(w)?;
-    writeln!(w, "  </AppendedData>")?;
-    writeln!(w, "</VTKFile>")?;
-    w.flush()
+    polydata::write(path, &piece)
 }
 
 #[cfg(test)]
@@ -325,10 +249,17 @@ mod tests {
         assert_eq!(piece_step(&piece_file(1234, 7)[7..]), Some(1234));
         assert_eq!(piece_step("step000001234_block00007.vtp.tmp"), None);
         assert_eq!(piece_step("step1234_block00007.vtp"), None);
+        assert_eq!(piece_step(&walls_file(20)[7..]), Some(20));
+        assert_eq!(piece_step("step000000020_walls.vtp.tmp"), None);
         let dir = tempfile::tempdir().expect("temporary directory");
         let frames = dir.path().join("frames");
         std::fs::create_dir_all(&frames).expect("frames");
-        for name in [piece_file(10, 0), piece_file(20, 1), piece_file(30, 0)] {
+        for name in [
+            piece_file(10, 0),
+            piece_file(20, 1),
+            piece_file(30, 0),
+            walls_file(20),
+        ] {
             std::fs::write(dir.path().join(name), b"x").expect("piece");
         }
         std::fs::write(frames.join("notes.txt"), b"x").expect("other");

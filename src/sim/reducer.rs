@@ -4,12 +4,14 @@
 
 use std::path::{Path, PathBuf};
 
+use glam::DVec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::block::{BlockError, BlockReport};
 use crate::output::{SeriesEntry, StatsRow, StatsWriter, VtkSeries};
 use crate::scene::Scene;
+use crate::walls::WallSpec;
 
 use super::{Plan, RunOptions, SimError};
 
@@ -52,6 +54,11 @@ pub(crate) struct Reducer {
     pub(crate) peak_overlap_ratio: f64,
     pub(crate) first_row: Option<StatsRow>,
     pub(crate) io_error: Option<String>,
+    /// The scene's walls, drawn with every frame, and the domain that bounds the drawing.
+    walls: Vec<WallSpec>,
+    domain: (DVec3, DVec3),
+    /// Blocks in the run: the walls' part number in the series.
+    block_count: u32,
 }
 
 impl Reducer {
@@ -133,6 +140,9 @@ impl Reducer {
             peak_overlap_ratio: figures.peak_overlap_ratio,
             first_row: figures.first_row,
             io_error: None,
+            walls: scene.walls.clone(),
+            domain: (scene.domain_min, scene.domain_max),
+            block_count: plan.blocks.iter().product(),
         })
     }
 
@@ -234,7 +244,12 @@ impl Reducer {
             .collect();
         if !pieces.is_empty() {
             if let Some(v) = self.vtk.as_mut() {
-                if let Err(e) = v.record_frame(step, time, &pieces) {
+                let walls = if self.walls.is_empty() {
+                    Ok(())
+                } else {
+                    v.write_walls(step, time, self.block_count, &self.walls, self.domain)
+                };
+                if let Err(e) = walls.and_then(|()| v.record_frame(step, time, &pieces)) {
                     self.io_error = Some(format!("VTK output: {e}"));
                     self.vtk = None;
                 }
