@@ -1,4 +1,4 @@
-//! Cylinder walls and walls whose surface moves, against closed-form mechanics:
+//! Cylinder and cone walls, and walls whose surface moves, against closed-form mechanics:
 //!
 //! - a sphere at rest at the bottom of a horizontal cylinder carries its weight on the
 //!   normal spring (walls are flat to the contact law: R* = r);
@@ -6,6 +6,7 @@
 //!   own plane), a turntable (a plane turning about its normal) and a drum (a cylinder
 //!   turning about its axis) — is dragged by sliding friction until it rolls without
 //!   slip, at 2/7 of the surface's speed;
+//! - a sphere slides or rolls down the inside of a hopper's cone as down an incline;
 //! - a rotating drum of 300 spheres gives the same bits on one block and one thread as on
 //!   eight blocks and two threads (the determinism contract with curved, turning walls).
 //!
@@ -147,6 +148,61 @@ fn a_moving_surface_drags_a_sphere_to_two_sevenths_of_its_speed() {
             &format!("{name}: rolling |ω| r"),
             w.length() * r,
             5.0 / 7.0 * speed,
+            0.01,
+        );
+    }
+}
+
+/// A sphere (r = 5 mm) released 1 nm from the inside of a 45° cone (a hopper: apex at the
+/// origin, axis +z, the band from 0.01 to 0.2 m) at 0.1 m up a generatrix in the x–z plane
+/// moves down that straight line, whose incline is 45°: frictionless it slides at
+/// a = g cos α; with μ = 0.5 ≥ 2/7 tan 45° it rolls without slip at a = 5/7 g cos α. The
+/// normal spring carries m g sin α (kn δ). Measured as Δv/Δt between t = 0.02 s (the
+/// springs' start-up oscillations gone) and 0.06 s; asserted 1e-4 as on the flat incline
+/// (uniform acceleration, which velocity Verlet integrates exactly), the overlap within
+/// 1 %, and no motion out of the x–z plane.
+#[test]
+fn a_sphere_slides_or_rolls_down_a_hopper_cone_as_down_an_incline() {
+    let (r, alpha) = (0.005f64, 45f64.to_radians());
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let up = DVec3::new(alpha.sin(), 0.0, alpha.cos());
+    let inward = DVec3::new(-alpha.cos(), 0.0, alpha.sin());
+    let centre = up * (0.1 / alpha.cos()) + inward * (r + 1e-9);
+    for (friction, want) in [(0.0, G * alpha.cos()), (0.5, 5.0 / 7.0 * G * alpha.cos())] {
+        let text = format!(
+            "[domain]\nmin = [-0.25, -0.25, -0.05]\nmax = [0.25, 0.25, 0.25]\n\
+             gravity = [0.0, 0.0, -9.81]\n\n{}\
+             [[walls]]\ntype = \"cone\"\napex = [0.0, 0.0, 0.0]\naxis = [0.0, 0.0, 1.0]\n\
+             half_angle = 45.0\nfrom = 0.01\nto = 0.2\n\n{}[time]\ndt = 1e-5\nsteps = 6000\n",
+            BALL.replace("friction = 0.5", &format!("friction = {friction:?}")),
+            sphere(centre, r)
+        );
+        let scene = load(&text);
+        let at = |steps: u64| {
+            let mut s = scene.clone();
+            s.time.steps = Some(steps);
+            run(&s, 1).final_state
+        };
+        let (a, b) = (at(2000), at(6000));
+        let acc = -(b.v[0] - a.v[0]).dot(up) / 0.04;
+        assert_rel(
+            &format!("μ = {friction}: acceleration down the cone"),
+            acc,
+            want,
+            1e-4,
+        );
+        assert!(
+            b.x[0].y.abs() < 1e-12 && b.v[0].y.abs() < 1e-12,
+            "μ = {friction}: left the x–z plane: {} {}",
+            b.x[0],
+            b.v[0]
+        );
+        // δ = r − (distance from the centre to the surface line).
+        let overlap = r - b.x[0].dot(inward);
+        assert_rel(
+            &format!("μ = {friction}: resting overlap on the cone"),
+            overlap,
+            m * G * alpha.sin() / 1e4,
             0.01,
         );
     }

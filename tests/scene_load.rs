@@ -79,6 +79,18 @@ fn examples_load() {
     assert!(
         matches!(d.walls[0].motion, grainflow::walls::WallMotion::Rotate { omega, .. } if omega == 3.0)
     );
+
+    let h = scene::load(&examples().join("hopper.toml"), &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(h.particles.len(), 3000);
+    let WallShape::Cone {
+        half_angle, from, ..
+    } = h.walls[0].shape
+    else {
+        panic!("the hopper is not a cone: {:?}", h.walls[0].shape);
+    };
+    // Degrees in the file, radians in the scene; an outlet of radius 8 mm.
+    assert!((half_angle - 30f64.to_radians()).abs() < 1e-15);
+    assert!((from * half_angle.tan() - 0.008).abs() < 1e-6);
 }
 
 #[test]

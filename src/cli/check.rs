@@ -106,13 +106,14 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             .count()
     };
     println!(
-        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es), {} cylinder(s)",
+        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es), {} cylinder(s), {} cone(s)",
         yes(t.history),
         yes(t.rotation),
         yes(t.rolling),
         walls_of_kind("plane"),
         walls_of_kind("box"),
         walls_of_kind("cylinder"),
+        walls_of_kind("cone"),
     );
     if let Some(workers) = args.workers {
         print_placement(&args, workers, &scene, &plan)?;

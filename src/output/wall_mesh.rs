@@ -1,7 +1,7 @@
 //! The walls as ParaView sees them: each wall as polygons at a frame's time — a box as its
 //! six faces, a plane clipped to the domain, a cylinder as a tube of 64 facets along the
-//! part of its axis inside the domain — with the wall's index per polygon and the surface's
-//! velocity per point (a turning drum shows its surface moving), written beside the
+//! part of its axis inside the domain, a cone's band as 64 facets — with the wall's index
+//! per polygon and the surface's velocity per point (a turning drum shows its surface moving), written beside the
 //! particles' pieces of each frame (see [`super::vtk::walls_file`]).
 
 use std::io;
@@ -173,6 +173,24 @@ fn mesh(walls: &[WallSpec], lo: DVec3, hi: DVec3, t: f64) -> WallMesh {
                     m.push(w, spec.motion, &[a + p, b + p, b + q, a + q]);
                 }
             }
+            WallShape::Cone {
+                apex,
+                axis,
+                half_angle,
+                from,
+                to,
+            } => {
+                let axis = axis.normalize();
+                let (u, v) = basis(axis);
+                let at = |h: f64, k: usize| {
+                    let phi = std::f64::consts::TAU * k as f64 / FACETS as f64;
+                    apex + shift + axis * h + (u * phi.cos() + v * phi.sin()) * h * half_angle.tan()
+                };
+                for k in 0..FACETS {
+                    let quad = [at(from, k), at(to, k), at(to, k + 1), at(from, k + 1)];
+                    m.push(w, spec.motion, &quad);
+                }
+            }
         }
     }
     m
@@ -254,6 +272,30 @@ mod tests {
             assert!(p.y.abs() < 1e-12 || (p.y - 0.2).abs() < 1e-12, "{p}");
             // ω × r: tangential, of speed ω R.
             assert!((v.length() - 1.0).abs() < 1e-12 && v.dot(radial).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_hopper_is_drawn_from_its_outlet_to_its_top() {
+        let hopper = wall(
+            WallShape::Cone {
+                apex: DVec3::ZERO,
+                axis: DVec3::Z,
+                half_angle: std::f64::consts::FRAC_PI_4,
+                from: 1.0,
+                to: 3.0,
+            },
+            WallMotion::Fixed,
+        );
+        let m = mesh(&[hopper], DVec3::splat(-9.0), DVec3::splat(9.0), 0.0);
+        assert_eq!(m.polys.len(), FACETS);
+        for p in &m.points {
+            // On the surface r = z (45°), at the outlet or the top.
+            assert!((p.truncate().length() - p.z).abs() < 1e-12, "{p}");
+            assert!(
+                (p.z - 1.0).abs() < 1e-12 || (p.z - 3.0).abs() < 1e-12,
+                "{p}"
+            );
         }
     }
 

@@ -216,8 +216,35 @@ pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, Sc
 }
 
 const WALL_KEYS: &[&str] = &[
-    "type", "name", "material", "point", "normal", "min", "max", "axis", "radius", "velocity",
+    "type",
+    "name",
+    "material",
+    "point",
+    "normal",
+    "min",
+    "max",
+    "axis",
+    "radius",
+    "apex",
+    "half_angle",
+    "from",
+    "to",
+    "velocity",
     "rotate",
+];
+
+/// The geometric keys of every wall type (each type takes its own; others are refused).
+const WALL_GEOMETRY: &[&str] = &[
+    "point",
+    "normal",
+    "min",
+    "max",
+    "axis",
+    "radius",
+    "apex",
+    "half_angle",
+    "from",
+    "to",
 ];
 
 /// `[[walls]]`.
@@ -232,10 +259,44 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
         let ty = t
             .req(
                 "type",
-                ": \"plane\" (point, normal), \"box\" (min, max) or \"cylinder\" (point, axis, radius)",
+                ": \"plane\" (point, normal), \"box\" (min, max), \"cylinder\" (point, axis, radius) or \"cone\" (apex, axis, half_angle, from, to)",
             )?
-            .choice(&["plane", "box", "cylinder"])?;
-        let (shape, own): (WallShape, &[&str]) = if ty == "cylinder" {
+            .choice(&["plane", "box", "cylinder", "cone"])?;
+        let (shape, own): (WallShape, &[&str]) = if ty == "cone" {
+            let apex = t.req("apex", ": the cone's apex [x, y, z] in m")?.vec3()?;
+            let axis = unit(&t.req(
+                "axis",
+                ": the axis' direction from the apex into the cone [x, y, z]",
+            )?)?;
+            let half_angle = t.num(
+                "half_angle",
+                None,
+                |v| v > 0.0 && v < 90.0,
+                "must be in (0, 90) (degrees between the axis and the surface)",
+            )?;
+            let from = t.num(
+                "from",
+                Some(0.0),
+                |v| v >= 0.0,
+                "must be ≥ 0 (m from the apex)",
+            )?;
+            let tf = t.req(
+                "to",
+                ": where the cone ends, in m from the apex along its axis",
+            )?;
+            let to = tf.f64_where(|v| v.is_finite(), "must be a number (m)")?;
+            if to <= from {
+                return Err(tf.invalid(format!("must exceed {}.from ({from} m)", t.path)));
+            }
+            let shape = WallShape::Cone {
+                apex,
+                axis,
+                half_angle: half_angle.to_radians(),
+                from,
+                to,
+            };
+            (shape, &["apex", "axis", "half_angle", "from", "to"])
+        } else if ty == "cylinder" {
             let point = t
                 .req("point", ": a point on the cylinder's axis [x, y, z] in m")?
                 .vec3()?;
@@ -270,7 +331,7 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
             }
             (WallShape::Box { min, max }, &["min", "max"])
         };
-        for geometric in ["point", "normal", "min", "max", "axis", "radius"] {
+        for &geometric in WALL_GEOMETRY {
             if !own.contains(&geometric) {
                 if let Some(g) = t.get(geometric) {
                     return Err(g.invalid(format!(
@@ -301,7 +362,7 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
                 let axis = unit(&r.req("axis", ": axis direction [x, y, z]")?)?;
                 if !shape.turns_onto_itself(origin, axis) {
                     return Err(field.invalid(match ty {
-                        "cylinder" => "a cylinder wall turns about its own axis only, so that its geometry stays (rotate.axis along its axis, rotate.origin on it)",
+                        "cylinder" | "cone" => "a cylinder or cone wall turns about its own axis only, so that its geometry stays (rotate.axis along its axis, rotate.origin on it)",
                         "plane" => "a plane wall turns about its normal only, so that its geometry stays (rotate.axis along its normal: a turntable)",
                         _ => "a box wall cannot turn, its geometry would move (give velocity, or build it of planes)",
                     }));

@@ -1,5 +1,6 @@
 //! Wall faces: the pieces the contact kernel sees. A plane is one face; an axis-aligned box
-//! is six inward-facing faces; a cylinder is one face, curved. Each face has its own index,
+//! is six inward-facing faces; a cylinder is one face, curved; a cone's band (a hopper) is
+//! one face with its two rims. Each face has its own index,
 //! so a particle in a box corner keeps one contact history per face it touches and nothing is
 //! counted twice.
 //!
@@ -29,6 +30,65 @@ pub enum FaceShape {
         /// Inner radius (m).
         radius: f64,
     },
+    /// The inside of a band of the cone of apex `point(t)` (see [`Cone`]).
+    Cone(Cone),
+}
+
+/// A band of a circular cone, particles inside, and its two rims.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Cone {
+    /// Unit axis direction, from the apex into the cone.
+    pub axis: DVec3,
+    /// Cosine of the half-angle between axis and surface.
+    pub cos: f64,
+    /// Sine of the half-angle.
+    pub sin: f64,
+    /// Where the band starts along the axis, from the apex (m).
+    pub from: f64,
+    /// Where it ends (m).
+    pub to: f64,
+}
+
+impl Cone {
+    /// The band `from..to` along `axis` (any length) of the cone of half-angle `half_angle`
+    /// (rad).
+    pub fn new(axis: DVec3, half_angle: f64, from: f64, to: f64) -> Cone {
+        Cone {
+            axis: axis.normalize(),
+            cos: half_angle.cos(),
+            sin: half_angle.sin(),
+            from,
+            to,
+        }
+    }
+
+    /// The distance (m) from `d` (relative to the apex) to the band, positive inside, and
+    /// the unit normal there towards `d`. Beyond the band's ends the nearest point is on a
+    /// rim, a circle, whose distance has no inside.
+    #[inline]
+    pub fn contact(&self, d: DVec3) -> (f64, DVec3) {
+        let h = d.dot(self.axis);
+        let radial = d - self.axis * h;
+        let r = radial.length();
+        // On the axis every direction is as near: any fixed one.
+        let out = if r > 0.0 {
+            radial / r
+        } else {
+            self.axis.any_orthonormal_vector()
+        };
+        // In the half-plane (h, r) the surface is the line r = h tan α, inside normal
+        // (sin α, −cos α).
+        let dist = h * self.sin - r * self.cos;
+        let foot = h - dist * self.sin;
+        if (self.from..=self.to).contains(&foot) {
+            return (dist, self.axis * self.sin - out * self.cos);
+        }
+        let edge = foot.clamp(self.from, self.to);
+        let rim = self.axis * edge + out * (edge * self.sin / self.cos);
+        let v = d - rim;
+        let dist = v.length();
+        (dist, if dist > 0.0 { v / dist } else { self.axis })
+    }
 }
 
 /// A wall face.
@@ -88,6 +148,7 @@ impl WallFace {
                 let r = radial.length();
                 (radius - r, -radial.normalize_or_zero())
             }
+            FaceShape::Cone(cone) => cone.contact(d),
         }
     }
 
@@ -111,6 +172,7 @@ impl WallFace {
     pub fn max_surface_speed(&self, min: DVec3, max: DVec3) -> f64 {
         let lever = match self.shape {
             FaceShape::Cylinder { radius, .. } => radius,
+            FaceShape::Cone(c) => c.to * c.sin / c.cos,
             FaceShape::Plane { .. } => {
                 let axis = self.spin.normalize_or_zero();
                 (0..8)
@@ -187,6 +249,16 @@ pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
                     axis: axis.normalize(),
                     radius,
                 },
+            )),
+            WallShape::Cone {
+                apex,
+                axis,
+                half_angle,
+                from,
+                to,
+            } => out.push(face(
+                apex,
+                FaceShape::Cone(Cone::new(axis, half_angle, from, to)),
             )),
         }
     }
@@ -297,5 +369,30 @@ mod tests {
         assert!(faces(&[spec(cylinder, DVec3::new(0.0, 0.1, 0.0), DVec3::X)]).is_err());
         assert!(faces(&[spec(cylinder, DVec3::ZERO, DVec3::Y)]).is_err());
         assert!(faces(&[spec(cube, DVec3::splat(0.5), DVec3::Z)]).is_err());
+    }
+
+    #[test]
+    fn a_cone_band_is_its_inside_and_its_rims() {
+        // Apex at the origin, axis +z, 45°, the band from 1 to 3 m along the axis.
+        let c = Cone::new(DVec3::Z, std::f64::consts::FRAC_PI_4, 1.0, 3.0);
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let close = |a: DVec3, b: DVec3| (a - b).length() < 1e-12;
+        // Inside, over the band: the distance to the surface line r = h, normal inwards.
+        let (d, n) = c.contact(DVec3::new(1.5, 0.0, 2.0));
+        assert!(
+            (d - 0.5 * s).abs() < 1e-12 && close(n, DVec3::new(-s, 0.0, s)),
+            "{d} {n}"
+        );
+        // On the axis: as far from every side.
+        assert!((c.contact(DVec3::new(0.0, 0.0, 2.0)).0 - 2.0 * s).abs() < 1e-12);
+        // Level with the outlet but below the band's start: the outlet's rim, a circle of
+        // radius 1 at height 1, is the nearest.
+        let (d, n) = c.contact(DVec3::new(0.5, 0.0, 0.5));
+        assert!(
+            (d - s).abs() < 1e-12 && close(n, DVec3::new(-s, 0.0, -s)),
+            "{d} {n}"
+        );
+        // At the apex, below the outlet: every point of its rim is √2 away.
+        assert!((c.contact(DVec3::ZERO).0 - 2f64.sqrt()).abs() < 1e-12);
     }
 }

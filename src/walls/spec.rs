@@ -53,6 +53,21 @@ pub enum WallShape {
         /// Inner radius (m).
         radius: f64,
     },
+    /// A band of a circular cone with the particles inside: the points at axial distance
+    /// `from` to `to` from the apex along `axis` — a hopper whose outlet, of radius
+    /// `from · tan(half_angle)`, is open (its rim is a wall too).
+    Cone {
+        /// The apex (m).
+        apex: DVec3,
+        /// Unit axis direction, from the apex into the cone.
+        axis: DVec3,
+        /// Angle between the axis and the surface (rad), in (0, π/2).
+        half_angle: f64,
+        /// Where the band starts along the axis, from the apex (m; 0 ≤ from < to).
+        from: f64,
+        /// Where it ends (m).
+        to: f64,
+    },
 }
 
 impl WallShape {
@@ -62,12 +77,13 @@ impl WallShape {
             WallShape::Plane { .. } => "plane",
             WallShape::Box { .. } => "box",
             WallShape::Cylinder { .. } => "cylinder",
+            WallShape::Cone { .. } => "cone",
         }
     }
 
     /// Whether turning about the axis through `origin` along the direction `axis` maps
     /// this shape onto itself, so that the wall's surface moves but its geometry stays: a
-    /// cylinder about its own axis, a plane about its normal. Directions and positions are
+    /// cylinder or a cone about its own axis, a plane about its normal. Directions and positions are
     /// compared to within 1e-9 (relative; of the radius for a cylinder's axis).
     pub fn turns_onto_itself(&self, origin: DVec3, axis: DVec3) -> bool {
         const TOL: f64 = 1e-9;
@@ -84,6 +100,15 @@ impl WallShape {
                 let off = origin - point;
                 let off_axis = (off - own * off.dot(own)).length();
                 own.cross(axis).length() <= TOL && off_axis <= TOL * radius
+            }
+            WallShape::Cone {
+                apex, axis: own, ..
+            } => {
+                let (own, axis) = (own.normalize(), axis.normalize());
+                let off = origin - apex;
+                let scale = off.length().max(f64::MIN_POSITIVE);
+                own.cross(axis).length() <= TOL
+                    && (off - own * off.dot(own)).length() <= TOL * scale
             }
             WallShape::Box { .. } => false,
         }

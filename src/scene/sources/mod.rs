@@ -226,7 +226,7 @@ fn check(
             let c = wall_clearance(w, x, r);
             if c < -tolerance * r {
                 return Err(src.rule(format!(
-                    "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box and cylinder walls and on the side a plane's normal points to (max_wall_overlap allows a small initial overlap)",
+                    "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box and cylinder walls, clear of cone walls, and on the side a plane's normal points to (max_wall_overlap allows a small initial overlap)",
                     fmt_vec(x),
                     fmt_len(r),
                     w.name,

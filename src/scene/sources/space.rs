@@ -64,7 +64,7 @@ pub(crate) fn box_clearance(min: DVec3, max: DVec3, x: DVec3, r: f64) -> f64 {
 }
 
 /// Clearance of a sphere from a wall: ≥ 0 when the sphere is on the particles' side (inside
-/// a box or a cylinder, on the side a plane's normal points to) without touching it, minus the overlap
+/// a box, a cylinder or a cone, on the side a plane's normal points to) without touching it, minus the overlap
 /// depth otherwise.
 pub(crate) fn wall_clearance(w: &WallSpec, x: DVec3, r: f64) -> f64 {
     match w.shape {
@@ -77,6 +77,18 @@ pub(crate) fn wall_clearance(w: &WallSpec, x: DVec3, r: f64) -> f64 {
         } => {
             let d = x - point;
             radius - (d - axis * d.dot(axis)).length() - r
+        }
+        WallShape::Cone {
+            apex,
+            axis,
+            half_angle,
+            from,
+            to,
+        } => {
+            crate::walls::Cone::new(axis, half_angle, from, to)
+                .contact(x - apex)
+                .0
+                - r
         }
     }
 }
