@@ -30,11 +30,12 @@ pub enum FaceShape {
         /// Inner radius (m).
         radius: f64,
     },
-    /// The inside of a band of the cone of apex `point(t)` (see [`Cone`]).
+    /// A band of the cone of apex `point(t)`, a thin sheet (see [`Cone`]).
     Cone(Cone),
 }
 
-/// A band of a circular cone, particles inside, and its two rims.
+/// A band of a circular cone, a thin sheet that keeps spheres off both its sides, and its
+/// two rims.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Cone {
     /// Unit axis direction, from the apex into the cone.
@@ -62,9 +63,9 @@ impl Cone {
         }
     }
 
-    /// The distance (m) from `d` (relative to the apex) to the band, positive inside, and
-    /// the unit normal there towards `d`. Beyond the band's ends the nearest point is on a
-    /// rim, a circle, whose distance has no inside.
+    /// The distance (m) from `d` (relative to the apex) to the band and the unit normal
+    /// there towards `d`. The band is a thin sheet: the distance is never negative, on
+    /// either side of it, and beyond its ends the nearest point is on a rim, a circle.
     #[inline]
     pub fn contact(&self, d: DVec3) -> (f64, DVec3) {
         let h = d.dot(self.axis);
@@ -81,7 +82,13 @@ impl Cone {
         let dist = h * self.sin - r * self.cos;
         let foot = h - dist * self.sin;
         if (self.from..=self.to).contains(&foot) {
-            return (dist, self.axis * self.sin - out * self.cos);
+            let inside = self.axis * self.sin - out * self.cos;
+            // A sheet: a sphere outside it (one that went over the top) is kept off it too.
+            return if dist >= 0.0 {
+                (dist, inside)
+            } else {
+                (-dist, -inside)
+            };
         }
         let edge = foot.clamp(self.from, self.to);
         let rim = self.axis * edge + out * (edge * self.sin / self.cos);
@@ -390,6 +397,12 @@ mod tests {
         let (d, n) = c.contact(DVec3::new(0.5, 0.0, 0.5));
         assert!(
             (d - s).abs() < 1e-12 && close(n, DVec3::new(-s, 0.0, -s)),
+            "{d} {n}"
+        );
+        // Outside the sheet, level with its middle: kept off it too, normal outwards.
+        let (d, n) = c.contact(DVec3::new(2.5, 0.0, 2.0));
+        assert!(
+            (d - 0.5 * s).abs() < 1e-12 && close(n, DVec3::new(s, 0.0, -s)),
             "{d} {n}"
         );
         // At the apex, below the outlet: every point of its rim is √2 away.

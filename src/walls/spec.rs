@@ -53,9 +53,9 @@ pub enum WallShape {
         /// Inner radius (m).
         radius: f64,
     },
-    /// A band of a circular cone with the particles inside: the points at axial distance
-    /// `from` to `to` from the apex along `axis` — a hopper whose outlet, of radius
-    /// `from · tan(half_angle)`, is open (its rim is a wall too).
+    /// A band of a circular cone, a thin sheet: the points at axial distance `from` to `to`
+    /// from the apex along `axis` — a hopper whose outlet, of radius
+    /// `from · tan(half_angle)`, is open (its rims are walls too).
     Cone {
         /// The apex (m).
         apex: DVec3,
