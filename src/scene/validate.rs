@@ -215,23 +215,8 @@ pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, Sc
     })
 }
 
-const WALL_KEYS: &[&str] = &[
-    "type",
-    "name",
-    "material",
-    "point",
-    "normal",
-    "min",
-    "max",
-    "axis",
-    "radius",
-    "apex",
-    "half_angle",
-    "from",
-    "to",
-    "velocity",
-    "rotate",
-];
+/// The keys every wall may have besides its type's geometry.
+const WALL_KEYS: &[&str] = &["type", "name", "material", "velocity", "rotate"];
 
 /// The geometric keys of every wall type (each type takes its own; others are refused).
 const WALL_GEOMETRY: &[&str] = &[
@@ -255,7 +240,8 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
     let mut out = Vec::new();
     for (i, w) in f.array()?.into_iter().enumerate() {
         let t = w.table()?;
-        t.check_keys(WALL_KEYS)?;
+        let keys: Vec<&str> = WALL_KEYS.iter().chain(WALL_GEOMETRY).copied().collect();
+        t.check_keys(&keys)?;
         let ty = t
             .req(
                 "type",
