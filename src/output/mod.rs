@@ -1,6 +1,6 @@
-//! Output: VTK series for ParaView ([`vtk`], with the walls drawn by `wall_mesh`), statistics CSV ([`stats`], its energies summed
-//! independently of the decomposition by [`exact_sum`]) and the final particle state
-//! ([`final_state`]).
+//! Output: VTK series for ParaView ([`vtk`], with the walls drawn by `wall_mesh`),
+//! statistics CSV ([`stats`], its energies summed independently of the decomposition by
+//! [`exact_sum`]) and the final particle state ([`final_state`]).
 pub mod chart;
 pub mod exact_sum;
 pub mod final_state;

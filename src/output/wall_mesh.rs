@@ -1,8 +1,9 @@
 //! The walls as ParaView sees them: each wall as polygons at a frame's time — a box as its
 //! six faces, a plane clipped to the domain, a cylinder as a tube of 64 facets along the
 //! part of its axis inside the domain, a cone's band as 64 facets — with the wall's index
-//! per polygon and the surface's velocity per point (a turning drum shows its surface moving), written beside the
-//! particles' pieces of each frame (see [`super::vtk::walls_file`]).
+//! per polygon and the surface's velocity per point (a turning drum shows its surface
+//! moving), written beside the particles' pieces of each frame (see
+//! [`super::vtk::walls_file`]).
 
 use std::io;
 use std::path::Path;
@@ -10,7 +11,7 @@ use std::path::Path;
 use glam::DVec3;
 
 use super::polydata::{self, Array, Cells, PolyData};
-use crate::walls::{WallMotion, WallShape, WallSpec};
+use crate::walls::{box_corners, WallMotion, WallShape, WallSpec};
 
 /// Facets around a cylinder.
 const FACETS: usize = 64;
@@ -58,21 +59,10 @@ fn basis(n: DVec3) -> (DVec3, DVec3) {
     (u, n.cross(u))
 }
 
-/// The 8 corners of the box `[lo, hi]`, corner `k` taking `hi` on the axes of `k`'s bits.
-fn corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
-    std::array::from_fn(|k| {
-        DVec3::new(
-            if k & 1 == 0 { lo.x } else { hi.x },
-            if k & 2 == 0 { lo.y } else { hi.y },
-            if k & 4 == 0 { lo.z } else { hi.z },
-        )
-    })
-}
-
 /// The polygon where the plane through `point` with unit normal `n` cuts the box
 /// `[lo, hi]`, in order around it; empty if it misses the box.
 fn plane_in_box(point: DVec3, n: DVec3, lo: DVec3, hi: DVec3) -> Vec<DVec3> {
-    let c = corners(lo, hi);
+    let c = box_corners(lo, hi);
     let side: Vec<f64> = c.iter().map(|&p| (p - point).dot(n)).collect();
     let mut cut = Vec::new();
     // The 12 edges join corners that differ in one bit.
@@ -141,7 +131,7 @@ fn mesh(walls: &[WallSpec], lo: DVec3, hi: DVec3, t: f64) -> WallMesh {
                 }
             }
             WallShape::Box { min, max } => {
-                let c = corners(min + shift, max + shift);
+                let c = box_corners(min + shift, max + shift);
                 for face in [
                     [0, 2, 6, 4],
                     [1, 5, 7, 3],

@@ -34,6 +34,83 @@ pub enum FaceShape {
     Cone(Cone),
 }
 
+impl FaceShape {
+    /// The signed distance (m) from `d` (relative to the face's point) to the face, positive
+    /// on the particle side, and the unit normal there towards `d` (zero on a cylinder's
+    /// axis, where no direction is nearer).
+    #[inline]
+    pub fn contact(&self, d: DVec3) -> (f64, DVec3) {
+        match *self {
+            FaceShape::Plane { normal } => (d.dot(normal), normal),
+            FaceShape::Cylinder { axis, radius } => {
+                let radial = d - axis * d.dot(axis);
+                (radius - radial.length(), -radial.normalize_or_zero())
+            }
+            FaceShape::Cone(cone) => cone.contact(d),
+        }
+    }
+}
+
+impl WallShape {
+    /// Calls `f` with each face of the shape at t = 0: its point and geometry (a box's six
+    /// inward planes, one face otherwise).
+    fn for_each_face(&self, mut f: impl FnMut(DVec3, FaceShape)) {
+        match *self {
+            WallShape::Plane { point, normal } => f(
+                point,
+                FaceShape::Plane {
+                    normal: normal.normalize(),
+                },
+            ),
+            WallShape::Box { min, max } => {
+                for axis in 0..3 {
+                    let mut n = DVec3::ZERO;
+                    n[axis] = 1.0;
+                    f(min, FaceShape::Plane { normal: n });
+                    f(max, FaceShape::Plane { normal: -n });
+                }
+            }
+            WallShape::Cylinder {
+                point,
+                axis,
+                radius,
+            } => f(
+                point,
+                FaceShape::Cylinder {
+                    axis: axis.normalize(),
+                    radius,
+                },
+            ),
+            WallShape::Cone {
+                apex,
+                axis,
+                half_angle,
+                from,
+                to,
+            } => f(apex, FaceShape::Cone(Cone::new(axis, half_angle, from, to))),
+        }
+    }
+
+    /// The distance (m) from `x` to the fixed shape, positive on the particles' side (the
+    /// nearest of a box's faces), negative by the depth `x` lies beyond it.
+    pub fn clearance(&self, x: DVec3) -> f64 {
+        let mut nearest = f64::INFINITY;
+        self.for_each_face(|point, shape| nearest = nearest.min(shape.contact(x - point).0));
+        nearest
+    }
+}
+
+/// The 8 corners of the box `[lo, hi]`, corner `k` taking `hi` on the axes of `k`'s bits.
+pub fn box_corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
+    std::array::from_fn(|k| {
+        DVec3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
+}
+
 /// A band of a circular cone, a thin sheet that keeps spheres off both its sides, and its
 /// two rims.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -147,16 +224,7 @@ impl WallFace {
     /// cylinder's axis, where no direction is nearer).
     #[inline]
     pub fn contact(&self, x: DVec3, t: f64) -> (f64, DVec3) {
-        let d = x - (self.point + self.velocity * t);
-        match self.shape {
-            FaceShape::Plane { normal } => (d.dot(normal), normal),
-            FaceShape::Cylinder { axis, radius } => {
-                let radial = d - axis * d.dot(axis);
-                let r = radial.length();
-                (radius - r, -radial.normalize_or_zero())
-            }
-            FaceShape::Cone(cone) => cone.contact(d),
-        }
+        self.shape.contact(x - (self.point + self.velocity * t))
     }
 
     /// The velocity (m/s) of the face's surface at its point `x`.
@@ -182,13 +250,9 @@ impl WallFace {
             FaceShape::Cone(c) => c.to * c.sin / c.cos,
             FaceShape::Plane { .. } => {
                 let axis = self.spin.normalize_or_zero();
-                (0..8)
-                    .map(|k| {
-                        let corner = DVec3::new(
-                            if k & 1 == 0 { min.x } else { max.x },
-                            if k & 2 == 0 { min.y } else { max.y },
-                            if k & 4 == 0 { min.z } else { max.z },
-                        );
+                box_corners(min, max)
+                    .iter()
+                    .map(|&corner| {
                         let d = corner - self.spin_origin;
                         (d - axis * d.dot(axis)).length()
                     })
@@ -214,60 +278,25 @@ pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
                 if !spec.shape.turns_onto_itself(origin, axis) {
                     return Err(WallError::Unsupported {
                         name: spec.name.clone(),
-                        what: "a rotation that moves the wall's geometry (a cylinder turns \
-                               about its own axis, a plane about its normal)"
+                        what: "a rotation that moves the wall's geometry (a cylinder or a \
+                               cone turns about its own axis, a plane about its normal)"
                             .into(),
                     });
                 }
                 (DVec3::ZERO, axis.normalize() * omega, origin)
             }
         };
-        let face = |point: DVec3, shape: FaceShape| WallFace {
-            point,
-            shape,
-            velocity,
-            spin,
-            spin_origin,
-            material: spec.material,
-            wall: w as u16,
-        };
-        match spec.shape {
-            WallShape::Plane { point, normal } => out.push(face(
+        spec.shape.for_each_face(|point, shape| {
+            out.push(WallFace {
                 point,
-                FaceShape::Plane {
-                    normal: normal.normalize(),
-                },
-            )),
-            WallShape::Box { min, max } => {
-                for axis in 0..3 {
-                    let mut n = DVec3::ZERO;
-                    n[axis] = 1.0;
-                    out.push(face(min, FaceShape::Plane { normal: n }));
-                    out.push(face(max, FaceShape::Plane { normal: -n }));
-                }
-            }
-            WallShape::Cylinder {
-                point,
-                axis,
-                radius,
-            } => out.push(face(
-                point,
-                FaceShape::Cylinder {
-                    axis: axis.normalize(),
-                    radius,
-                },
-            )),
-            WallShape::Cone {
-                apex,
-                axis,
-                half_angle,
-                from,
-                to,
-            } => out.push(face(
-                apex,
-                FaceShape::Cone(Cone::new(axis, half_angle, from, to)),
-            )),
-        }
+                shape,
+                velocity,
+                spin,
+                spin_origin,
+                material: spec.material,
+                wall: w as u16,
+            })
+        });
     }
     if out.len() > u16::MAX as usize {
         return Err(WallError::TooMany(out.len()));

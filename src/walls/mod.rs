@@ -3,5 +3,5 @@
 pub mod face;
 pub mod spec;
 
-pub use face::{faces, Cone, FaceShape, WallError, WallFace};
+pub use face::{box_corners, faces, Cone, FaceShape, WallError, WallFace};
 pub use spec::{WallMotion, WallShape, WallSpec};

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use crate::walls::{WallShape, WallSpec};
+use crate::walls::WallSpec;
 
 /// Spheres bucketed by cell; with a cell size of at least twice the largest radius, every
 /// sphere touching a given one lies in the 27 cells around its centre.
@@ -64,33 +64,10 @@ pub(crate) fn box_clearance(min: DVec3, max: DVec3, x: DVec3, r: f64) -> f64 {
 }
 
 /// Clearance of a sphere from a wall: ≥ 0 when the sphere is on the particles' side (inside
-/// a box, a cylinder or a cone, on the side a plane's normal points to) without touching it, minus the overlap
-/// depth otherwise.
+/// a box or a cylinder, off a cone's sheet, on the side a plane's normal points to) without
+/// touching it, minus the overlap depth otherwise.
 pub(crate) fn wall_clearance(w: &WallSpec, x: DVec3, r: f64) -> f64 {
-    match w.shape {
-        WallShape::Plane { point, normal } => (x - point).dot(normal) - r,
-        WallShape::Box { min, max } => box_clearance(min, max, x, r),
-        WallShape::Cylinder {
-            point,
-            axis,
-            radius,
-        } => {
-            let d = x - point;
-            radius - (d - axis * d.dot(axis)).length() - r
-        }
-        WallShape::Cone {
-            apex,
-            axis,
-            half_angle,
-            from,
-            to,
-        } => {
-            crate::walls::Cone::new(axis, half_angle, from, to)
-                .contact(x - apex)
-                .0
-                - r
-        }
-    }
+    w.shape.clearance(x) - r
 }
 
 /// `[x, y, z]` with short numbers, for messages.
@@ -102,6 +79,7 @@ pub(crate) fn fmt_vec(v: DVec3) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::walls::WallShape;
 
     #[test]
     fn grid_finds_neighbours_across_cell_faces() {
