@@ -56,7 +56,14 @@ pub(crate) fn heartbeat_for(failure_timeout: Duration) -> Duration {
 pub(crate) fn describe(err: &NetError) -> String {
     match err.peer_close() {
         Some((code, reason)) => format!("connection closed by the peer ({code:?}): {reason}"),
-        None => err.to_string(),
+        None => match err {
+            // Read and write errors say only "connection lost": say how.
+            NetError::Read(_) | NetError::Write(_) => match err.connection_lost() {
+                Some(how) => format!("{err} ({how})"),
+                None => err.to_string(),
+            },
+            _ => err.to_string(),
+        },
     }
 }
 

@@ -54,7 +54,7 @@ async fn peer_writer(
         let began = Instant::now();
         if let Err(err) = writer.send_pieces(FrameKind::Halo, pieces).await {
             if !closed_orderly(&err) {
-                net.fail_peer(peer, describe(&err));
+                net.fail_peer(peer, describe(&err)).await;
             }
             return;
         }
@@ -103,7 +103,7 @@ async fn peer_reader(mut reader: FrameReader, net: Arc<WorkerNet>, peer: u32, cl
             Ok(None) => return,
             Err(err) => {
                 if !closed_orderly(&err) {
-                    net.fail_peer(peer, describe(&err));
+                    net.fail_peer(peer, describe(&err)).await;
                 }
                 return;
             }

@@ -86,11 +86,17 @@ pub(crate) struct WorkerNet {
     pub(crate) frozen: AtomicBool,
     /// Woken when the coordinator says `Stop`.
     pub(crate) stopped: Notify,
+    /// Woken when the coordinator says `Finish`.
+    finished: Notify,
     /// Every connection, to close them at the end.
     pub(crate) closers: Mutex<Vec<Closer>>,
     /// Nanoseconds spent writing and decoding halo frames.
     pub(crate) nanos: AtomicU64,
 }
+
+/// How long a worker waits for the coordinator's `Finish` when a peer link ends without
+/// the peer's orderly goodbye, before it calls that a failure (see [`WorkerNet::fail_peer`]).
+const PEER_LOSS_GRACE: Duration = Duration::from_millis(500);
 
 fn millis(d: Duration) -> u64 {
     u64::try_from(d.as_millis()).unwrap_or(u64::MAX)
@@ -118,6 +124,7 @@ impl WorkerNet {
             finishing: AtomicBool::new(false),
             frozen: AtomicBool::new(false),
             stopped: Notify::new(),
+            finished: Notify::new(),
             closers: Mutex::new(Vec::new()),
             nanos: AtomicU64::new(0),
         }
@@ -236,14 +243,37 @@ impl WorkerNet {
         }
     }
 
-    /// A peer link failed for a reason other than an orderly close.
-    pub(crate) fn fail_peer(&self, peer: u32, reason: String) {
+    /// A peer link failed for a reason other than an orderly close: a failure, unless the
+    /// coordinator's `Finish` arrives within [`PEER_LOSS_GRACE`].
+    ///
+    /// The peer may have ended on its own `Finish`, which travels on another connection
+    /// than this worker's, so in no particular order with it; and a close during the link's
+    /// handshake (a run of one step may end before its links are up) reaches this side as
+    /// a transport error without the peer's close code.
+    pub(crate) async fn fail_peer(&self, peer: u32, reason: String) {
+        let finished = self.finished.notified();
+        tokio::pin!(finished);
+        finished.as_mut().enable();
+        if !self.finishing() && !self.failed.load(Ordering::SeqCst) {
+            let _ = tokio::time::timeout(PEER_LOSS_GRACE, finished).await;
+        }
+        if self.finishing() {
+            tracing::debug!(peer, %reason, "peer link ended as the run finished");
+            return;
+        }
         let err = DistError::WorkerLost {
             worker: peer,
             step: 0,
             reason: format!("worker {} lost its link: {reason}", self.node()),
         };
         self.fail(err, Some(Failure::PeerLost { peer, reason }));
+    }
+
+    /// The coordinator said `Finish`: connections ending from now on are expected.
+    fn finish(&self) {
+        self.finishing.store(true, Ordering::SeqCst);
+        self.finished.notify_waiters();
+        self.tell(NetEvent::Finish);
     }
 
     /// Sends an event to the driver.
@@ -327,8 +357,7 @@ pub(crate) async fn coordinator_reader(
                 net.fail(DistError::Stopped { reason }, None);
             }
             ToWorker::Finish => {
-                net.finishing.store(true, Ordering::SeqCst);
-                net.tell(NetEvent::Finish);
+                net.finish();
                 return;
             }
             ToWorker::Heartbeat => {}
@@ -486,7 +515,7 @@ pub(crate) fn spawn_shell(
                         Err((true, reason)) => {
                             tracing::debug!(peer, %reason, "peer finished before the link was up");
                         }
-                        Err((false, reason)) => net.fail_peer(peer, reason),
+                        Err((false, reason)) => net.fail_peer(peer, reason).await,
                     }
                 });
             })
@@ -578,3 +607,6 @@ pub(crate) fn spawn_shell(
     });
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

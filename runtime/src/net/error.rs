@@ -110,13 +110,19 @@ impl NetError {
 
     /// If the peer closed the connection with one of our codes, that code and its reason.
     pub fn peer_close(&self) -> Option<(CloseCode, String)> {
-        let source = match self {
-            NetError::Connection { source, .. } => source,
+        self.connection_lost().and_then(peer_close)
+    }
+
+    /// Why the connection ended, if this error is the connection's end (a read or write
+    /// error says only "connection lost"; this says whether it timed out, was reset, or
+    /// was closed and how).
+    pub fn connection_lost(&self) -> Option<&quinn::ConnectionError> {
+        match self {
+            NetError::Connection { source, .. } => Some(source),
             NetError::Read(quinn::ReadError::ConnectionLost(source))
-            | NetError::Write(quinn::WriteError::ConnectionLost(source)) => source,
-            _ => return None,
-        };
-        peer_close(source)
+            | NetError::Write(quinn::WriteError::ConnectionLost(source)) => Some(source),
+            _ => None,
+        }
     }
 }
 
