@@ -7,6 +7,7 @@
 //!   turning about its axis) — is dragged by sliding friction until it rolls without
 //!   slip, at 2/7 of the surface's speed;
 //! - a sphere slides or rolls down the inside of a hopper's cone as down an incline;
+//! - a sphere resting on a gate (a wall removed at a given time) falls freely from then on;
 //! - a rotating drum of 300 spheres gives the same bits on one block and one thread as on
 //!   eight blocks and two threads (the determinism contract with curved, turning walls).
 //!
@@ -211,6 +212,42 @@ fn a_sphere_slides_or_rolls_down_a_hopper_cone_as_down_an_incline() {
 /// A turning drum (axis along y, closed by two planes) of 300 spheres: the final state
 /// after 10 000 steps, bit for bit, is the same on 1 block and 1 thread as on 2×2×2 blocks
 /// and 2 threads, with many spheres handed between blocks as the drum lifts them.
+/// A sphere (r = 5 mm) released 1 nm above a gate, a plane 10 mm above the floor removed
+/// at t₀ = 0.05 s: it rests on the gate until then (sunk by δ = m g / kn = 1.3 µm, the
+/// oscillation damped), then falls freely, z₀ − z = g (t − t₀)² / 2 — 4.41 mm at
+/// t = 0.08 s, clear of the floor. The wall acts on every step that starts before t₀ and
+/// on none after: asserted within 1e-3 of the fall (a step's shift in the removal moves it
+/// by g (t − t₀) dt = 3e-6 m, 7e-4 of it).
+#[test]
+fn a_sphere_on_a_gate_falls_freely_once_the_gate_is_removed() {
+    let (r, gate, t0) = (0.005f64, 0.01, 0.05);
+    let z0 = gate + r + 1e-9;
+    let scene = |steps: u64| {
+        format!(
+            "[domain]\nmin = [-0.01, -0.01, 0.0]\nmax = [0.01, 0.01, 0.03]\n\
+             gravity = [0.0, 0.0, -9.81]\n\n{BALL}\
+             [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0, 0, 1]\n\n\
+             [[walls]]\nname = \"gate\"\ntype = \"plane\"\npoint = [0.0, 0.0, {gate:?}]\n\
+             normal = [0, 0, 1]\nuntil = {t0:?}\n\n{}\
+             [time]\ndt = 1e-5\nsteps = {steps}\n",
+            sphere(DVec3::new(0.0, 0.0, z0), r)
+        )
+    };
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    // Just before the gate goes: at rest on it.
+    let before = run(&load(&scene(4_990)), 1).final_state;
+    let sunk = gate + r - before.x[0].z;
+    assert_rel("overlap on the gate", sunk, m * G / 1e4, 0.01);
+    assert!(before.v[0].length() < 1e-6, "not at rest: {}", before.v[0]);
+    // 30 ms after: falling.
+    let after = run(&load(&scene(8_000)), 1).final_state;
+    let fall = before.x[0].z - after.x[0].z;
+    let tau: f64 = 0.08 - t0;
+    eprintln!("gate: sunk {sunk:.3e} m, fell {fall:.6e} m in {tau} s");
+    assert_rel("free fall after the gate", fall, G * tau * tau / 2.0, 1e-3);
+    assert_rel("speed after the gate", -after.v[0].z, G * tau, 1e-3);
+}
+
 #[test]
 fn a_rotating_drum_gives_the_same_bits_on_any_blocks() {
     let text = "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.02, 0.01, 0.02]\n\

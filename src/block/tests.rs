@@ -79,6 +79,7 @@ pub(super) fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
             },
             material: 0,
             motion: crate::walls::WallMotion::Fixed,
+            until: None,
         }])
         .unwrap(),
     }

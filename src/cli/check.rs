@@ -62,7 +62,16 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    println!("walls      {}", scene.walls.len());
+    let removed: Vec<String> = scene
+        .walls
+        .iter()
+        .filter_map(|w| Some(format!("'{}' removed at {} s", w.name, w.until?)))
+        .collect();
+    if removed.is_empty() {
+        println!("walls      {}", scene.walls.len());
+    } else {
+        println!("walls      {}; {}", scene.walls.len(), removed.join(", "));
+    }
     println!("model      {}", describe(&scene.model));
     println!("critical   {}", plan.critical);
     match &plan.adaptive {

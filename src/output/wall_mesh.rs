@@ -119,6 +119,9 @@ fn line_in_box(point: DVec3, axis: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, 
 fn mesh(walls: &[WallSpec], lo: DVec3, hi: DVec3, t: f64) -> WallMesh {
     let mut m = WallMesh::default();
     for (w, spec) in walls.iter().enumerate() {
+        if spec.until.is_some_and(|until| t >= until) {
+            continue;
+        }
         let shift = match spec.motion {
             WallMotion::Translate { velocity } => velocity * t,
             _ => DVec3::ZERO,
@@ -217,6 +220,7 @@ mod tests {
             shape,
             material: 0,
             motion,
+            until: None,
         }
     }
 
@@ -287,6 +291,32 @@ mod tests {
                 "{p}"
             );
         }
+    }
+
+    #[test]
+    fn a_gate_is_drawn_until_it_is_removed() {
+        let floor = wall(
+            WallShape::Plane {
+                point: DVec3::ZERO,
+                normal: DVec3::Z,
+            },
+            WallMotion::Fixed,
+        );
+        let gate = WallSpec {
+            until: Some(0.5),
+            ..wall(
+                WallShape::Plane {
+                    point: DVec3::splat(0.5),
+                    normal: DVec3::Z,
+                },
+                WallMotion::Fixed,
+            )
+        };
+        let walls = [floor, gate];
+        let drawn = |t: f64| mesh(&walls, DVec3::ZERO, DVec3::ONE, t).wall;
+        assert_eq!(drawn(0.4), [0, 1]);
+        // Removed: the floor keeps its index.
+        assert_eq!(drawn(0.5), [0]);
     }
 
     #[test]

@@ -216,7 +216,7 @@ pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, Sc
 }
 
 /// The keys every wall may have besides its type's geometry.
-const WALL_KEYS: &[&str] = &["type", "name", "material", "velocity", "rotate"];
+const WALL_KEYS: &[&str] = &["type", "name", "material", "velocity", "rotate", "until"];
 
 /// The geometric keys of every wall type (each type takes its own; others are refused).
 const WALL_GEOMETRY: &[&str] = &[
@@ -361,11 +361,19 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
             }
             (None, None) => WallMotion::Fixed,
         };
+        let until = t
+            .get("until")
+            .map(|f| {
+                let rule = "must be > 0 (s: the time the wall is removed at)";
+                f.f64_where(|v| v > 0.0 && v.is_finite(), rule)
+            })
+            .transpose()?;
         out.push(WallSpec {
             name,
             shape,
             material,
             motion,
+            until,
         });
     }
     Ok(out)

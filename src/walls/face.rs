@@ -193,6 +193,9 @@ pub struct WallFace {
     pub material: u16,
     /// Index of the wall (in the scene's list) this face belongs to.
     pub wall: u16,
+    /// The time (s) the face is removed at (infinite if never): from then on it is
+    /// infinitely far from everything.
+    pub until: f64,
 }
 
 /// Why a wall cannot be turned into faces.
@@ -221,9 +224,13 @@ impl WallFace {
 
     /// The signed distance (m) from `x` to the face at time `t` (s), positive on the
     /// particle side, and the face's unit normal there, pointing towards `x` (zero on a
-    /// cylinder's axis, where no direction is nearer).
+    /// cylinder's axis, where no direction is nearer). Once the face is removed, infinitely
+    /// far, with a zero normal.
     #[inline]
     pub fn contact(&self, x: DVec3, t: f64) -> (f64, DVec3) {
+        if t >= self.until {
+            return (f64::INFINITY, DVec3::ZERO);
+        }
         self.shape.contact(x - (self.point + self.velocity * t))
     }
 
@@ -295,6 +302,7 @@ pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
                 spin_origin,
                 material: spec.material,
                 wall: w as u16,
+                until: spec.until.unwrap_or(f64::INFINITY),
             })
         });
     }
@@ -318,6 +326,7 @@ mod tests {
             },
             material: 0,
             motion: WallMotion::Fixed,
+            until: None,
         };
         let f = faces(&[spec]).unwrap();
         assert_eq!(f.len(), 6);
@@ -339,6 +348,7 @@ mod tests {
             motion: WallMotion::Translate {
                 velocity: DVec3::new(0.0, 0.0, 1.0),
             },
+            until: None,
         };
         let f = faces(&[spec]).unwrap();
         assert_eq!(f[0].distance(DVec3::new(0.0, 0.0, 1.0), 0.5), 0.5);
@@ -359,6 +369,7 @@ mod tests {
                 axis: DVec3::Y,
                 omega: 2.0,
             },
+            until: None,
         };
         let f = faces(&[drum]).unwrap();
         assert_eq!(f.len(), 1);
@@ -383,6 +394,7 @@ mod tests {
                 axis: axis.normalize(),
                 omega: 1.0,
             },
+            until: None,
         };
         let plane = WallShape::Plane {
             point: DVec3::ZERO,

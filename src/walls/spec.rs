@@ -126,4 +126,7 @@ pub struct WallSpec {
     pub material: u16,
     /// Prescribed motion.
     pub motion: WallMotion,
+    /// The time (s) the wall is removed at, if it is (a hopper's gate): it acts on the
+    /// steps that start before it, none after.
+    pub until: Option<f64>,
 }

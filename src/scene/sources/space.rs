@@ -106,6 +106,7 @@ mod tests {
             },
             material: 0,
             motion: Default::default(),
+            until: None,
         };
         assert!((wall_clearance(&w, DVec3::new(3.0, 0.0, 0.05), 0.1) + 0.05).abs() < 1e-12);
     }
