@@ -91,6 +91,29 @@ fn examples_load() {
     // Degrees in the file, radians in the scene; an outlet of radius 8 mm.
     assert!((half_angle - 30f64.to_radians()).abs() < 1e-15);
     assert!((from * half_angle.tan() - 0.008).abs() < 1e-6);
+    assert_eq!(h.walls[1].until, Some(0.4), "the gate");
+
+    // A mesh read relative to the scene file, in millimetres scaled to metres.
+    let q =
+        scene::load(&examples().join("square_hopper.toml"), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let WallShape::Mesh { triangles } = &q.walls[0].shape else {
+        panic!("the hopper is not a mesh: {:?}", q.walls[0].shape);
+    };
+    assert_eq!(triangles.len(), 8);
+    let top = triangles
+        .iter()
+        .flatten()
+        .map(|c| c.z)
+        .fold(f64::MIN, f64::max);
+    let outlet = triangles
+        .iter()
+        .flatten()
+        .map(|c| c.z)
+        .fold(f64::MAX, f64::min);
+    assert!(
+        (top - 0.1).abs() < 1e-15 && (outlet - 0.05).abs() < 1e-15,
+        "{outlet} {top}"
+    );
 }
 
 #[test]

@@ -9,8 +9,9 @@
 
 use glam::DVec3;
 
-use super::{Block, BlockError};
+use super::{Block, BlockError, WallList};
 use crate::physics::{ContactKinematics, ContactLaw};
+use crate::walls::{triangle, FaceShape, Region, WallFace};
 
 /// What the force pass saw, for statistics and divergence checks.
 #[derive(Debug, Clone, Copy, Default)]
@@ -217,8 +218,17 @@ impl<L: ContactLaw> Block<L> {
             let face = &self.params.walls[self.wall_list.face[k] as usize];
             let xi = self.p.x[i];
             let ri = self.p.radius[i];
-            let (dist, normal) = face.contact(xi, t);
-            if dist >= ri {
+            let (dist, normal, region) = face.contact_region(xi, t);
+            if dist >= ri
+                || (region == Region::Boundary
+                    && self.wall_list.felt_through_another(
+                        &self.params.walls,
+                        k,
+                        (xi, ri),
+                        xi - normal * dist,
+                        t,
+                    ))
+            {
                 if L::HAS_HISTORY {
                     self.wall_history[k] = L::History::default();
                 }
@@ -296,6 +306,41 @@ impl<L: ContactLaw> Block<L> {
             ),
             cause,
         }
+    }
+}
+
+impl WallList {
+    /// Whether wall contact `k`, of the sphere `(centre, radius)` at `point` on the edge or
+    /// corner of a mesh triangle, is the same place as another contact of that sphere with
+    /// a triangle of the same mesh, which then counts it (see [`triangle::covered_by`]): so
+    /// a sphere over a triangulated floor is pushed once, not by the neighbours' edges too.
+    /// Only the sphere's own contacts are looked at, in list order: the same on every block.
+    #[cold]
+    fn felt_through_another(
+        &self,
+        walls: &[WallFace],
+        k: usize,
+        (centre, radius): (DVec3, f64),
+        point: DVec3,
+        t: f64,
+    ) -> bool {
+        let i = self.particle[k] as usize;
+        let wall = walls[self.face[k] as usize].wall;
+        let tol = 1e-9 * radius;
+        (self.offsets[i] as usize..self.offsets[i + 1] as usize)
+            .filter(|&j| j != k)
+            .any(|j| {
+                let other = &walls[self.face[j] as usize];
+                let FaceShape::Triangle(tri) = other.shape else {
+                    return false;
+                };
+                if other.wall != wall {
+                    return false;
+                }
+                let (dist, _, region) = other.contact_region(centre, t);
+                dist < radius
+                    && triangle::covered_by(point, &tri, other.origin(t), region, j < k, tol)
+            })
     }
 }
 

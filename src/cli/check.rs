@@ -115,7 +115,7 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             .count()
     };
     println!(
-        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es), {} cylinder(s), {} cone(s)",
+        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es), {} cylinder(s), {} cone(s), {} mesh(es) of {} triangle(s)",
         yes(t.history),
         yes(t.rotation),
         yes(t.rolling),
@@ -123,6 +123,15 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         walls_of_kind("box"),
         walls_of_kind("cylinder"),
         walls_of_kind("cone"),
+        walls_of_kind("mesh"),
+        scene
+            .walls
+            .iter()
+            .map(|w| match &w.shape {
+                grainflow::walls::WallShape::Mesh { triangles } => triangles.len(),
+                _ => 0,
+            })
+            .sum::<usize>(),
     );
     if let Some(workers) = args.workers {
         print_placement(&args, workers, &scene, &plan)?;

@@ -1,8 +1,8 @@
 //! The walls as ParaView sees them: each wall as polygons at a frame's time — a box as its
 //! six faces, a plane clipped to the domain, a cylinder as a tube of 64 facets along the
-//! part of its axis inside the domain, a cone's band as 64 facets — with the wall's index
-//! per polygon and the surface's velocity per point (a turning drum shows its surface
-//! moving), written beside the particles' pieces of each frame (see
+//! part of its axis inside the domain, a cone's band as 64 facets, a mesh as its triangles —
+//! with the wall's index per polygon and the surface's velocity per point (a turning drum
+//! shows its surface moving), written beside the particles' pieces of each frame (see
 //! [`super::vtk::walls_file`]).
 
 use std::io;
@@ -127,6 +127,11 @@ fn mesh(walls: &[WallSpec], lo: DVec3, hi: DVec3, t: f64) -> WallMesh {
             _ => DVec3::ZERO,
         };
         match spec.shape {
+            WallShape::Mesh { ref triangles } => {
+                for t in triangles {
+                    m.push(w, spec.motion, &t.map(|c| c + shift));
+                }
+            }
             WallShape::Plane { point, normal } => {
                 let poly = plane_in_box(point + shift, normal.normalize(), lo, hi);
                 if !poly.is_empty() {

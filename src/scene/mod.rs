@@ -61,10 +61,10 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
     let (domain_min, domain_max, gravity) = validate::domain(&top)?;
     let materials = validate::materials(&top)?;
     let model = validate::contact(&top, &materials)?;
-    let walls = validate::walls(&top, &materials)?;
+    let dir = source.parent().unwrap_or_else(|| Path::new(""));
+    let walls = validate::walls(&top, &materials, dir)?;
     let time = settings::time(&top)?;
     let run = settings::run(&top)?;
-    let dir = source.parent().unwrap_or_else(|| Path::new(""));
     let env = sources::Env {
         domain: (domain_min, domain_max),
         walls: &walls,

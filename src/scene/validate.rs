@@ -2,8 +2,11 @@
 //! `[contact]` and `[[walls]]`. Each function reads one section from the raw tree, checks
 //! every value against its allowed range and fills the defaults.
 
+use std::path::Path;
+
 use glam::DVec3;
 
+use super::errors::io_reason;
 use super::model::Material;
 use super::raw::{Field, Tab};
 use super::SceneError;
@@ -230,10 +233,56 @@ const WALL_GEOMETRY: &[&str] = &[
     "half_angle",
     "from",
     "to",
+    "file",
+    "scale",
+    "offset",
 ];
 
+/// A mesh wall's triangles: its STL file (relative to `dir`) scaled by `scale`, then moved
+/// by `offset`; triangles of zero area are left out.
+fn mesh(t: &Tab<'_>, dir: &Path) -> Result<WallShape, SceneError> {
+    let f = t.req("file", ": path of the STL file, relative to the scene file")?;
+    let path = dir.join(f.str()?);
+    let read = crate::walls::stl::read(&path).map_err(|e| match e {
+        crate::walls::stl::StlError::Io { source, .. } => f.invalid(format!(
+            "cannot read the mesh file {}: {}",
+            path.display(),
+            io_reason(&source)
+        )),
+        other => f.invalid(other.to_string()),
+    })?;
+    let scale = t.num(
+        "scale",
+        Some(1.0),
+        |v| v > 0.0 && v.is_finite(),
+        "must be > 0 (metres per unit of the file: 0.001 for millimetres)",
+    )?;
+    let offset = match t.get("offset") {
+        Some(o) => o.vec3()?,
+        None => DVec3::ZERO,
+    };
+    let triangles: Vec<[DVec3; 3]> = read
+        .iter()
+        .map(|corners| corners.map(|c| c * scale + offset))
+        .filter(|&[a, b, c]| crate::walls::Triangle::new(a, b, c).is_some())
+        .collect();
+    if triangles.is_empty() {
+        return Err(f.invalid(format!(
+            "{} has no triangle of non-zero area ({} in the file)",
+            path.display(),
+            read.len()
+        )));
+    }
+    Ok(WallShape::Mesh { triangles })
+}
+
 /// `[[walls]]`.
-pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, SceneError> {
+/// `[[walls]]`; mesh files are read from `dir` (the scene file's directory).
+pub(crate) fn walls(
+    root: &Tab<'_>,
+    mats: &[Material],
+    dir: &Path,
+) -> Result<Vec<WallSpec>, SceneError> {
     let Some(f) = root.get("walls") else {
         return Ok(Vec::new());
     };
@@ -245,10 +294,12 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
         let ty = t
             .req(
                 "type",
-                ": \"plane\" (point, normal), \"box\" (min, max), \"cylinder\" (point, axis, radius) or \"cone\" (apex, axis, half_angle, from, to)",
+                ": \"plane\" (point, normal), \"box\" (min, max), \"cylinder\" (point, axis, radius), \"cone\" (apex, axis, half_angle, from, to) or \"mesh\" (file, scale, offset)",
             )?
-            .choice(&["plane", "box", "cylinder", "cone"])?;
-        let (shape, own): (WallShape, &[&str]) = if ty == "cone" {
+            .choice(&["plane", "box", "cylinder", "cone", "mesh"])?;
+        let (shape, own): (WallShape, &[&str]) = if ty == "mesh" {
+            (mesh(&t, dir)?, &["file", "scale", "offset"])
+        } else if ty == "cone" {
             let apex = t.req("apex", ": the cone's apex [x, y, z] in m")?.vec3()?;
             let axis = unit(&t.req(
                 "axis",
@@ -350,6 +401,7 @@ pub(crate) fn walls(root: &Tab<'_>, mats: &[Material]) -> Result<Vec<WallSpec>, 
                     return Err(field.invalid(match ty {
                         "cylinder" | "cone" => "a cylinder or cone wall turns about its own axis only, so that its geometry stays (rotate.axis along its axis, rotate.origin on it)",
                         "plane" => "a plane wall turns about its normal only, so that its geometry stays (rotate.axis along its normal: a turntable)",
+                        "mesh" => "a mesh wall cannot turn, its geometry would move (give velocity)",
                         _ => "a box wall cannot turn, its geometry would move (give velocity, or build it of planes)",
                     }));
                 }

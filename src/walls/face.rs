@@ -12,7 +12,7 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use super::{WallMotion, WallShape, WallSpec};
+use super::{Region, Triangle, WallMotion, WallShape, WallSpec};
 
 /// The geometry of a face.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -32,6 +32,9 @@ pub enum FaceShape {
     },
     /// A band of the cone of apex `point(t)`, a thin sheet (see [`Cone`]).
     Cone(Cone),
+    /// A triangle of a mesh with its first corner at `point(t)`, a thin sheet (see
+    /// [`Triangle`]).
+    Triangle(Triangle),
 }
 
 impl FaceShape {
@@ -47,15 +50,23 @@ impl FaceShape {
                 (radius - radial.length(), -radial.normalize_or_zero())
             }
             FaceShape::Cone(cone) => cone.contact(d),
+            FaceShape::Triangle(tri) => tri.contact(d),
         }
     }
 }
 
 impl WallShape {
     /// Calls `f` with each face of the shape at t = 0: its point and geometry (a box's six
-    /// inward planes, one face otherwise).
+    /// inward planes, a mesh's triangles, one face otherwise).
     fn for_each_face(&self, mut f: impl FnMut(DVec3, FaceShape)) {
         match *self {
+            WallShape::Mesh { ref triangles } => {
+                for &[a, b, c] in triangles {
+                    if let Some(tri) = Triangle::new(a, b, c) {
+                        f(a, FaceShape::Triangle(tri));
+                    }
+                }
+            }
             WallShape::Plane { point, normal } => f(
                 point,
                 FaceShape::Plane {
@@ -231,7 +242,28 @@ impl WallFace {
         if t >= self.until {
             return (f64::INFINITY, DVec3::ZERO);
         }
-        self.shape.contact(x - (self.point + self.velocity * t))
+        self.shape.contact(x - self.origin(t))
+    }
+
+    /// The face's point at time `t` (s): a plane's point, a cylinder's point on the axis, a
+    /// cone's apex, a triangle's first corner.
+    #[inline]
+    pub fn origin(&self, t: f64) -> DVec3 {
+        self.point + self.velocity * t
+    }
+
+    /// [`Self::contact`], and where on the face the nearest point lies: on a triangle's
+    /// edge or corner ([`Region::Boundary`]), which a neighbouring triangle may share, or
+    /// inside (every other face's case).
+    #[inline]
+    pub fn contact_region(&self, x: DVec3, t: f64) -> (f64, DVec3, Region) {
+        match self.shape {
+            FaceShape::Triangle(tri) if t < self.until => tri.contact_region(x - self.origin(t)),
+            _ => {
+                let (dist, normal) = self.contact(x, t);
+                (dist, normal, Region::Inside)
+            }
+        }
     }
 
     /// The velocity (m/s) of the face's surface at its point `x`.
@@ -242,6 +274,19 @@ impl WallFace {
         } else {
             self.velocity + self.spin.cross(x - self.spin_origin)
         }
+    }
+
+    /// The corners of the box that holds the face at time `t` (s), if it is bounded (a
+    /// triangle): a sphere whose centre is farther than its reach from that box cannot
+    /// touch it.
+    #[inline]
+    pub fn bounds(&self, t: f64) -> Option<(DVec3, DVec3)> {
+        let FaceShape::Triangle(tri) = self.shape else {
+            return None;
+        };
+        let a = self.origin(t);
+        let (b, c) = (a + tri.e1, a + tri.e2);
+        Some((a.min(b).min(c), a.max(b).max(c)))
     }
 
     /// Whether the face moves at all (translates or turns): such walls can put energy in.
@@ -255,6 +300,8 @@ impl WallFace {
         let lever = match self.shape {
             FaceShape::Cylinder { radius, .. } => radius,
             FaceShape::Cone(c) => c.to * c.sin / c.cos,
+            // A mesh does not turn.
+            FaceShape::Triangle(_) => 0.0,
             FaceShape::Plane { .. } => {
                 let axis = self.spin.normalize_or_zero();
                 box_corners(min, max)
@@ -410,11 +457,11 @@ mod tests {
             max: DVec3::ONE,
         };
         // A turntable about any vertical axis; a drum about its own axis, from any point on it.
-        assert!(faces(&[spec(plane, DVec3::new(3.0, 2.0, 0.0), DVec3::Z)]).is_ok());
-        assert!(faces(&[spec(cylinder, DVec3::new(5.0, 0.0, 0.0), DVec3::X)]).is_ok());
+        assert!(faces(&[spec(plane.clone(), DVec3::new(3.0, 2.0, 0.0), DVec3::Z)]).is_ok());
+        assert!(faces(&[spec(cylinder.clone(), DVec3::new(5.0, 0.0, 0.0), DVec3::X)]).is_ok());
         // Tilted, off the axis, or a box: the geometry would move.
         assert!(faces(&[spec(plane, DVec3::ZERO, DVec3::new(0.0, 0.1, 1.0))]).is_err());
-        assert!(faces(&[spec(cylinder, DVec3::new(0.0, 0.1, 0.0), DVec3::X)]).is_err());
+        assert!(faces(&[spec(cylinder.clone(), DVec3::new(0.0, 0.1, 0.0), DVec3::X)]).is_err());
         assert!(faces(&[spec(cylinder, DVec3::ZERO, DVec3::Y)]).is_err());
         assert!(faces(&[spec(cube, DVec3::splat(0.5), DVec3::Z)]).is_err());
     }

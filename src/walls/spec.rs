@@ -26,7 +26,7 @@ pub enum WallMotion {
 }
 
 /// The shape of one wall.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WallShape {
     /// Infinite plane through `point` with unit `normal` pointing into the region where the
     /// particles live; a particle touches it from the side the normal points to.
@@ -68,6 +68,12 @@ pub enum WallShape {
         /// Where it ends (m).
         to: f64,
     },
+    /// A triangle mesh (an STL file), each triangle a thin sheet that keeps spheres off
+    /// both its sides, its edges and corners included.
+    Mesh {
+        /// Each triangle's corners (m), none degenerate.
+        triangles: Vec<[DVec3; 3]>,
+    },
 }
 
 impl WallShape {
@@ -78,13 +84,15 @@ impl WallShape {
             WallShape::Box { .. } => "box",
             WallShape::Cylinder { .. } => "cylinder",
             WallShape::Cone { .. } => "cone",
+            WallShape::Mesh { .. } => "mesh",
         }
     }
 
     /// Whether turning about the axis through `origin` along the direction `axis` maps
     /// this shape onto itself, so that the wall's surface moves but its geometry stays: a
-    /// cylinder or a cone about its own axis, a plane about its normal. Directions and positions are
-    /// compared to within 1e-9 (relative; of the radius for a cylinder's axis).
+    /// cylinder or a cone about its own axis, a plane about its normal (a mesh, never).
+    /// Directions and positions are compared to within 1e-9 (relative; of the radius for a
+    /// cylinder's axis).
     pub fn turns_onto_itself(&self, origin: DVec3, axis: DVec3) -> bool {
         const TOL: f64 = 1e-9;
         match *self {
@@ -110,7 +118,7 @@ impl WallShape {
                 own.cross(axis).length() <= TOL
                     && (off - own * off.dot(own)).length() <= TOL * scale
             }
-            WallShape::Box { .. } => false,
+            WallShape::Box { .. } | WallShape::Mesh { .. } => false,
         }
     }
 }
