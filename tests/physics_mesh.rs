@@ -9,7 +9,12 @@
 //!   speed (angular momentum about the contact point is kept) and stays at the plane's
 //!   height as it crosses edges;
 //! - a pour onto a triangulated V-shaped trough gives the same bits on one block and one
-//!   thread as on eight blocks and two threads.
+//!   thread as on eight blocks and two threads;
+//! - a turning mesh: a square floor turning about its normal drags a sphere to 2/7 of the
+//!   surface's speed as a plane turntable does; a turning blade strikes a sphere at rest
+//!   and sends it off at (1 + e) times its own speed at the contact; a paddle stirring a bed
+//!   misses no contact (every list checked against brute force) and gives the same bits on
+//!   any blocks.
 //!
 //! Every figure is printed (`cargo test --release --test physics_mesh -- --nocapture`).
 
@@ -228,4 +233,160 @@ fn a_pour_on_a_mesh_gives_the_same_bits_on_any_blocks() {
         lowest > 0.002,
         "a sphere fell through the trough (z = {lowest})"
     );
+}
+
+/// A square floor of 5 × 5 m (32 triangles) turning at ω = 0.02 rad/s about the vertical
+/// axis through its centre, a sphere (r = 5 mm) set on it at rest 5 m from the axis
+/// (V = 0.1 m/s under it): friction drags it to 2/7 V and spins it to |ω| r = 5/7 V, as on
+/// a turning plane (see `physics_walls`), while the triangles under it turn by 1.2 mrad
+/// (6 mm at the sphere); measured at 0.06 s, asserted within 1 %, and its height within
+/// 1 nm of its resting height on the plane.
+#[test]
+fn a_turning_mesh_floor_drags_a_sphere_as_a_turntable_does() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let (r, omega, lever) = (0.005f64, 0.02, 5.0);
+    let v_surface = omega * lever;
+    let centre = DVec3::new(lever, 0.0, r + 1e-9);
+    let text = format!(
+        "[domain]\nmin = [4.9, -0.1, -0.01]\nmax = [5.1, 0.1, 0.03]\n\
+         gravity = [0.0, 0.0, -9.81]\n\n{BALL}\
+         [[walls]]\ntype = \"mesh\"\nfile = \"mesh.stl\"\n\
+         rotate = {{ origin = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0], omega = {omega:?} }}\n\n{}\
+         [time]\ndt = 1e-5\nsteps = 6000\n",
+        sphere(centre, r, DVec3::ZERO)
+    );
+    let s = run(&load_with_mesh(dir.path(), &text, &floor(6.0, 4, 0.0)), 1);
+    let (x, v, w) = (
+        s.final_state.x[0],
+        s.final_state.v[0],
+        s.final_state.omega[0],
+    );
+    eprintln!("mesh turntable: at {x}, v {v}, omega {w}");
+    assert_rel(
+        "speed on a turning mesh",
+        v.length(),
+        2.0 / 7.0 * v_surface,
+        0.01,
+    );
+    assert!(
+        v.y > 0.0 && v.x.abs() < 0.01 * v.y,
+        "dragged along the surface: {v}"
+    );
+    assert_rel(
+        "spin on a turning mesh",
+        w.length() * r,
+        5.0 / 7.0 * v_surface,
+        0.01,
+    );
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let sunk = r - x.z;
+    assert!(
+        (sunk - m * G / 1e4).abs() < 1e-9,
+        "the sphere sank {sunk:e} m into a floor that turns in its own plane"
+    );
+}
+
+/// A flat blade (the plane y = 0 from x = 10 to 90 mm, 2 triangles) turning at 1 rad/s
+/// about the z axis, no gravity, no friction, restitution 0.5; a sphere (r = 2 mm) at rest
+/// at (50, 10) mm, ahead of it. The blade reaches it at θ = φ − asin(r/R) = 0.158 rad,
+/// its contact point R cos(φ − θ) = 51.0 mm from the axis moving at V = 51.0 mm/s, and
+/// sends it off along the blade's normal at (1 + e) V (the contact lasts 0.3 ms, in which
+/// the blade turns by 0.3 mrad): speed and direction asserted within 1 %, at 0.2 s. The
+/// sphere at rest is listed with the blade anew only because the blade moves: without the
+/// blade's travel in the lists' validity bound, it would pass through the sphere.
+#[test]
+fn a_turning_blade_strikes_a_sphere_at_its_own_speed_times_one_plus_e() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let r = 0.002f64;
+    let centre = DVec3::new(0.05, 0.01, 0.0);
+    let blade = [
+        [
+            DVec3::new(0.01, 0.0, -0.02),
+            DVec3::new(0.09, 0.0, -0.02),
+            DVec3::new(0.09, 0.0, 0.02),
+        ],
+        [
+            DVec3::new(0.01, 0.0, -0.02),
+            DVec3::new(0.09, 0.0, 0.02),
+            DVec3::new(0.01, 0.0, 0.02),
+        ],
+    ];
+    let text = format!(
+        "[domain]\nmin = [-0.1, -0.1, -0.03]\nmax = [0.1, 0.1, 0.03]\n\
+         gravity = [0.0, 0.0, 0.0]\n\n\
+         [materials.ball]\ndensity = 2500.0\nkn = 1e4\nrestitution = 0.5\nfriction = 0.0\n\n\
+         [contact]\nnormal = \"hooke\"\n\n\
+         [[walls]]\ntype = \"mesh\"\nfile = \"mesh.stl\"\n\
+         rotate = {{ origin = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0], omega = 1.0 }}\n\n{}\
+         [time]\ndt = 1e-6\nsteps = 200000\n",
+        sphere(centre, r, DVec3::ZERO)
+    );
+    let s = run(&load_with_mesh(dir.path(), &text, &blade), 1);
+    let v = s.final_state.v[0];
+    let (big_r, phi) = (centre.truncate().length(), centre.y.atan2(centre.x));
+    let theta = phi - (r / big_r).asin();
+    let v_blade = big_r * (phi - theta).cos();
+    let normal = DVec3::new(-theta.sin(), theta.cos(), 0.0);
+    eprintln!("blade: hit at θ = {theta:.4} rad, blade speed {v_blade:.5} m/s, sphere v {v}");
+    assert_rel("speed off a turning blade", v.length(), 1.5 * v_blade, 0.01);
+    assert!(
+        v.normalize().dot(normal) > 0.9999,
+        "sent off along {v}, not the blade's normal {normal}"
+    );
+}
+
+/// A two-bladed paddle (4 triangles, blades 14 mm long, 10 mm high) turning at 30 rad/s
+/// (its tips at 0.42 m/s) in a bed of 250 spheres in a box, with every neighbour list
+/// checked against brute force at every step (a missed contact stops the run): the same
+/// bits on 1 block and 1 thread as on 2×2×1 blocks and 2 threads.
+#[test]
+fn a_turning_paddle_misses_no_contact_and_gives_the_same_bits_on_any_blocks() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let c = DVec3::new(0.015, 0.015, 0.0);
+    let blade = |sign: f64| {
+        let (a, b) = (c, c + DVec3::new(sign * 0.014, 0.0, 0.0));
+        let up = DVec3::new(0.0, 0.0, 0.011);
+        [
+            [a + up * 0.1, b + up * 0.1, b + up],
+            [a + up * 0.1, b + up, a + up],
+        ]
+    };
+    let paddle: Vec<[DVec3; 3]> = blade(1.0).into_iter().chain(blade(-1.0)).collect();
+    let text = "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.03, 0.03, 0.03]\n\
+                gravity = [0.0, 0.0, -9.81]\n\n\
+                [materials.glass]\ndensity = 2500.0\nkn = 400.0\nrestitution = 0.6\n\
+                friction = 0.5\n\n[contact]\nnormal = \"hooke\"\n\n\
+                [[walls]]\nname = \"paddle\"\ntype = \"mesh\"\nfile = \"mesh.stl\"\n\
+                rotate = { origin = [0.015, 0.015, 0.0], axis = [0.0, 0.0, 1.0], omega = 30.0 }\n\n\
+                [[walls]]\ntype = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.03, 0.03, 0.03]\n\n\
+                [[particles]]\ntype = \"random_box\"\nmin = [0.001, 0.001, 0.013]\n\
+                max = [0.029, 0.029, 0.029]\ncount = 250\n\
+                radius = { distribution = \"uniform\", min = 0.0005, max = 0.0007 }\n\n\
+                [time]\ndt_fraction = 0.15\nsteps = 6000\n\n[neighbour]\ncheck = true\n\n\
+                [run]\nseed = 4\n";
+    let mut one = load_with_mesh(dir.path(), text, &paddle);
+    one.run.blocks = BlocksSpec::Grid([1, 1, 1]);
+    let mut four = one.clone();
+    four.run.blocks = BlocksSpec::Grid([2, 2, 1]);
+    let a = run(&one, 1);
+    let b = run(&four, 2);
+    assert!(b.handoffs > 0, "no sphere crossed a block face");
+    assert!(
+        bits(&a.final_state) == bits(&b.final_state),
+        "the stirred bed depends on the blocks: first difference at particle {:?}",
+        common::first_difference(&a.final_state, &b.final_state)
+    );
+    // The paddle did stir: the bed turns with it (positive angular momentum about its axis).
+    let lz: f64 = a
+        .final_state
+        .x
+        .iter()
+        .zip(&a.final_state.v)
+        .map(|(x, v)| (*x - c).truncate().perp_dot(v.truncate()))
+        .sum();
+    eprintln!(
+        "paddle: {} hand-offs, bed's L_z / m {lz:.3e} m²/s",
+        b.handoffs
+    );
+    assert!(lz > 0.0, "the bed does not turn with the paddle");
 }

@@ -339,7 +339,7 @@ impl WallList {
                 }
                 let (dist, _, region) = other.contact_region(centre, t);
                 dist < radius
-                    && triangle::covered_by(point, &tri, other.origin(t), region, j < k, tol)
+                    && triangle::covered_by(other.local(point, t), &tri, region, j < k, tol)
             })
     }
 }

@@ -58,10 +58,7 @@ impl<L: ContactLaw> Block<L> {
         }
         let half = 0.5 * self.params.skin;
         let elapsed = (self.clock.time(&self.params, step) - self.list_time).abs();
-        self.params
-            .walls
-            .iter()
-            .any(|w| (w.velocity * elapsed).length_squared() > half * half)
+        self.params.walls.iter().any(|w| w.travel(elapsed) > half)
     }
 
     /// Rebuilds the pair and wall lists for step `step` and carries histories over.

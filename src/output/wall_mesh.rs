@@ -8,7 +8,7 @@
 use std::io;
 use std::path::Path;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 use super::polydata::{self, Array, Cells, PolyData};
 use crate::walls::{box_corners, WallMotion, WallShape, WallSpec};
@@ -128,8 +128,24 @@ fn mesh(walls: &[WallSpec], lo: DVec3, hi: DVec3, t: f64) -> WallMesh {
         };
         match spec.shape {
             WallShape::Mesh { ref triangles } => {
-                for t in triangles {
-                    m.push(w, spec.motion, &t.map(|c| c + shift));
+                // A turning mesh's geometry turns with it.
+                let turn = match spec.motion {
+                    WallMotion::Rotate {
+                        origin,
+                        axis,
+                        omega,
+                    } => Some((
+                        origin,
+                        DQuat::from_scaled_axis(axis.normalize() * omega * t),
+                    )),
+                    _ => None,
+                };
+                let place = |c: DVec3| match turn {
+                    Some((origin, q)) => origin + q * (c - origin),
+                    None => c + shift,
+                };
+                for corners in triangles {
+                    m.push(w, spec.motion, &corners.map(place));
                 }
             }
             WallShape::Plane { point, normal } => {

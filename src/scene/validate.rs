@@ -397,11 +397,11 @@ pub(crate) fn walls(
                     .req("origin", ": a point on the axis [x, y, z] in m")?
                     .vec3()?;
                 let axis = unit(&r.req("axis", ": axis direction [x, y, z]")?)?;
-                if !shape.turns_onto_itself(origin, axis) {
+                // A mesh turns about any axis (its geometry with it: a mixer's blades).
+                if ty != "mesh" && !shape.turns_onto_itself(origin, axis) {
                     return Err(field.invalid(match ty {
                         "cylinder" | "cone" => "a cylinder or cone wall turns about its own axis only, so that its geometry stays (rotate.axis along its axis, rotate.origin on it)",
                         "plane" => "a plane wall turns about its normal only, so that its geometry stays (rotate.axis along its normal: a turntable)",
-                        "mesh" => "a mesh wall cannot turn, its geometry would move (give velocity)",
                         _ => "a box wall cannot turn, its geometry would move (give velocity, or build it of planes)",
                     }));
                 }

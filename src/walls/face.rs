@@ -4,15 +4,17 @@
 //! so a particle in a box corner keeps one contact history per face it touches and nothing is
 //! counted twice.
 //!
-//! A face moves in one of two ways: its geometry translates (`velocity`), or its surface
+//! A face moves in one of three ways: its geometry translates (`velocity`); its surface
 //! turns about an axis that maps it onto itself (`spin`: a drum about its axis, a turntable
 //! about its normal), so its geometry stays where it is and only the surface velocity that
-//! friction feels is not zero.
+//! friction feels is not zero; or, for a mesh's triangles, its geometry turns with the
+//! surface (`turns`: a mixer's blades), and a point is compared with it in the mesh's own
+//! frame, the one it has at t = 0.
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use super::{Region, Triangle, WallMotion, WallShape, WallSpec};
+use super::{Cone, Region, Triangle, WallMotion, WallShape, WallSpec};
 
 /// The geometry of a face.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -122,70 +124,6 @@ pub fn box_corners(lo: DVec3, hi: DVec3) -> [DVec3; 8] {
     })
 }
 
-/// A band of a circular cone, a thin sheet that keeps spheres off both its sides, and its
-/// two rims.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Cone {
-    /// Unit axis direction, from the apex into the cone.
-    pub axis: DVec3,
-    /// Cosine of the half-angle between axis and surface.
-    pub cos: f64,
-    /// Sine of the half-angle.
-    pub sin: f64,
-    /// Where the band starts along the axis, from the apex (m).
-    pub from: f64,
-    /// Where it ends (m).
-    pub to: f64,
-}
-
-impl Cone {
-    /// The band `from..to` along `axis` (any length) of the cone of half-angle `half_angle`
-    /// (rad).
-    pub fn new(axis: DVec3, half_angle: f64, from: f64, to: f64) -> Cone {
-        Cone {
-            axis: axis.normalize(),
-            cos: half_angle.cos(),
-            sin: half_angle.sin(),
-            from,
-            to,
-        }
-    }
-
-    /// The distance (m) from `d` (relative to the apex) to the band and the unit normal
-    /// there towards `d`. The band is a thin sheet: the distance is never negative, on
-    /// either side of it, and beyond its ends the nearest point is on a rim, a circle.
-    #[inline]
-    pub fn contact(&self, d: DVec3) -> (f64, DVec3) {
-        let h = d.dot(self.axis);
-        let radial = d - self.axis * h;
-        let r = radial.length();
-        // On the axis every direction is as near: any fixed one.
-        let out = if r > 0.0 {
-            radial / r
-        } else {
-            self.axis.any_orthonormal_vector()
-        };
-        // In the half-plane (h, r) the surface is the line r = h tan α, inside normal
-        // (sin α, −cos α).
-        let dist = h * self.sin - r * self.cos;
-        let foot = h - dist * self.sin;
-        if (self.from..=self.to).contains(&foot) {
-            let inside = self.axis * self.sin - out * self.cos;
-            // A sheet: a sphere outside it (one that went over the top) is kept off it too.
-            return if dist >= 0.0 {
-                (dist, inside)
-            } else {
-                (-dist, -inside)
-            };
-        }
-        let edge = foot.clamp(self.from, self.to);
-        let rim = self.axis * edge + out * (edge * self.sin / self.cos);
-        let v = d - rim;
-        let dist = v.length();
-        (dist, if dist > 0.0 { v / dist } else { self.axis })
-    }
-}
-
 /// A wall face.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WallFace {
@@ -207,6 +145,11 @@ pub struct WallFace {
     /// The time (s) the face is removed at (infinite if never): from then on it is
     /// infinitely far from everything.
     pub until: f64,
+    /// Whether the geometry turns with `spin` (a mesh's triangle), not only its surface.
+    pub turns: bool,
+    /// The farthest any point of the face is from the axis it turns about (m), if it
+    /// `turns` (0 otherwise): its points move at most `|spin| · lever` m/s.
+    pub lever: f64,
 }
 
 /// Why a wall cannot be turned into faces.
@@ -242,14 +185,39 @@ impl WallFace {
         if t >= self.until {
             return (f64::INFINITY, DVec3::ZERO);
         }
-        self.shape.contact(x - self.origin(t))
+        let (dist, normal) = self.shape.contact(self.local(x, t));
+        (dist, self.turned(normal, t))
     }
 
-    /// The face's point at time `t` (s): a plane's point, a cylinder's point on the axis, a
-    /// cone's apex, a triangle's first corner.
+    /// `x` at time `t` (s) relative to the face's point, in the frame the face has at
+    /// t = 0: the face's geometry (`shape`) is given there.
     #[inline]
-    pub fn origin(&self, t: f64) -> DVec3 {
-        self.point + self.velocity * t
+    pub fn local(&self, x: DVec3, t: f64) -> DVec3 {
+        if self.turns {
+            let back = DQuat::from_scaled_axis(self.spin * -t);
+            self.spin_origin + back * (x - self.spin_origin) - self.point
+        } else {
+            x - (self.point + self.velocity * t)
+        }
+    }
+
+    /// A direction of the face's frame at t = 0 as it points at time `t`.
+    #[inline]
+    fn turned(&self, v: DVec3, t: f64) -> DVec3 {
+        if self.turns {
+            DQuat::from_scaled_axis(self.spin * t) * v
+        } else {
+            v
+        }
+    }
+
+    /// Where the point `p` of the face's frame at t = 0 is at time `t`.
+    fn place(&self, p: DVec3, t: f64) -> DVec3 {
+        if self.turns {
+            self.spin_origin + DQuat::from_scaled_axis(self.spin * t) * (p - self.spin_origin)
+        } else {
+            p + self.velocity * t
+        }
     }
 
     /// [`Self::contact`], and where on the face the nearest point lies: on a triangle's
@@ -258,7 +226,10 @@ impl WallFace {
     #[inline]
     pub fn contact_region(&self, x: DVec3, t: f64) -> (f64, DVec3, Region) {
         match self.shape {
-            FaceShape::Triangle(tri) if t < self.until => tri.contact_region(x - self.origin(t)),
+            FaceShape::Triangle(tri) if t < self.until => {
+                let (dist, normal, region) = tri.contact_region(self.local(x, t));
+                (dist, self.turned(normal, t), region)
+            }
             _ => {
                 let (dist, normal) = self.contact(x, t);
                 (dist, normal, Region::Inside)
@@ -284,8 +255,9 @@ impl WallFace {
         let FaceShape::Triangle(tri) = self.shape else {
             return None;
         };
-        let a = self.origin(t);
-        let (b, c) = (a + tri.e1, a + tri.e2);
+        let a = self.place(self.point, t);
+        let b = self.place(self.point + tri.e1, t);
+        let c = self.place(self.point + tri.e2, t);
         Some((a.min(b).min(c), a.max(b).max(c)))
     }
 
@@ -294,14 +266,25 @@ impl WallFace {
         self.velocity != DVec3::ZERO || self.spin != DVec3::ZERO
     }
 
+    /// The farthest any point of the face's geometry travels in `elapsed` s (m): how far
+    /// a neighbour list built before can be out of date.
+    #[inline]
+    pub fn travel(&self, elapsed: f64) -> f64 {
+        let turning = if self.turns {
+            self.spin.length() * self.lever
+        } else {
+            0.0
+        };
+        (self.velocity.length() + turning) * elapsed
+    }
+
     /// The largest speed (m/s) of the face's surface inside the box `[min, max]` (the
     /// domain): for a turning plane, at the corner farthest from its axis.
     pub fn max_surface_speed(&self, min: DVec3, max: DVec3) -> f64 {
         let lever = match self.shape {
             FaceShape::Cylinder { radius, .. } => radius,
             FaceShape::Cone(c) => c.to * c.sin / c.cos,
-            // A mesh does not turn.
-            FaceShape::Triangle(_) => 0.0,
+            FaceShape::Triangle(_) => self.lever,
             FaceShape::Plane { .. } => {
                 let axis = self.spin.normalize_or_zero();
                 box_corners(min, max)
@@ -321,6 +304,12 @@ impl WallFace {
 pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
     let mut out = Vec::new();
     for (w, spec) in walls.iter().enumerate() {
+        // A mesh turns about any axis, its geometry with it; other shapes only onto
+        // themselves.
+        let turns = matches!(
+            (&spec.shape, spec.motion),
+            (WallShape::Mesh { .. }, WallMotion::Rotate { .. })
+        );
         let (velocity, spin, spin_origin) = match spec.motion {
             WallMotion::Fixed => (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO),
             WallMotion::Translate { velocity } => (velocity, DVec3::ZERO, DVec3::ZERO),
@@ -329,18 +318,30 @@ pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
                 axis,
                 omega,
             } => {
-                if !spec.shape.turns_onto_itself(origin, axis) {
+                if !turns && !spec.shape.turns_onto_itself(origin, axis) {
                     return Err(WallError::Unsupported {
                         name: spec.name.clone(),
                         what: "a rotation that moves the wall's geometry (a cylinder or a \
-                               cone turns about its own axis, a plane about its normal)"
+                               cone turns about its own axis, a plane about its normal, a mesh \
+                               about any axis)"
                             .into(),
                     });
                 }
                 (DVec3::ZERO, axis.normalize() * omega, origin)
             }
         };
+        let axis = spin.normalize_or_zero();
+        let from_axis = |p: DVec3| {
+            let d = p - spin_origin;
+            (d - axis * d.dot(axis)).length()
+        };
         spec.shape.for_each_face(|point, shape| {
+            let lever = match shape {
+                FaceShape::Triangle(tri) if turns => from_axis(point)
+                    .max(from_axis(point + tri.e1))
+                    .max(from_axis(point + tri.e2)),
+                _ => 0.0,
+            };
             out.push(WallFace {
                 point,
                 shape,
@@ -350,6 +351,8 @@ pub fn faces(walls: &[WallSpec]) -> Result<Vec<WallFace>, WallError> {
                 material: spec.material,
                 wall: w as u16,
                 until: spec.until.unwrap_or(f64::INFINITY),
+                turns,
+                lever,
             })
         });
     }
@@ -431,6 +434,46 @@ mod tests {
     }
 
     #[test]
+    fn a_turning_mesh_is_met_where_its_triangles_have_turned_to() {
+        let blade = WallSpec {
+            name: "blade".into(),
+            shape: WallShape::Mesh {
+                triangles: vec![[
+                    DVec3::new(1.0, 0.0, -1.0),
+                    DVec3::new(2.0, 0.0, -1.0),
+                    DVec3::new(2.0, 0.0, 1.0),
+                ]],
+            },
+            material: 0,
+            motion: WallMotion::Rotate {
+                origin: DVec3::ZERO,
+                axis: DVec3::Z,
+                omega: 1.0,
+            },
+            until: None,
+        };
+        let f = faces(&[blade]).unwrap();
+        assert!(f[0].turns && (f[0].lever - 2.0).abs() < 1e-15);
+        // A quarter turn later the triangle lies in the plane x = 0, y from 1 to 2.
+        let t = std::f64::consts::FRAC_PI_2;
+        let (d, n) = f[0].contact(DVec3::new(0.3, 1.8, -0.5), t);
+        assert!(
+            (d - 0.3).abs() < 1e-12 && (n - DVec3::X).length() < 1e-12,
+            "{d} {n}"
+        );
+        let (lo, hi) = f[0].bounds(t).unwrap();
+        assert!(lo.x.abs() < 1e-12 && hi.x.abs() < 1e-12, "{lo} {hi}");
+        assert!(
+            (lo.y - 1.0).abs() < 1e-12 && (hi.y - 2.0).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        // At t = 0 the triangle is in the plane y = 0: 1.8 m away at least.
+        assert!(f[0].contact(DVec3::new(0.3, 1.8, -0.5), 0.0).0 > 1.8);
+        // Its points move at most ω × lever: 2 m in a second.
+        assert!((f[0].travel(1.0) - 2.0).abs() < 1e-15);
+    }
+
+    #[test]
     fn only_rotations_that_keep_the_geometry_are_taken() {
         let spec = |shape, origin: DVec3, axis: DVec3| WallSpec {
             name: "w".into(),
@@ -464,36 +507,5 @@ mod tests {
         assert!(faces(&[spec(cylinder.clone(), DVec3::new(0.0, 0.1, 0.0), DVec3::X)]).is_err());
         assert!(faces(&[spec(cylinder, DVec3::ZERO, DVec3::Y)]).is_err());
         assert!(faces(&[spec(cube, DVec3::splat(0.5), DVec3::Z)]).is_err());
-    }
-
-    #[test]
-    fn a_cone_band_is_its_inside_and_its_rims() {
-        // Apex at the origin, axis +z, 45°, the band from 1 to 3 m along the axis.
-        let c = Cone::new(DVec3::Z, std::f64::consts::FRAC_PI_4, 1.0, 3.0);
-        let s = std::f64::consts::FRAC_1_SQRT_2;
-        let close = |a: DVec3, b: DVec3| (a - b).length() < 1e-12;
-        // Inside, over the band: the distance to the surface line r = h, normal inwards.
-        let (d, n) = c.contact(DVec3::new(1.5, 0.0, 2.0));
-        assert!(
-            (d - 0.5 * s).abs() < 1e-12 && close(n, DVec3::new(-s, 0.0, s)),
-            "{d} {n}"
-        );
-        // On the axis: as far from every side.
-        assert!((c.contact(DVec3::new(0.0, 0.0, 2.0)).0 - 2.0 * s).abs() < 1e-12);
-        // Level with the outlet but below the band's start: the outlet's rim, a circle of
-        // radius 1 at height 1, is the nearest.
-        let (d, n) = c.contact(DVec3::new(0.5, 0.0, 0.5));
-        assert!(
-            (d - s).abs() < 1e-12 && close(n, DVec3::new(-s, 0.0, -s)),
-            "{d} {n}"
-        );
-        // Outside the sheet, level with its middle: kept off it too, normal outwards.
-        let (d, n) = c.contact(DVec3::new(2.5, 0.0, 2.0));
-        assert!(
-            (d - 0.5 * s).abs() < 1e-12 && close(n, DVec3::new(s, 0.0, -s)),
-            "{d} {n}"
-        );
-        // At the apex, below the outlet: every point of its rim is √2 away.
-        assert!((c.contact(DVec3::ZERO).0 - 2f64.sqrt()).abs() < 1e-12);
     }
 }

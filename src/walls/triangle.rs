@@ -117,18 +117,17 @@ impl Triangle {
     }
 }
 
-/// Whether a sphere's contact with a triangle at `point`, on that triangle's boundary, is
+/// Whether a sphere's contact with a triangle at a point on that triangle's boundary is
 /// already felt through `other`, a triangle of the same mesh that the sphere touches too,
-/// whose nearest point to the sphere is `other_point` in `other_region` (all points
-/// absolute, `other_corner` the other triangle's first corner): if `point` lies on
-/// `other` (within `tol`, m), the place is one, and it belongs to `other` when its contact
-/// is inside it, or, when both are on boundaries (a shared edge or corner), to the one
-/// with the lower face index (`other_first`).
+/// its nearest point to the sphere in `other_region`; `point` is the contact point relative
+/// to `other`'s first corner, in `other`'s frame. If `point` lies on `other` (within `tol`,
+/// m), the place is one, and it belongs to `other` when its contact is inside it, or, when
+/// both are on boundaries (a shared edge or corner), to the one with the lower face index
+/// (`other_first`).
 #[inline]
 pub fn covered_by(
     point: DVec3,
     other: &Triangle,
-    other_corner: DVec3,
     other_region: Region,
     other_first: bool,
     tol: f64,
@@ -136,8 +135,8 @@ pub fn covered_by(
     if other_region == Region::Boundary && !other_first {
         return false;
     }
-    let (on_other, _) = other.nearest(point - other_corner);
-    (point - other_corner - on_other).length_squared() <= tol * tol
+    let (on_other, _) = other.nearest(point);
+    (point - on_other).length_squared() <= tol * tol
 }
 
 #[cfg(test)]
@@ -204,15 +203,15 @@ mod tests {
         let (pb, rb) = b.nearest(q - DVec3::X);
         assert_eq!((ra, rb), (Region::Inside, Region::Boundary));
         let pb = pb + DVec3::X;
-        assert!(covered_by(pb, &a, DVec3::ZERO, ra, false, 1e-12));
+        assert!(covered_by(pb, &a, ra, false, 1e-12));
         // And `a`'s inside is never covered by `b`'s boundary.
-        assert!(!covered_by(pa, &b, DVec3::X, rb, false, 1e-12));
+        assert!(!covered_by(pa - DVec3::X, &b, rb, false, 1e-12));
         // Over the diagonal itself both are on it: the lower index keeps it.
         let q = DVec3::new(0.5, 0.5, 0.1);
         let (pa, ra) = a.nearest(q);
         let (pb, rb) = b.nearest(q - DVec3::X);
         assert_eq!((ra, rb), (Region::Boundary, Region::Boundary));
-        assert!(covered_by(pb + DVec3::X, &a, DVec3::ZERO, ra, true, 1e-12));
-        assert!(!covered_by(pa, &b, DVec3::X, rb, false, 1e-12));
+        assert!(covered_by(pb + DVec3::X, &a, ra, true, 1e-12));
+        assert!(!covered_by(pa - DVec3::X, &b, rb, false, 1e-12));
     }
 }
