@@ -84,6 +84,9 @@ pub struct BlockParams {
     pub check_lists: bool,
     /// Wall faces.
     pub walls: Vec<WallFace>,
+    /// The fastest any point of a face's geometry moves (m/s; see [`WallFace::travel`]):
+    /// how fast the walls can outdate a neighbour list.
+    pub wall_speed: f64,
     /// Reference point of the gravitational potential energy (the domain corner lowest
     /// along gravity), m.
     pub potential_origin: DVec3,

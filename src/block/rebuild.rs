@@ -5,48 +5,10 @@
 //! come from pairs in contact, which every valid list holds, and histories are carried over
 //! by global ids.
 
-use glam::DVec3;
-
 use super::{Block, BlockError, WallList};
 use crate::neighbour::{brute, PairList};
 use crate::physics::ContactLaw;
-use crate::walls::WallFace;
-
-/// A face that may touch some of a block's particles, and the box that holds it (infinite
-/// for the faces that are not bounded).
-struct Candidate {
-    face: u16,
-    lo: DVec3,
-    hi: DVec3,
-}
-
-/// The faces, in order, that a sphere centred at one of `x` may reach within `reach` at
-/// time `t`: every unbounded face, and the mesh triangles whose box comes within `reach`
-/// of the box of `x` (so a block near one end of a large mesh tests only the triangles
-/// near it).
-fn wall_candidates(walls: &[WallFace], x: &[DVec3], reach: f64, t: f64) -> Vec<Candidate> {
-    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-    for &p in x {
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    let (lo, hi) = (lo - reach, hi + reach);
-    walls
-        .iter()
-        .enumerate()
-        .filter_map(|(f, face)| {
-            let (flo, fhi) = face
-                .bounds(t)
-                .unwrap_or((DVec3::NEG_INFINITY, DVec3::INFINITY));
-            let overlaps = flo.cmple(hi).all() && fhi.cmpge(lo).all();
-            overlaps.then_some(Candidate {
-                face: f as u16,
-                lo: flo,
-                hi: fhi,
-            })
-        })
-        .collect()
-}
+use crate::walls::WallCandidates;
 
 impl<L: ContactLaw> Block<L> {
     /// Whether any particle (owned or ghost) or moving wall has moved more than skin/2 since
@@ -58,7 +20,7 @@ impl<L: ContactLaw> Block<L> {
         }
         let half = 0.5 * self.params.skin;
         let elapsed = (self.clock.time(&self.params, step) - self.list_time).abs();
-        self.params.walls.iter().any(|w| w.travel(elapsed) > half)
+        self.params.wall_speed * elapsed > half
     }
 
     /// Rebuilds the pair and wall lists for step `step` and carries histories over.
@@ -114,7 +76,7 @@ impl<L: ContactLaw> Block<L> {
             offsets: Vec::with_capacity(n_owned + 1),
         };
         wl.offsets.push(0);
-        let candidates = wall_candidates(
+        let candidates = WallCandidates::new(
             &self.params.walls,
             &self.p.x[..n_owned],
             self.params.max_radius + self.params.skin,
@@ -122,13 +84,12 @@ impl<L: ContactLaw> Block<L> {
         );
         for i in 0..n_owned {
             let (x, reach) = (self.p.x[i], self.p.radius[i] + self.params.skin);
-            for c in &candidates {
-                let near = (x - c.lo).min_element() > -reach && (c.hi - x).min_element() > -reach;
-                if near && self.params.walls[c.face as usize].distance(x, t) < reach {
+            candidates.for_each(x, |f| {
+                if self.params.walls[f as usize].distance(x, t) < reach {
                     wl.particle.push(i as u32);
-                    wl.face.push(c.face);
+                    wl.face.push(f);
                 }
-            }
+            });
             wl.offsets.push(wl.particle.len() as u32);
         }
         self.wall_history.clear();

@@ -428,6 +428,8 @@ pub(crate) fn walls(
             until,
         });
     }
+    // Too many faces (a mesh of more than 65 535 triangles) is refused here, by name.
+    crate::walls::faces(&out).map_err(|e| f.invalid(e.to_string()))?;
     Ok(out)
 }
 

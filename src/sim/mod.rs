@@ -338,6 +338,7 @@ fn prepare<L: ContactLaw>(
         frame_dir: opts.write_output.then(|| scene.output.dir.clone()),
         max_overlap_ratio: scene.divergence.max_overlap_ratio,
         check_lists: scene.neighbour.check,
+        wall_speed: faces.iter().map(|f| f.travel(1.0)).fold(0.0, f64::max),
         walls: faces,
         potential_origin: origin,
     };

@@ -103,14 +103,6 @@ impl WallShape {
             } => f(apex, FaceShape::Cone(Cone::new(axis, half_angle, from, to))),
         }
     }
-
-    /// The distance (m) from `x` to the fixed shape, positive on the particles' side (the
-    /// nearest of a box's faces), negative by the depth `x` lies beyond it.
-    pub fn clearance(&self, x: DVec3) -> f64 {
-        let mut nearest = f64::INFINITY;
-        self.for_each_face(|point, shape| nearest = nearest.min(shape.contact(x - point).0));
-        nearest
-    }
 }
 
 /// The 8 corners of the box `[lo, hi]`, corner `k` taking `hi` on the axes of `k`'s bits.

@@ -23,7 +23,7 @@ use super::raw::Tab;
 use super::validate::material_ref;
 use super::SceneError;
 use crate::walls::WallSpec;
-use space::{box_clearance, fmt_vec, wall_clearance};
+use space::{box_clearance, fmt_vec, WallClearance};
 
 /// At most this many particles in one scene: beyond, memory (not the format) is the limit
 /// and a typo (`count = [2000, 2000, 2000]`) is likelier than intent.
@@ -206,6 +206,8 @@ fn check(
     env: &Env<'_>,
 ) -> Result<(), SceneError> {
     let (dmin, dmax) = env.domain;
+    let walls = WallClearance::new(env.walls, env.domain, p.max_radius())
+        .map_err(|e| source_of(sources, 0).rule(e.to_string()))?;
     for i in 0..p.len() {
         let (x, r) = (p.x[i], p.radius[i]);
         let src = source_of(sources, i);
@@ -222,17 +224,14 @@ fn check(
             .partition_point(|(end, _)| *end <= i)
             .min(sources.len() - 1);
         let tolerance = wall_tolerance.get(k).copied().unwrap_or(TOUCH_TOL);
-        for w in env.walls {
-            let c = wall_clearance(w, x, r);
-            if c < -tolerance * r {
-                return Err(src.rule(format!(
-                    "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box and cylinder walls, clear of cone walls, and on the side a plane's normal points to (max_wall_overlap allows a small initial overlap)",
-                    fmt_vec(x),
-                    fmt_len(r),
-                    w.name,
-                    fmt_len(-c)
-                )));
-            }
+        if let Some((w, c)) = walls.first_overlapped(x, r, tolerance) {
+            return Err(src.rule(format!(
+                "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box and cylinder walls, clear of cone and mesh walls, and on the side a plane's normal points to (max_wall_overlap allows a small initial overlap)",
+                fmt_vec(x),
+                fmt_len(r),
+                env.walls[w].name,
+                fmt_len(-c)
+            )));
         }
     }
     let r_max = p.max_radius();

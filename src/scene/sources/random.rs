@@ -9,7 +9,7 @@
 use glam::DVec3;
 
 use super::radius::Radius;
-use super::space::{box_clearance, wall_clearance, CellGrid};
+use super::space::{box_clearance, CellGrid, WallClearance};
 use super::{stream, Batch, Env, MAX_PARTICLES};
 use crate::rng::CounterRng;
 use crate::scene::errors::{fmt_len, fmt_num};
@@ -116,6 +116,8 @@ pub(crate) fn build(
         return Err(too_full(fraction));
     }
 
+    let walls = WallClearance::new(env.walls, env.domain, radius.max())
+        .map_err(|e| t.rule(e.to_string()))?;
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]).then(a.cmp(&b)));
 
@@ -136,9 +138,7 @@ pub(crate) fn build(
             let c = 3 * ((k as u64) * ATTEMPTS + a);
             let u = DVec3::new(pr.f64_at(c), pr.f64_at(c + 1), pr.f64_at(c + 2));
             let x = sampler.point(u);
-            if box_clearance(dmin, dmax, x, r) < 0.0
-                || env.walls.iter().any(|w| wall_clearance(w, x, r) < 0.0)
-            {
+            if box_clearance(dmin, dmax, x, r) < 0.0 || walls.touches(x, r) {
                 continue;
             }
             let touches = grid.any_near(x, |j| {

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use crate::walls::WallSpec;
+use crate::walls::{WallCandidates, WallError, WallFace, WallSpec};
 
 /// Spheres bucketed by cell; with a cell size of at least twice the largest radius, every
 /// sphere touching a given one lies in the 27 cells around its centre.
@@ -63,11 +63,57 @@ pub(crate) fn box_clearance(min: DVec3, max: DVec3, x: DVec3, r: f64) -> f64 {
     (x - min).min(max - x).min_element() - r
 }
 
-/// Clearance of a sphere from a wall: ≥ 0 when the sphere is on the particles' side (inside
-/// a box or a cylinder, off a cone's sheet, on the side a plane's normal points to) without
-/// touching it, minus the overlap depth otherwise.
-pub(crate) fn wall_clearance(w: &WallSpec, x: DVec3, r: f64) -> f64 {
-    w.shape.clearance(x) - r
+/// The walls' faces at t = 0, as the placement and the start check see them, with the
+/// candidates of each place in the domain (a mesh's triangles near it only).
+pub(crate) struct WallClearance {
+    faces: Vec<WallFace>,
+    candidates: WallCandidates,
+}
+
+impl WallClearance {
+    /// For spheres of radius at most `r_max` (m) in the domain `[lo, hi]`.
+    pub(crate) fn new(
+        walls: &[WallSpec],
+        (lo, hi): (DVec3, DVec3),
+        r_max: f64,
+    ) -> Result<Self, WallError> {
+        let faces = crate::walls::faces(walls)?;
+        // Twice the radius: a sphere that overlaps a triangle is nearer than its radius.
+        let candidates = WallCandidates::new(&faces, &[lo, hi], 2.0 * r_max, 0.0);
+        Ok(WallClearance { faces, candidates })
+    }
+
+    /// Whether a sphere (centre `x`, radius `r` ≤ the `r_max` given) touches or crosses a
+    /// wall: is not on the particles' side of each (inside a box or a cylinder, off a
+    /// cone's or a mesh's sheet, on the side a plane's normal points to) clear of it.
+    pub(crate) fn touches(&self, x: DVec3, r: f64) -> bool {
+        let mut touches = false;
+        self.candidates.for_each(x, |f| {
+            touches |= self.faces[f as usize].distance(x, 0.0) < r;
+        });
+        touches
+    }
+
+    /// The first wall (by index) that a sphere (centre `x`, radius `r`) overlaps by more
+    /// than `tolerance · r`, and its clearance (m, negative: minus the overlap depth).
+    pub(crate) fn first_overlapped(
+        &self,
+        x: DVec3,
+        r: f64,
+        tolerance: f64,
+    ) -> Option<(usize, f64)> {
+        // Faces come in ascending order, so wall by wall: the nearest face of each.
+        let mut nearest: Vec<(usize, f64)> = Vec::new();
+        self.candidates.for_each(x, |f| {
+            let face = &self.faces[f as usize];
+            let c = face.distance(x, 0.0) - r;
+            match nearest.last_mut() {
+                Some((w, best)) if *w == face.wall as usize => *best = best.min(c),
+                _ => nearest.push((face.wall as usize, c)),
+            }
+        });
+        nearest.into_iter().find(|&(_, c)| c < -tolerance * r)
+    }
 }
 
 /// `[x, y, z]` with short numbers, for messages.
@@ -108,6 +154,14 @@ mod tests {
             motion: Default::default(),
             until: None,
         };
-        assert!((wall_clearance(&w, DVec3::new(3.0, 0.0, 0.05), 0.1) + 0.05).abs() < 1e-12);
+        let walls =
+            WallClearance::new(&[w], (DVec3::splat(-5.0), DVec3::splat(5.0)), 0.1).expect("faces");
+        let (x, r) = (DVec3::new(3.0, 0.0, 0.05), 0.1);
+        assert!(walls.touches(x, r));
+        let (wall, c) = walls.first_overlapped(x, r, 0.1).expect("overlapped");
+        assert!(wall == 0 && (c + 0.05).abs() < 1e-12, "{c}");
+        // Within the tolerance, or clear of it.
+        assert!(walls.first_overlapped(x, r, 0.6).is_none());
+        assert!(!walls.touches(DVec3::new(3.0, 0.0, 0.15), r));
     }
 }
