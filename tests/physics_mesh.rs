@@ -19,12 +19,12 @@
 //! Every figure is printed (`cargo test --release --test physics_mesh -- --nocapture`).
 
 mod common;
-use common::{assert_rel, bits, opts, v3};
+use common::{assert_rel, opts, v3};
 use std::fmt::Write as _;
 use std::path::Path;
 
 use glam::DVec3;
-use grainflow::scene::{self, BlocksSpec, Scene};
+use grainflow::scene::{self, Scene};
 use grainflow::sim::{self, RunSummary};
 
 const G: f64 = 9.81;
@@ -205,18 +205,8 @@ fn a_pour_on_a_mesh_gives_the_same_bits_on_any_blocks() {
                 max = [0.019, 0.019, 0.029]\ncount = 300\n\
                 radius = { distribution = \"uniform\", min = 0.0004, max = 0.0006 }\n\n\
                 [time]\ndt_fraction = 0.15\nsteps = 8000\n\n[run]\nseed = 3\n";
-    let mut one = load_with_mesh(dir.path(), text, &trough);
-    one.run.blocks = BlocksSpec::Grid([1, 1, 1]);
-    let mut eight = one.clone();
-    eight.run.blocks = BlocksSpec::Grid([2, 2, 2]);
-    let a = run(&one, 1);
-    let b = run(&eight, 2);
-    assert!(b.handoffs > 0, "no sphere crossed a block face");
-    assert!(
-        bits(&a.final_state) == bits(&b.final_state),
-        "the pour's final state depends on the blocks: first difference at particle {:?}",
-        common::first_difference(&a.final_state, &b.final_state)
-    );
+    let scene = load_with_mesh(dir.path(), text, &trough);
+    let a = common::assert_same_bits_on_blocks(&scene, [2, 2, 2], "pour into a trough");
     // The trough holds them: nothing below its bottom line (z = 2 mm) but what slipped
     // between its sides and the box (none: the sides meet the box's walls).
     let lowest = a
@@ -225,10 +215,7 @@ fn a_pour_on_a_mesh_gives_the_same_bits_on_any_blocks() {
         .iter()
         .map(|x| x.z)
         .fold(f64::INFINITY, f64::min);
-    eprintln!(
-        "trough: {} hand-offs, lowest centre at z = {lowest:.5} m",
-        b.handoffs
-    );
+    eprintln!("trough: lowest centre at z = {lowest:.5} m");
     assert!(
         lowest > 0.002,
         "a sphere fell through the trough (z = {lowest})"
@@ -364,18 +351,8 @@ fn a_turning_paddle_misses_no_contact_and_gives_the_same_bits_on_any_blocks() {
                 radius = { distribution = \"uniform\", min = 0.0005, max = 0.0007 }\n\n\
                 [time]\ndt_fraction = 0.15\nsteps = 6000\n\n[neighbour]\ncheck = true\n\n\
                 [run]\nseed = 4\n";
-    let mut one = load_with_mesh(dir.path(), text, &paddle);
-    one.run.blocks = BlocksSpec::Grid([1, 1, 1]);
-    let mut four = one.clone();
-    four.run.blocks = BlocksSpec::Grid([2, 2, 1]);
-    let a = run(&one, 1);
-    let b = run(&four, 2);
-    assert!(b.handoffs > 0, "no sphere crossed a block face");
-    assert!(
-        bits(&a.final_state) == bits(&b.final_state),
-        "the stirred bed depends on the blocks: first difference at particle {:?}",
-        common::first_difference(&a.final_state, &b.final_state)
-    );
+    let scene = load_with_mesh(dir.path(), text, &paddle);
+    let a = common::assert_same_bits_on_blocks(&scene, [2, 2, 1], "stirred bed");
     // The paddle did stir: the bed turns with it (positive angular momentum about its axis).
     let lz: f64 = a
         .final_state
@@ -384,9 +361,6 @@ fn a_turning_paddle_misses_no_contact_and_gives_the_same_bits_on_any_blocks() {
         .zip(&a.final_state.v)
         .map(|(x, v)| (*x - c).truncate().perp_dot(v.truncate()))
         .sum();
-    eprintln!(
-        "paddle: {} hand-offs, bed's L_z / m {lz:.3e} m²/s",
-        b.handoffs
-    );
+    eprintln!("paddle: bed's L_z / m {lz:.3e} m²/s");
     assert!(lz > 0.0, "the bed does not turn with the paddle");
 }

@@ -14,11 +14,11 @@
 //! Every figure is printed (`cargo test --release --test physics_walls -- --nocapture`).
 
 mod common;
-use common::{assert_rel, bits, opts, v3};
+use common::{assert_rel, opts, v3};
 use std::path::Path;
 
 use glam::DVec3;
-use grainflow::scene::{self, BlocksSpec, Scene};
+use grainflow::scene::{self, Scene};
 use grainflow::sim::{self, RunSummary};
 
 const G: f64 = 9.81;
@@ -263,26 +263,14 @@ fn a_rotating_drum_gives_the_same_bits_on_any_blocks() {
                 radius_cyl = 0.0095\nheight = 0.01\ncount = 300\n\
                 radius = { distribution = \"uniform\", min = 0.0004, max = 0.0006 }\n\n\
                 [time]\ndt_fraction = 0.15\nsteps = 10000\n\n[run]\nseed = 5\n";
-    let mut one = load(text);
-    one.run.blocks = BlocksSpec::Grid([1, 1, 1]);
-    let mut eight = one.clone();
-    eight.run.blocks = BlocksSpec::Grid([2, 2, 2]);
-    let a = run(&one, 1);
-    let b = run(&eight, 2);
-    assert!(b.handoffs > 0, "no sphere crossed a block face");
-    assert!(
-        bits(&a.final_state) == bits(&b.final_state),
-        "the drum's final state depends on the blocks: first difference at particle {:?}",
-        common::first_difference(&a.final_state, &b.final_state)
-    );
+    let scene = load(text);
+    let a = common::assert_same_bits_on_blocks(&scene, [2, 2, 2], "turning drum");
     // The drum did lift the bed: its centre of mass moved against the rotation (ω > 0
     // about +y carries the bottom towards −x and up the −x side).
     let mean_x = a.final_state.x.iter().map(|x| x.x).sum::<f64>() / a.final_state.x.len() as f64;
-    let start_x = one.particles.x.iter().map(|x| x.x).sum::<f64>() / one.particles.x.len() as f64;
-    eprintln!(
-        "drum: {} hand-offs, bed's mean x {start_x:.5} → {mean_x:.5} m",
-        b.handoffs
-    );
+    let start = &scene.particles.x;
+    let start_x = start.iter().map(|x| x.x).sum::<f64>() / start.len() as f64;
+    eprintln!("drum: bed's mean x {start_x:.5} → {mean_x:.5} m");
     assert!(
         mean_x < start_x - 1e-4,
         "the bed was not carried by the turning wall"

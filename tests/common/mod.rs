@@ -46,6 +46,28 @@ pub fn run(scene: &Scene) -> RunSummary {
     sim::run(scene, &opts(false)).unwrap_or_else(|e| panic!("run failed: {e}"))
 }
 
+/// Runs `scene` on one block and one thread and on `blocks` and two threads, asserts that
+/// spheres crossed block faces and that both final states are the same bit for bit (`what`
+/// names the scene in the message), and returns the one-block run.
+pub fn assert_same_bits_on_blocks(scene: &Scene, blocks: [u32; 3], what: &str) -> RunSummary {
+    let on = |blocks: [u32; 3], threads: usize| {
+        let mut s = scene.clone();
+        s.run.blocks = grainflow::scene::BlocksSpec::Grid(blocks);
+        let mut o = opts(false);
+        o.threads = Some(threads);
+        sim::run(&s, &o).unwrap_or_else(|e| panic!("{what}: run failed: {e}"))
+    };
+    let (a, b) = (on([1, 1, 1], 1), on(blocks, 2));
+    assert!(b.handoffs > 0, "{what}: no sphere crossed a block face");
+    assert!(
+        bits(&a.final_state) == bits(&b.final_state),
+        "{what}: the final state depends on the blocks: first difference at particle {:?}",
+        first_difference(&a.final_state, &b.final_state)
+    );
+    eprintln!("{what}: {} hand-offs on {blocks:?} blocks", b.handoffs);
+    a
+}
+
 /// The determinism scene: a loose polydisperse cloud of 600 spheres that falls, collides and piles up in a box: many contacts,
 /// many hand-offs between blocks, friction history and rolling resistance carried across.
 pub fn pour_scene(normal: &str, rolling: &str) -> String {
