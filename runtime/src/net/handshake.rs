@@ -32,8 +32,9 @@ use super::frame::{Frame, FrameKind, DEFAULT_MAX_FRAME_BYTES};
 /// worker's final report gives its network thread's CPU time; 4: checkpoints of distributed
 /// runs, and runs resumed from one; 5: the final report gives its compute threads' time off
 /// the CPU; 6: the job names the old VTK pieces each worker removes, and wall faces may be
-/// cylinders and turn).
-pub const PROTOCOL_VERSION: u32 = 6;
+/// cylinders and turn; 7: wall faces may be removed at a time, and be mesh triangles that
+/// turn).
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// Time each side gives the other to complete its part of the handshake.
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
