@@ -75,6 +75,29 @@ fn good_scene_is_accepted() {
     assert!(!dir.path().join("out").exists(), "--no-output wrote output");
 }
 
+/// `check` says when a wall is removed, and when that is after the run's end.
+#[test]
+fn check_lists_the_walls_removed_and_when() {
+    let (dir, path) = good_scene();
+    let walls = |until: f64| {
+        let set = format!("walls.0.until={until}");
+        let out = grainflow(&["check", &path, "--set", &set], dir.path());
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert_eq!(out.status.code(), Some(0), "{stdout}");
+        stdout
+            .lines()
+            .find(|l| l.starts_with("walls"))
+            .unwrap_or_default()
+            .to_string()
+    };
+    // The good scene runs 10 steps of well under a millisecond.
+    assert_eq!(walls(1e-6), "walls      1; 'wall0' removed at 0.000001 s");
+    assert_eq!(
+        walls(5.0),
+        "walls      1; 'wall0' removed at 5 s (after the run's end: never in this run)"
+    );
+}
+
 /// Every scene of `tests/bad_scenes/`, through `check` and through `run`.
 #[test]
 fn every_bad_scene_is_refused_by_check_and_run() {

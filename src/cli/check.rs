@@ -62,10 +62,20 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    // The run's end (for adaptive steps, the end its steps are planned to).
+    let end = plan.end.unwrap_or(plan.dt * plan.steps as f64);
     let removed: Vec<String> = scene
         .walls
         .iter()
-        .filter_map(|w| Some(format!("'{}' removed at {} s", w.name, w.until?)))
+        .filter_map(|w| {
+            let until = w.until?;
+            let late = if until >= end {
+                " (after the run's end: never in this run)"
+            } else {
+                ""
+            };
+            Some(format!("'{}' removed at {until} s{late}", w.name))
+        })
         .collect();
     if removed.is_empty() {
         println!("walls      {}", scene.walls.len());
