@@ -21,14 +21,19 @@ pub(super) struct Array<'a> {
 }
 
 impl<'a> Array<'a> {
-    /// A `Float64` array of one component.
-    pub(super) fn f64s(name: &'a str, values: impl Iterator<Item = f64>) -> Self {
+    /// An array of one component of VTK type `ty`, its values already encoded.
+    fn scalars(name: &'a str, ty: &'a str, bytes: Vec<u8>) -> Self {
         Array {
             name,
-            ty: "Float64",
+            ty,
             components: 1,
-            bytes: values.flat_map(|v| v.to_le_bytes()).collect(),
+            bytes,
         }
+    }
+
+    /// A `Float64` array of one component.
+    pub(super) fn f64s(name: &'a str, values: impl Iterator<Item = f64>) -> Self {
+        Self::scalars(name, "Float64", values.flat_map(f64::to_le_bytes).collect())
     }
 
     /// A `Float64` array of three components.
@@ -41,22 +46,12 @@ impl<'a> Array<'a> {
 
     /// An `Int64` array of one component.
     pub(super) fn i64s(name: &'a str, values: impl Iterator<Item = i64>) -> Self {
-        Array {
-            name,
-            ty: "Int64",
-            components: 1,
-            bytes: values.flat_map(|v| v.to_le_bytes()).collect(),
-        }
+        Self::scalars(name, "Int64", values.flat_map(i64::to_le_bytes).collect())
     }
 
     /// An `Int32` array of one component.
     pub(super) fn i32s(name: &'a str, values: impl Iterator<Item = i32>) -> Self {
-        Array {
-            name,
-            ty: "Int32",
-            components: 1,
-            bytes: values.flat_map(|v| v.to_le_bytes()).collect(),
-        }
+        Self::scalars(name, "Int32", values.flat_map(i32::to_le_bytes).collect())
     }
 }
 

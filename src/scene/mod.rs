@@ -62,12 +62,13 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
     let materials = validate::materials(&top)?;
     let model = validate::contact(&top, &materials)?;
     let dir = source.parent().unwrap_or_else(|| Path::new(""));
-    let walls = validate::walls(&top, &materials, dir)?;
+    let (walls, faces) = validate::walls(&top, &materials, dir)?;
     let time = settings::time(&top)?;
     let run = settings::run(&top)?;
     let env = sources::Env {
         domain: (domain_min, domain_max),
         walls: &walls,
+        faces: &faces,
         mats: &materials,
         seed: run.seed,
         dir,

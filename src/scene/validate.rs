@@ -11,7 +11,7 @@ use super::model::Material;
 use super::raw::{Field, Tab};
 use super::SceneError;
 use crate::physics::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
-use crate::walls::{WallMotion, WallShape, WallSpec};
+use crate::walls::{WallFace, WallMotion, WallShape, WallSpec};
 
 /// Top-level sections.
 pub(crate) const SECTIONS: &[&str] = &[
@@ -277,14 +277,15 @@ fn mesh(t: &Tab<'_>, dir: &Path) -> Result<WallShape, SceneError> {
 }
 
 /// `[[walls]]`.
-/// `[[walls]]`; mesh files are read from `dir` (the scene file's directory).
+/// `[[walls]]`, and their faces; mesh files are read from `dir` (the scene file's
+/// directory).
 pub(crate) fn walls(
     root: &Tab<'_>,
     mats: &[Material],
     dir: &Path,
-) -> Result<Vec<WallSpec>, SceneError> {
+) -> Result<(Vec<WallSpec>, Vec<WallFace>), SceneError> {
     let Some(f) = root.get("walls") else {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), Vec::new()));
     };
     let mut out = Vec::new();
     for (i, w) in f.array()?.into_iter().enumerate() {
@@ -429,8 +430,8 @@ pub(crate) fn walls(
         });
     }
     // Too many faces (a mesh of more than 65 535 triangles) is refused here, by name.
-    crate::walls::faces(&out).map_err(|e| f.invalid(e.to_string()))?;
-    Ok(out)
+    let faces = crate::walls::faces(&out).map_err(|e| f.invalid(e.to_string()))?;
+    Ok((out, faces))
 }
 
 /// A direction, normalised; the zero vector is an error.

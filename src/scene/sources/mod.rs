@@ -39,6 +39,8 @@ pub(crate) struct Env<'a> {
     pub(crate) domain: (DVec3, DVec3),
     /// Walls, already validated.
     pub(crate) walls: &'a [WallSpec],
+    /// Their faces at t = 0.
+    pub(crate) faces: &'a [crate::walls::WallFace],
     /// Materials, already validated.
     pub(crate) mats: &'a [Material],
     /// Run seed.
@@ -206,8 +208,7 @@ fn check(
     env: &Env<'_>,
 ) -> Result<(), SceneError> {
     let (dmin, dmax) = env.domain;
-    let walls = WallClearance::new(env.walls, env.domain, p.max_radius())
-        .map_err(|e| source_of(sources, 0).rule(e.to_string()))?;
+    let walls = WallClearance::new(env.faces, env.domain, p.max_radius());
     for i in 0..p.len() {
         let (x, r) = (p.x[i], p.radius[i]);
         let src = source_of(sources, i);

@@ -116,8 +116,7 @@ pub(crate) fn build(
         return Err(too_full(fraction));
     }
 
-    let walls = WallClearance::new(env.walls, env.domain, radius.max())
-        .map_err(|e| t.rule(e.to_string()))?;
+    let walls = WallClearance::new(env.faces, env.domain, radius.max());
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]).then(a.cmp(&b)));
 

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use crate::walls::{WallCandidates, WallError, WallFace, WallSpec};
+use crate::walls::{WallCandidates, WallFace};
 
 /// Spheres bucketed by cell; with a cell size of at least twice the largest radius, every
 /// sphere touching a given one lies in the 27 cells around its centre.
@@ -65,22 +65,17 @@ pub(crate) fn box_clearance(min: DVec3, max: DVec3, x: DVec3, r: f64) -> f64 {
 
 /// The walls' faces at t = 0, as the placement and the start check see them, with the
 /// candidates of each place in the domain (a mesh's triangles near it only).
-pub(crate) struct WallClearance {
-    faces: Vec<WallFace>,
+pub(crate) struct WallClearance<'a> {
+    faces: &'a [WallFace],
     candidates: WallCandidates,
 }
 
-impl WallClearance {
+impl<'a> WallClearance<'a> {
     /// For spheres of radius at most `r_max` (m) in the domain `[lo, hi]`.
-    pub(crate) fn new(
-        walls: &[WallSpec],
-        (lo, hi): (DVec3, DVec3),
-        r_max: f64,
-    ) -> Result<Self, WallError> {
-        let faces = crate::walls::faces(walls)?;
+    pub(crate) fn new(faces: &'a [WallFace], (lo, hi): (DVec3, DVec3), r_max: f64) -> Self {
         // Twice the radius: a sphere that overlaps a triangle is nearer than its radius.
-        let candidates = WallCandidates::new(&faces, &[lo, hi], 2.0 * r_max, 0.0);
-        Ok(WallClearance { faces, candidates })
+        let candidates = WallCandidates::new(faces, &[lo, hi], 2.0 * r_max, 0.0);
+        WallClearance { faces, candidates }
     }
 
     /// Whether a sphere (centre `x`, radius `r` ≤ the `r_max` given) touches or crosses a
@@ -125,7 +120,7 @@ pub(crate) fn fmt_vec(v: DVec3) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::walls::WallShape;
+    use crate::walls::{WallShape, WallSpec};
 
     #[test]
     fn grid_finds_neighbours_across_cell_faces() {
@@ -154,8 +149,8 @@ mod tests {
             motion: Default::default(),
             until: None,
         };
-        let walls =
-            WallClearance::new(&[w], (DVec3::splat(-5.0), DVec3::splat(5.0)), 0.1).expect("faces");
+        let faces = crate::walls::faces(&[w]).expect("faces");
+        let walls = WallClearance::new(&faces, (DVec3::splat(-5.0), DVec3::splat(5.0)), 0.1);
         let (x, r) = (DVec3::new(3.0, 0.0, 0.05), 0.1);
         assert!(walls.touches(x, r));
         let (wall, c) = walls.first_overlapped(x, r, 0.1).expect("overlapped");
