@@ -71,6 +71,7 @@ impl<L: ContactLaw> Block<L> {
             v: Vec::with_capacity(n_owned),
             omega: Vec::with_capacity(n_owned),
             radius: Vec::with_capacity(n_owned),
+            material: Vec::with_capacity(n_owned),
             force: Vec::with_capacity(n_owned),
         });
         let s = &mut self.scratch;
@@ -121,6 +122,7 @@ impl<L: ContactLaw> Block<L> {
                 fr.v.push(v);
                 fr.omega.push(w);
                 fr.radius.push(ri);
+                fr.material.push(p.material[i]);
                 fr.force.push(f);
             }
             if !last {

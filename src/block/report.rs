@@ -81,6 +81,8 @@ pub struct BlockFrame {
     pub omega: Vec<DVec3>,
     /// Radii (m).
     pub radius: Vec<f64>,
+    /// Material indices (the scene's materials in file order).
+    pub material: Vec<u16>,
     /// Total contact force (N), gravity excluded.
     pub force: Vec<DVec3>,
 }

@@ -1,11 +1,17 @@
 //! The final particle state: gathered from all blocks, sorted by id, written as CSV with
-//! every float in its shortest exact form (it reads back to the same bits).
+//! every float in its shortest exact form (it reads back to the same bits). The file is also
+//! a `type = "csv"` particle source (its `radius` and `material` columns included), so a
+//! settled packing can seed another scene.
 
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, BufWriter, Write};
 use std::path::Path;
 
 use glam::DVec3;
+
+/// The header of `final_state.csv`: the first ten columns as before radius and material
+/// were added, so scripts that read columns by position keep working.
+pub const HEADER: &str = "id,x,y,z,vx,vy,vz,wx,wy,wz,radius,material";
 
 /// Particle states sorted by id (struct of arrays).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -18,6 +24,27 @@ pub struct FinalState {
     pub v: Vec<DVec3>,
     /// Angular velocities (rad/s).
     pub omega: Vec<DVec3>,
+    /// Radii (m).
+    pub radius: Vec<f64>,
+    /// Material indices (the scene's materials in file order).
+    pub material: Vec<u16>,
+}
+
+/// One particle of a [`FinalState`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinalParticle {
+    /// Global id.
+    pub id: u64,
+    /// Position (m).
+    pub x: DVec3,
+    /// Velocity (m/s).
+    pub v: DVec3,
+    /// Angular velocity (rad/s).
+    pub omega: DVec3,
+    /// Radius (m).
+    pub radius: f64,
+    /// Material index.
+    pub material: u16,
 }
 
 impl FinalState {
@@ -32,11 +59,13 @@ impl FinalState {
     }
 
     /// Appends one particle (any order; call [`FinalState::sort_by_id`] after).
-    pub fn push(&mut self, id: u64, x: DVec3, v: DVec3, omega: DVec3) {
-        self.id.push(id);
-        self.x.push(x);
-        self.v.push(v);
-        self.omega.push(omega);
+    pub fn push(&mut self, p: FinalParticle) {
+        self.id.push(p.id);
+        self.x.push(p.x);
+        self.v.push(p.v);
+        self.omega.push(p.omega);
+        self.radius.push(p.radius);
+        self.material.push(p.material);
     }
 
     /// Sorts by ascending id, one field at a time (low memory peak).
@@ -51,38 +80,32 @@ impl FinalState {
         apply(&mut self.x, &order);
         apply(&mut self.v, &order);
         apply(&mut self.omega, &order);
+        apply(&mut self.radius, &order);
+        apply(&mut self.material, &order);
     }
 
-    /// Builds the state from unsorted `(id, x, v, ω)` tuples.
-    pub fn from_unsorted(mut rows: Vec<(u64, DVec3, DVec3, DVec3)>) -> Self {
-        rows.sort_unstable_by_key(|r| r.0);
-        let mut s = FinalState::default();
-        for (id, x, v, w) in rows {
-            s.id.push(id);
-            s.x.push(x);
-            s.v.push(v);
-            s.omega.push(w);
-        }
-        s
-    }
-
-    /// Writes `id,x,y,z,vx,vy,vz,wx,wy,wz`.
-    pub fn write_csv(&self, path: &Path) -> io::Result<()> {
+    /// Writes [`HEADER`]'s columns, the material by name (`materials[index]`, as the scene
+    /// names them).
+    pub fn write_csv(&self, path: &Path, materials: &[&str]) -> io::Result<()> {
         let mut w = BufWriter::new(File::create(path)?);
-        writeln!(w, "id,x,y,z,vx,vy,vz,wx,wy,wz")?;
+        writeln!(w, "{HEADER}")?;
         for k in 0..self.len() {
             let (x, v, o) = (self.x[k], self.v[k], self.omega[k]);
+            let name = materials
+                .get(usize::from(self.material[k]))
+                .copied()
+                .unwrap_or("");
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{}",
-                self.id[k], x.x, x.y, x.z, v.x, v.y, v.z, o.x, o.y, o.z
+                "{},{},{},{},{},{},{},{},{},{},{},{name}",
+                self.id[k], x.x, x.y, x.z, v.x, v.y, v.z, o.x, o.y, o.z, self.radius[k]
             )?;
         }
         w.flush()
     }
 
-    /// Reads a file written by [`FinalState::write_csv`].
-    pub fn read_csv(path: &Path) -> io::Result<Self> {
+    /// Reads a file written by [`FinalState::write_csv`] with the same `materials`.
+    pub fn read_csv(path: &Path, materials: &[&str]) -> io::Result<Self> {
         let bad = |line: usize, what: &str| {
             io::Error::new(
                 io::ErrorKind::InvalidData,
@@ -93,21 +116,33 @@ impl FinalState {
         for (n, line) in BufReader::new(File::open(path)?).lines().enumerate() {
             let line = line?;
             if n == 0 {
+                if line != HEADER {
+                    return Err(bad(1, &format!("expected the header {HEADER}")));
+                }
                 continue;
             }
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 10 {
-                return Err(bad(n + 1, "expected 10 columns"));
+            if f.len() != 12 {
+                return Err(bad(n + 1, "expected 12 columns"));
             }
             let id = f[0].parse().map_err(|_| bad(n + 1, "bad id"))?;
-            let mut v = [0.0; 9];
+            let mut v = [0.0; 10];
             for (k, slot) in v.iter_mut().enumerate() {
                 *slot = f[k + 1].parse().map_err(|_| bad(n + 1, "bad number"))?;
             }
-            s.id.push(id);
-            s.x.push(DVec3::new(v[0], v[1], v[2]));
-            s.v.push(DVec3::new(v[3], v[4], v[5]));
-            s.omega.push(DVec3::new(v[6], v[7], v[8]));
+            let material = materials
+                .iter()
+                .position(|m| *m == f[11])
+                .and_then(|m| u16::try_from(m).ok())
+                .ok_or_else(|| bad(n + 1, "unknown material"))?;
+            s.push(FinalParticle {
+                id,
+                x: DVec3::new(v[0], v[1], v[2]),
+                v: DVec3::new(v[3], v[4], v[5]),
+                omega: DVec3::new(v[6], v[7], v[8]),
+                radius: v[9],
+                material,
+            });
         }
         Ok(s)
     }
@@ -119,25 +154,30 @@ mod tests {
 
     #[test]
     fn csv_round_trip_is_bit_exact() {
-        let rows = (0..50u64)
-            .rev()
-            .map(|i| {
-                let f = i as f64;
-                (
-                    i,
-                    DVec3::new(f.sin() * 1e-3, 1.0 / (f + 3.0), -f * 1e-17),
-                    DVec3::new(f64::MIN_POSITIVE, 0.1 + 0.2, -0.0),
-                    DVec3::new(1e300, -1e-300, std::f64::consts::PI),
-                )
-            })
-            .collect();
-        let s = FinalState::from_unsorted(rows);
+        let mut s = FinalState::default();
+        for i in (0..50u64).rev() {
+            let f = i as f64;
+            s.push(FinalParticle {
+                id: i,
+                x: DVec3::new(f.sin() * 1e-3, 1.0 / (f + 3.0), -f * 1e-17),
+                v: DVec3::new(f64::MIN_POSITIVE, 0.1 + 0.2, -0.0),
+                omega: DVec3::new(1e300, -1e-300, std::f64::consts::PI),
+                radius: 1e-3 / (f + 7.0),
+                material: (i % 3) as u16,
+            });
+        }
+        s.sort_by_id();
         assert!(s.id.windows(2).all(|w| w[0] < w[1]));
+        assert!((0..s.len()).all(|k| s.material[k] == (s.id[k] % 3) as u16));
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("f.csv");
-        s.write_csv(&p).unwrap();
-        let r = FinalState::read_csv(&p).unwrap();
+        let names = ["glass", "steel", "sand"];
+        s.write_csv(&p, &names).unwrap();
+        let r = FinalState::read_csv(&p, &names).unwrap();
         assert_eq!(r.id, s.id);
+        assert_eq!(r.material, s.material);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&r.radius), bits(&s.radius));
         for k in 0..s.len() {
             for (a, b) in [(r.x[k], s.x[k]), (r.v[k], s.v[k]), (r.omega[k], s.omega[k])] {
                 assert_eq!(
@@ -146,5 +186,7 @@ mod tests {
                 );
             }
         }
+        // Another scene's materials do not name these.
+        assert!(FinalState::read_csv(&p, &["glass"]).is_err());
     }
 }

@@ -10,6 +10,6 @@ pub mod vtk;
 mod wall_mesh;
 
 pub use exact_sum::ExactSum;
-pub use final_state::FinalState;
+pub use final_state::{FinalParticle, FinalState};
 pub use stats::{StatsRow, StatsWriter};
 pub use vtk::{SeriesEntry, VtkSeries};

@@ -226,6 +226,7 @@ pub fn write_piece(path: &Path, block: u32, frame: &BlockFrame) -> io::Result<()
         point_data: vec![
             Array::i64s("id", frame.id.iter().map(|&i| i as i64)),
             Array::f64s("radius", frame.radius.iter().copied()),
+            Array::i32s("material", frame.material.iter().map(|&m| i32::from(m))),
             Array::vec3s("velocity", frame.v.iter().copied()),
             Array::vec3s("angular_velocity", frame.omega.iter().copied()),
             Array::vec3s("force", frame.force.iter().copied()),
@@ -287,6 +288,7 @@ mod tests {
             v: vec![DVec3::X, DVec3::Y],
             omega: vec![DVec3::Z, DVec3::ZERO],
             radius: vec![0.5, 0.25],
+            material: vec![0, 1],
             force: vec![DVec3::ZERO, DVec3::ONE],
         };
         let mut s = VtkSeries::new(dir.path(), "run").unwrap();
@@ -322,7 +324,7 @@ mod tests {
             assert_eq!(len, 2 * comps * width, "{line}");
             declared += 1;
         }
-        assert_eq!(declared, 9);
+        assert_eq!(declared, 10);
         let pvd = std::fs::read_to_string(s.collection_path()).unwrap();
         assert!(pvd.contains("part=\"4\"") && pvd.contains("timestep=\"0.5\""));
     }

@@ -88,6 +88,17 @@ pub(crate) fn materials(root: &Tab<'_>) -> Result<Vec<Material>, SceneError> {
     let mut out = Vec::new();
     for (name, f) in all.fields() {
         let t = f.table()?;
+        // Names are written into CSV files (final_state.csv), which must read back.
+        if name.is_empty()
+            || name.trim() != name
+            || name.contains([',', '"'])
+            || name.chars().any(char::is_control)
+        {
+            return Err(t.rule(format!(
+                "material name {name:?}: must be non-empty, without commas, quotes, control \
+                 characters or surrounding spaces (it is written into CSV files)"
+            )));
+        }
         t.check_keys(MATERIAL_KEYS)?;
         let d = MaterialProps::default();
         let kn = t.num("kn", Some(d.kn), |v| v > 0.0, "must be > 0 (N/m)")?;

@@ -20,7 +20,7 @@ use std::time::Duration;
 use grainflow_runtime::dist::DistError;
 
 use crate::block::{Block, BlockError, BlockGrid, BlockParams};
-use crate::output::{FinalState, StatsRow};
+use crate::output::{FinalParticle, FinalState, StatsRow};
 use crate::particles::{ParticleState, Particles};
 use crate::physics::{dispatch, ContactLaw, LawVisitor};
 use crate::scene::{BlocksSpec, InitialParticles, Scene};
@@ -507,13 +507,23 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     for block in actors {
         let p = block.into_particles();
         for i in 0..p.n_owned {
-            final_state.push(p.id[i], p.x[i], p.v[i], p.omega[i]);
+            final_state.push(FinalParticle {
+                id: p.id[i],
+                x: p.x[i],
+                v: p.v[i],
+                omega: p.omega[i],
+                radius: p.radius[i],
+                material: p.material[i],
+            });
         }
     }
     final_state.sort_by_id();
     if opts.write_output && scene.output.final_state {
         let path = out_dir.join("final_state.csv");
-        final_state.write_csv(&path).map_err(io_err(&path))?;
+        let names: Vec<&str> = scene.materials.iter().map(|m| m.name.as_str()).collect();
+        final_state
+            .write_csv(&path, &names)
+            .map_err(io_err(&path))?;
     }
     // A fixed-step run keeps the checkpoint of its last step, from which a longer run
     // continues: the one it wrote there, or the one it resumed from if that was already

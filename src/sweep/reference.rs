@@ -253,10 +253,19 @@ pub fn rms_position_error(
 mod tests {
     use super::*;
 
+    use crate::output::FinalParticle;
+
     fn state(x: &[DVec3], v: &[DVec3]) -> FinalState {
         let mut s = FinalState::default();
         for (k, (x, v)) in x.iter().zip(v).enumerate() {
-            s.push(k as u64, *x, *v, DVec3::ZERO);
+            s.push(FinalParticle {
+                id: k as u64,
+                x: *x,
+                v: *v,
+                omega: DVec3::ZERO,
+                radius: 0.5,
+                material: 0,
+            });
         }
         s
     }

@@ -1,6 +1,8 @@
 //! Particle sources (`[[particles]]`): each source produces a batch of spheres, ids are given
 //! 0..n in source order, and the whole set is then checked: every sphere inside the domain,
-//! on the particles' side of every wall, and no two overlapping (cell grid, O(n)).
+//! on the particles' side of every wall, and no two overlapping (cell grid, O(n)), but by
+//! what `max_wall_overlap` and a CSV source's `max_overlap` allow (a settled packing read
+//! back from a run's `final_state.csv` is in contact with its walls and neighbours).
 //!
 //! Random draws use [`crate::rng::CounterRng`] keyed by the run seed and a stream per source
 //! and purpose, so a source's particles do not change when another source is edited.
@@ -75,7 +77,7 @@ const COMMON: &[&str] = &[
 const LATTICE: &[&str] = &["radius", "min", "count", "spacing", "jitter"];
 const RANDOM_BOX: &[&str] = &["radius", "min", "max", "count"];
 const RANDOM_CYL: &[&str] = &["radius", "base", "axis", "radius_cyl", "height", "count"];
-const CSV: &[&str] = &["file"];
+const CSV: &[&str] = &["file", "max_overlap"];
 
 /// Reads every `[[particles]]` source, then checks the whole set.
 pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticles, SceneError> {
@@ -88,7 +90,7 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
     let all_keys: Vec<&str> = [COMMON, LATTICE, RANDOM_BOX, RANDOM_CYL, CSV].concat();
     let mut out = InitialParticles::default();
     let mut sources: Vec<(usize, Tab<'_>)> = Vec::new(); // (end index, table)
-    let mut wall_tolerance: Vec<f64> = Vec::new(); // per source, fraction of the radius
+    let mut tolerance = Vec::new(); // per source
     for (s, f) in list.iter().enumerate() {
         let t = f.table()?;
         t.check_keys(&all_keys)?;
@@ -151,18 +153,25 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
                 "brings the scene to {total} particles, more than the {MAX_PARTICLES} supported"
             )));
         }
-        let tolerance = match t.get("max_wall_overlap") {
-            None => TOUCH_TOL,
+        let fraction = |key: &str, what: &str| match t.get(key) {
+            None => Ok(TOUCH_TOL),
             Some(f) => f
-                .f64_where(
-                    |v| (0.0..=0.1).contains(&v),
-                    "must be in [0, 0.1] (fraction of the radius by which a sphere may start inside a wall)",
-                )?
-                .max(TOUCH_TOL),
+                .f64_where(|v| (0.0..=0.1).contains(&v), what)
+                .map(|v| v.max(TOUCH_TOL)),
+        };
+        let allowed = Tolerance {
+            wall: fraction(
+                "max_wall_overlap",
+                "must be in [0, 0.1] (fraction of the radius by which a sphere may start inside a wall)",
+            )?,
+            pair: fraction(
+                "max_overlap",
+                "must be in [0, 0.1] (fraction of the smaller radius by which two spheres may start overlapping)",
+            )?,
         };
         append(&mut out, batch);
         sources.push((out.len(), t));
-        wall_tolerance.push(tolerance);
+        tolerance.push(allowed);
     }
     if sources.is_empty() {
         return Err(root.rule("particles is empty: add at least one [[particles]] source"));
@@ -170,8 +179,17 @@ pub(crate) fn particles(root: &Tab<'_>, env: &Env<'_>) -> Result<InitialParticle
     if out.is_empty() {
         return Err(root.rule("the particle sources produced no particle"));
     }
-    check(&out, &sources, &wall_tolerance, env)?;
+    check(&out, &sources, &tolerance, env)?;
     Ok(out)
+}
+
+/// The initial overlaps a source allows, as fractions (at least [`TOUCH_TOL`]).
+#[derive(Clone, Copy)]
+struct Tolerance {
+    /// Of a sphere's radius, into a wall.
+    wall: f64,
+    /// Of the smaller radius, between two spheres (the smaller of their sources').
+    pair: f64,
 }
 
 fn append(out: &mut InitialParticles, b: Batch) {
@@ -200,32 +218,36 @@ fn source_of<'t, 'a>(sources: &'t [(usize, Tab<'a>)], i: usize) -> &'t Tab<'a> {
     &sources[k.min(sources.len() - 1)].1
 }
 
-/// Every sphere inside the domain and the walls; no two overlapping.
+/// Every sphere inside the domain and the walls; no two overlapping, but by what their
+/// sources' `tolerance` allows.
 fn check(
     p: &InitialParticles,
     sources: &[(usize, Tab<'_>)],
-    wall_tolerance: &[f64],
+    tolerance: &[Tolerance],
     env: &Env<'_>,
 ) -> Result<(), SceneError> {
+    let index = |i: usize| {
+        sources
+            .partition_point(|(end, _)| *end <= i)
+            .min(sources.len() - 1)
+    };
     let (dmin, dmax) = env.domain;
     let walls = WallClearance::new(env.faces, env.domain, p.max_radius());
     for i in 0..p.len() {
         let (x, r) = (p.x[i], p.radius[i]);
         let src = source_of(sources, i);
-        if box_clearance(dmin, dmax, x, r) < -TOUCH_TOL * r {
+        // A wall may lie on the domain's boundary: a sphere allowed into it pokes out as far.
+        let allowed = tolerance[index(i)].wall;
+        if box_clearance(dmin, dmax, x, r) < -allowed * r {
             return Err(src.rule(format!(
-                "particle {i} at {} (radius {}) is not inside the domain {}..{}: every sphere must lie entirely inside it",
+                "particle {i} at {} (radius {}) is not inside the domain {}..{}: every sphere must lie entirely inside it (max_wall_overlap lets it poke out as far as into a wall)",
                 fmt_vec(x),
                 fmt_len(r),
                 fmt_vec(dmin),
                 fmt_vec(dmax)
             )));
         }
-        let k = sources
-            .partition_point(|(end, _)| *end <= i)
-            .min(sources.len() - 1);
-        let tolerance = wall_tolerance.get(k).copied().unwrap_or(TOUCH_TOL);
-        if let Some((w, c)) = walls.first_overlapped(x, r, tolerance) {
+        if let Some((w, c)) = walls.first_overlapped(x, r, allowed) {
             return Err(src.rule(format!(
                 "particle {i} at {} (radius {}) overlaps wall \"{}\" by {}: particles must start inside box and cylinder walls, clear of cone and mesh walls, and on the side a plane's normal points to (max_wall_overlap allows a small initial overlap)",
                 fmt_vec(x),
@@ -241,6 +263,7 @@ fn check(
     let grid = crate::neighbour::CellGrid::build(&p.x, 2.0 * r_max, 8 * p.len() + 64);
     for i in 0..p.len() {
         let (x, r) = (p.x[i], p.radius[i]);
+        let own = tolerance[index(i)].pair;
         let mut hit: Option<(u32, f64)> = None;
         grid.for_each_adjacent(grid.cell_of(i), |c| {
             for &j in grid.particles_in(c) {
@@ -248,15 +271,18 @@ fn check(
                 if ju >= i {
                     continue;
                 }
-                let gap = (x - p.x[ju]).length() - (r + p.radius[ju]);
-                if gap < -TOUCH_TOL * (r + p.radius[ju]) && hit.is_none_or(|(h, _)| j < h) {
+                let rj = p.radius[ju];
+                let gap = (x - p.x[ju]).length() - (r + rj);
+                let allowed =
+                    (TOUCH_TOL * (r + rj)).max(own.min(tolerance[index(ju)].pair) * r.min(rj));
+                if gap < -allowed && hit.is_none_or(|(h, _)| j < h) {
                     hit = Some((j, -gap));
                 }
             }
         });
         if let Some((j, depth)) = hit {
             return Err(source_of(sources, i).rule(format!(
-                "particles {j} ({}) and {i} ({}) overlap by {}: initial particles must not overlap",
+                "particles {j} ({}) and {i} ({}) overlap by {}: initial particles must not overlap (a csv source's max_overlap allows a small overlap, as in a settled packing)",
                 source_of(sources, j as usize).path,
                 source_of(sources, i).path,
                 fmt_len(depth)
