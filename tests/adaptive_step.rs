@@ -68,8 +68,8 @@ fn adaptive_steps_are_fewer_than_fixed_fraction_steps_on_the_pour() {
     let adaptive = run(&sets(&[end, "time.dt=\"adaptive\""]), 2);
     let finest = run(&sets(&[end, "time.dt_fraction=0.0375"]), 2);
     let mean_radius = 0.0005;
-    let potential = |s: &RunSummary| s.last_stats.expect("stats").totals.potential;
-    let kinetic = |s: &RunSummary| s.last_stats.expect("stats").kinetic();
+    let potential = |s: &RunSummary| s.last_stats.as_ref().expect("stats").totals.potential;
+    let kinetic = |s: &RunSummary| s.last_stats.as_ref().expect("stats").kinetic();
     let reference_potential = potential(&finest);
     for (name, s) in [("fixed 0.15", &fixed), ("adaptive 0.15", &adaptive)] {
         let rms = rms_position_error(&s.final_state, &finest.final_state, mean_radius)

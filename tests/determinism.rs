@@ -8,10 +8,14 @@ use grainflow::output::FinalState;
 use grainflow::scene;
 use grainflow::sim::{self, RunOptions};
 
-/// Every bit of a statistics row's sums (energies, counts, fastest particle).
+/// Every bit of a statistics row's sums (energies, counts, fastest particle, regions).
 fn row_bits(s: &sim::RunSummary) -> Vec<u64> {
-    let t = s.last_stats.expect("the last step reports").totals;
-    vec![
+    let t = &s.last_stats.as_ref().expect("the last step reports").totals;
+    let regions = t
+        .regions
+        .iter()
+        .flat_map(|r| [r.count, r.mass.value().to_bits()]);
+    let mut bits = vec![
         t.ke_translational.to_bits(),
         t.ke_rotational.to_bits(),
         t.potential.to_bits(),
@@ -20,7 +24,9 @@ fn row_bits(s: &sim::RunSummary) -> Vec<u64> {
         t.max_overlap_ratio.to_bits(),
         t.fastest.0,
         t.fastest.1.to_bits(),
-    ]
+    ];
+    bits.extend(regions);
+    bits
 }
 
 fn run(text: &str, blocks: [u32; 3], threads: usize) -> (FinalState, u64, Vec<u64>) {

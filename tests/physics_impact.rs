@@ -193,7 +193,7 @@ fn measure(imp: &Impact) -> Measured {
     s.output.vtk_every = Some(0);
     s.output.final_state = false;
     let summary = sim::run(&s, &opts(true)).unwrap_or_else(|e| panic!("run failed: {e}"));
-    let last = summary.last_stats.expect("last stats row");
+    let last = summary.last_stats.clone().expect("last stats row");
     assert_eq!(
         last.totals.contacts + last.totals.wall_contacts,
         0,
@@ -373,7 +373,7 @@ fn realised_restitution_matches_input() {
                 for gap_steps in [20.0, 20.25, 20.5, 20.75] {
                     imp.gap_steps = gap_steps;
                     let s = run(&imp.scene(imp.steps()));
-                    let last = s.last_stats.expect("last stats row");
+                    let last = s.last_stats.clone().expect("last stats row");
                     if last.totals.contacts + last.totals.wall_contacts != 0 {
                         failures.push(format!("{imp:?}: contact not over at the end"));
                     }

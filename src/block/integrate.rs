@@ -12,7 +12,7 @@ use glam::DVec3;
 use super::clock::{Probe, StepRule};
 use super::contacts::ContactSummary;
 use super::report::Observation;
-use super::{Block, BlockError, BlockFrame, BlockStats};
+use super::{Block, BlockError, BlockFrame, BlockStats, RegionSums};
 use crate::physics::ContactLaw;
 use crate::scene::Integrator;
 
@@ -63,6 +63,11 @@ impl<L: ContactLaw> Block<L> {
             contacts: contact.contacts,
             wall_contacts: contact.wall_contacts,
             max_overlap_ratio: contact.max_overlap_ratio,
+            regions: if want_stats {
+                vec![RegionSums::default(); params.regions.len()]
+            } else {
+                Vec::new()
+            },
             ..BlockStats::default()
         };
         let mut frame = want_frame.then(|| BlockFrame {
@@ -115,6 +120,13 @@ impl<L: ContactLaw> Block<L> {
                 }
                 e.potential.add(-(m * g.dot(p.x[i] - origin)));
                 stats.note_speed(p.id[i], v.dot(v));
+                let x = p.x[i];
+                for (sums, (lo, hi)) in stats.regions.iter_mut().zip(&params.regions) {
+                    if x.cmpge(*lo).all() && x.cmplt(*hi).all() {
+                        sums.count += 1;
+                        sums.mass.add(m);
+                    }
+                }
             }
             if let Some(fr) = frame.as_mut() {
                 fr.id.push(p.id[i]);

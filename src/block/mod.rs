@@ -45,7 +45,7 @@ pub use error::BlockError;
 pub use grid::{BlockGrid, Region};
 pub use halo::{GhostPayload, GhostSet, HaloMsg, PairHistory, WallHistory};
 use report::Observation;
-pub use report::{BlockFrame, BlockReport, BlockStats, EnergySums};
+pub use report::{BlockFrame, BlockReport, BlockStats, EnergySums, RegionSums};
 
 /// Settings shared by every block of a run (identical in all of them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -90,6 +90,9 @@ pub struct BlockParams {
     /// Reference point of the gravitational potential energy (the domain corner lowest
     /// along gravity), m.
     pub potential_origin: DVec3,
+    /// The boxes `[min, max)` whose owned particles each statistics report counts and
+    /// weighs (`[[output.regions]]`, in file order).
+    pub regions: Vec<(DVec3, DVec3)>,
 }
 
 impl BlockParams {

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::output::ExactSum;
 
 /// Partial sums of one block's owned particles at one step.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct BlockStats {
     /// The energies summed exactly: the `f64` energy fields are their values, so totals
     /// combined from any decomposition have the same bits.
@@ -29,6 +29,26 @@ pub struct BlockStats {
     pub max_overlap_ratio: f64,
     /// The fastest owned particle: (id, speed in m/s); the lower id among equals.
     pub fastest: (u64, f64),
+    /// Per region of the scene's `[[output.regions]]`, in file order: its particles.
+    pub regions: Vec<RegionSums>,
+}
+
+/// The particles whose centres lie in one region: how many and their mass, summed exactly
+/// (so totals from any decomposition have the same bits).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RegionSums {
+    /// Particles.
+    pub count: u64,
+    /// Their mass (kg).
+    pub mass: ExactSum,
+}
+
+impl RegionSums {
+    /// Adds another block's sums.
+    pub fn merge(&mut self, other: &RegionSums) {
+        self.count += other.count;
+        self.mass.merge(&other.mass);
+    }
 }
 
 /// Exact sums of the energies of [`BlockStats`] (see [`ExactSum`]).

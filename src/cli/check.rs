@@ -115,6 +115,19 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         plan.halo
     );
     println!("output     {}", scene.output.dir.display());
+    for r in &scene.output.regions {
+        // How many spheres start inside: a region drawn in the wrong place shows at once.
+        let inside = scene
+            .particles
+            .x
+            .iter()
+            .filter(|x| x.cmpge(r.min).all() && x.cmplt(r.max).all())
+            .count();
+        println!(
+            "region     {}: [{}, {}, {}]..[{}, {}, {}] m, {inside} sphere(s) inside at the start (stats.csv: {}_count, {}_mass)",
+            r.name, r.min.x, r.min.y, r.min.z, r.max.x, r.max.y, r.max.z, r.name, r.name
+        );
+    }
     let t = grainflow::physics::terms(&scene.model);
     let yes = |b: bool| if b { "yes" } else { "no" };
     let walls_of_kind = |kind: &str| {

@@ -354,7 +354,7 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
             );
         }
     }
-    if let Some(r) = s.last_stats {
+    if let Some(r) = &s.last_stats {
         println!(
             "final: kinetic energy {:.6e} J, potential {:.6e} J, {} contacts, {} wall contacts, max overlap {:.3} % of radius",
             r.kinetic(),

@@ -8,10 +8,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::block::BlockStats;
+use crate::block::{BlockStats, RegionSums};
 
 /// One row of `stats.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StatsRow {
     /// Step.
     pub step: u64,
@@ -32,6 +32,12 @@ impl StatsRow {
             t.wall_contacts += p.wall_contacts;
             t.max_overlap_ratio = t.max_overlap_ratio.max(p.max_overlap_ratio);
             t.note_speed(p.fastest.0, p.fastest.1);
+            if t.regions.len() < p.regions.len() {
+                t.regions.resize(p.regions.len(), RegionSums::default());
+            }
+            for (sum, part) in t.regions.iter_mut().zip(&p.regions) {
+                sum.merge(part);
+            }
         }
         t.settle_energies();
         StatsRow {
@@ -47,12 +53,15 @@ impl StatsRow {
     }
 }
 
-/// The first line of `stats.csv`.
+/// The first line of `stats.csv`, before the columns of the regions (`NAME_count,NAME_mass`
+/// each, in the scene's order).
 const HEADER: &str = "step,time,particles,ke_translational,ke_rotational,potential,contacts,wall_contacts,max_overlap_ratio";
 
 /// Writer of `stats.csv`, flushed after every row so a crash loses nothing.
 pub struct StatsWriter {
     out: BufWriter<File>,
+    /// Regions of the scene (each row writes that many pairs of columns).
+    regions: usize,
     /// Bytes in the file so far (all flushed).
     len: u64,
     /// SHA-256 of those bytes so far (a checkpoint records it, to recognise the file).
@@ -72,22 +81,29 @@ fn sha256() -> ring::digest::Context {
 }
 
 impl StatsWriter {
-    /// Creates `path` and writes the header.
-    pub fn create(path: &Path) -> io::Result<Self> {
+    /// Creates `path` and writes the header, with the columns of the regions named
+    /// `regions`.
+    pub fn create(path: &Path, regions: &[&str]) -> io::Result<Self> {
         let mut w = StatsWriter {
             out: BufWriter::new(File::create(path)?),
+            regions: regions.len(),
             len: 0,
             digest: sha256(),
         };
-        w.line(format_args!("{HEADER}"))?;
+        let columns: String = regions
+            .iter()
+            .map(|r| format!(",{r}_count,{r}_mass"))
+            .collect();
+        w.line(format_args!("{HEADER}{columns}"))?;
         Ok(w)
     }
 
     /// Reopens the `path` a run wrote before it was interrupted, cut back to its first
     /// `len` bytes (the rows up to that run's checkpoint), to append the rows that follow.
     /// Fails if the file is shorter than that, or if those bytes are not the ones whose
-    /// SHA-256 the checkpoint recorded (`digest`, see [`StatsWriter::digest`]).
-    pub fn resume(path: &Path, len: u64, digest: &[u8; 32]) -> io::Result<Self> {
+    /// SHA-256 the checkpoint recorded (`digest`, see [`StatsWriter::digest`]). The scene
+    /// is the one that wrote it, with `regions` regions.
+    pub fn resume(path: &Path, len: u64, digest: &[u8; 32], regions: usize) -> io::Result<Self> {
         let mut file = OpenOptions::new().read(true).write(true).open(path)?;
         let on_disk = file.metadata()?.len();
         if on_disk < len {
@@ -115,6 +131,7 @@ impl StatsWriter {
         file.seek(SeekFrom::Start(len))?;
         Ok(StatsWriter {
             out: BufWriter::new(file),
+            regions,
             len,
             digest: hash,
         })
@@ -157,8 +174,13 @@ impl StatsWriter {
     /// Appends a row.
     pub fn write(&mut self, r: &StatsRow) -> io::Result<()> {
         let t = &r.totals;
+        let mut regions = String::new();
+        for k in 0..self.regions {
+            let sums = t.regions.get(k).copied().unwrap_or_default();
+            regions += &format!(",{},{}", sums.count, sums.mass.value());
+        }
         self.line(format_args!(
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{}{regions}",
             r.step,
             r.time,
             t.particles,

@@ -145,6 +145,20 @@ pub struct OutputSpec {
     /// steps, replacing the previous one, so that `grainflow run --resume` can continue a
     /// run that was interrupted (0 = never, the default).
     pub checkpoint_every: u64,
+    /// Regions whose particles each statistics row counts and weighs (`[[output.regions]]`).
+    pub regions: Vec<RegionSpec>,
+}
+
+/// A box whose spheres (by centre) `stats.csv` counts and weighs at every statistics row:
+/// a hopper's bin, to follow the mass discharged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RegionSpec {
+    /// Column prefix in `stats.csv` (`NAME_count`, `NAME_mass`).
+    pub name: String,
+    /// Lower corner (m), inclusive.
+    pub min: DVec3,
+    /// Upper corner (m), exclusive.
+    pub max: DVec3,
 }
 
 impl OutputSpec {

@@ -223,6 +223,7 @@ const SECTION_KEYS: &[(&str, &[&str])] = &[
             "stats_every",
             "final_state",
             "checkpoint_every",
+            "regions",
         ],
     ),
     ("run", &["blocks", "threads", "seed"]),

@@ -8,8 +8,8 @@ use glam::DVec3;
 
 use super::errors::fmt_len;
 use super::model::{
-    BlocksSpec, DivergenceSpec, Integrator, NeighbourSpec, OutputSpec, RunSpec, TimeSpec,
-    TimeStepSpec,
+    BlocksSpec, DivergenceSpec, Integrator, NeighbourSpec, OutputSpec, RegionSpec, RunSpec,
+    TimeSpec, TimeStepSpec,
 };
 use super::raw::{Field, Tab, TIME_KEYS};
 use super::validate::{axis_name, section};
@@ -144,6 +144,7 @@ pub(crate) fn output(
             "stats_every",
             "final_state",
             "checkpoint_every",
+            "regions",
         ])?;
     }
     let get = |k: &str| o.as_ref().and_then(|o| o.get(k));
@@ -173,9 +174,52 @@ pub(crate) fn output(
             None => true,
         },
         checkpoint_every: every("checkpoint_every")?.unwrap_or(0),
+        regions: match get("regions") {
+            Some(f) => regions(&f)?,
+            None => Vec::new(),
+        },
     };
     if let Some(steps) = steps {
         out.fill_defaults(steps);
+    }
+    Ok(out)
+}
+
+/// `[[output.regions]]`: named boxes, each a pair of `stats.csv` columns.
+fn regions(list: &Field<'_>) -> Result<Vec<RegionSpec>, SceneError> {
+    let mut out: Vec<RegionSpec> = Vec::new();
+    for f in list.array()? {
+        let t = f.table()?;
+        t.check_keys(&["name", "min", "max"])?;
+        let nf = t.req(
+            "name",
+            ": the prefix of its stats.csv columns, e.g. \"bin\"",
+        )?;
+        let name = nf.str()?;
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(nf.invalid(
+                "must be letters, digits and _ (it names the columns NAME_count and NAME_mass)",
+            ));
+        }
+        if out.iter().any(|r| r.name == name) {
+            return Err(nf.invalid("names another region too: each needs its own name"));
+        }
+        let min = t.req("min", ": lower corner [x, y, z] (m)")?.vec3()?;
+        let maxf = t.req("max", ": upper corner [x, y, z] (m)")?;
+        let max = maxf.vec3()?;
+        if let Some(a) = (0..3).find(|&a| max[a] <= min[a]) {
+            return Err(maxf.invalid(format!(
+                "must exceed min along every axis ({} ≤ {} along {})",
+                max[a],
+                min[a],
+                axis_name(a)
+            )));
+        }
+        out.push(RegionSpec {
+            name: name.to_string(),
+            min,
+            max,
+        });
     }
     Ok(out)
 }

@@ -86,10 +86,16 @@ impl Reducer {
             move |source| SimError::Io { path, source }
         };
         let state = resumed.map(|r| r.0);
+        let regions: Vec<&str> = scene
+            .output
+            .regions
+            .iter()
+            .map(|r| r.name.as_str())
+            .collect();
         let (stats, vtk) = if opts.write_output {
             std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
             let stats = match state.and_then(|s| s.stats) {
-                Some((len, digest)) => StatsWriter::resume(&stats_path, len, &digest).map_err(|e| SimError::Io {
+                Some((len, digest)) => StatsWriter::resume(&stats_path, len, &digest, regions.len()).map_err(|e| SimError::Io {
                     path: stats_path.clone(),
                     source: std::io::Error::new(
                         e.kind(),
@@ -98,7 +104,7 @@ impl Reducer {
                         ),
                     ),
                 })?,
-                None => StatsWriter::create(&stats_path).map_err(io_err(&stats_path))?,
+                None => StatsWriter::create(&stats_path, &regions).map_err(io_err(&stats_path))?,
             };
             let name = scene.source.file_stem().map_or_else(
                 || "grainflow".to_string(),
@@ -135,10 +141,10 @@ impl Reducer {
             energy_limit,
             energy_budget: budget,
             energy_growth: scene.divergence.energy_growth,
-            last_row: figures.last_row,
+            last_row: figures.last_row.clone(),
             contact_rows: figures.contact_rows,
             peak_overlap_ratio: figures.peak_overlap_ratio,
-            first_row: figures.first_row,
+            first_row: figures.first_row.clone(),
             io_error: None,
             walls: scene.walls.clone(),
             domain: (scene.domain_min, scene.domain_max),
@@ -167,8 +173,8 @@ impl Reducer {
                 .as_ref()
                 .map(|v| (v.name().to_string(), v.entries().to_vec())),
             energy_budget: self.energy_budget,
-            first_row: self.first_row,
-            last_row: self.last_row,
+            first_row: self.first_row.clone(),
+            last_row: self.last_row.clone(),
             contact_rows: self.contact_rows,
             peak_overlap_ratio: self.peak_overlap_ratio,
         }
@@ -199,7 +205,11 @@ impl Reducer {
         // Every block reports the same time step and time (the clock is global).
         let (step, time) = (first.time_step, first.time);
         if reports.iter().any(|(_, r)| r.stats.is_some()) {
-            let row = StatsRow::combine(step, time, reports.iter().filter_map(|(_, r)| r.stats));
+            let row = StatsRow::combine(
+                step,
+                time,
+                reports.iter().filter_map(|(_, r)| r.stats.clone()),
+            );
             if let Some(w) = self.stats.as_mut() {
                 if let Err(e) = w.write(&row) {
                     self.io_error = Some(format!("{}: {e}", self.stats_path.display()));
@@ -207,13 +217,12 @@ impl Reducer {
                 }
             }
             if self.first_row.is_none() {
-                self.first_row = Some(row);
+                self.first_row = Some(row.clone());
             }
             if row.totals.contacts + row.totals.wall_contacts > 0 {
                 self.contact_rows += 1;
             }
             self.peak_overlap_ratio = self.peak_overlap_ratio.max(row.totals.max_overlap_ratio);
-            self.last_row = Some(row);
             if let Some(bar) = &self.progress {
                 bar.set_message(format!(
                     "KE {:.3e} J, {} contacts",
@@ -221,14 +230,15 @@ impl Reducer {
                     row.totals.contacts
                 ));
             }
-            if row.kinetic() > self.energy_limit {
-                let (particle, speed) = row.totals.fastest;
+            let (kinetic, (particle, speed)) = (row.kinetic(), row.totals.fastest);
+            self.last_row = Some(row);
+            if kinetic > self.energy_limit {
                 return Err(BlockError::Diverged {
                     step,
                     particle,
                     detail: format!(
                         "kinetic energy {:.3e} J exceeds {} × the initial energy budget {:.3e} J (fastest particle at {speed:.3e} m/s)",
-                        row.kinetic(),
+                        kinetic,
                         self.energy_growth,
                         self.energy_budget
                     ),

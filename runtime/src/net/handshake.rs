@@ -33,8 +33,8 @@ use super::frame::{Frame, FrameKind, DEFAULT_MAX_FRAME_BYTES};
 /// runs, and runs resumed from one; 5: the final report gives its compute threads' time off
 /// the CPU; 6: the job names the old VTK pieces each worker removes, and wall faces may be
 /// cylinders and turn; 7: wall faces may be removed at a time, and be mesh triangles that
-/// turn).
-pub const PROTOCOL_VERSION: u32 = 7;
+/// turn; 8: statistics reports carry the sums of the scene's regions).
+pub const PROTOCOL_VERSION: u32 = 8;
 
 /// Time each side gives the other to complete its part of the handshake.
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
