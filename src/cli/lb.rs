@@ -54,24 +54,9 @@ pub struct LbSimArgs {
     per_window: bool,
 }
 
-/// Arguments of `grainflow plot`.
-#[derive(Debug, clap::Args)]
-pub struct PlotArgs {
-    /// The chart.
-    #[command(subcommand)]
-    chart: Chart,
-}
-
-/// The charts `grainflow plot` draws.
-#[derive(Debug, clap::Subcommand)]
-enum Chart {
-    /// Compute time per worker over a run's windows, with the migrations marked.
-    Lb(PlotLbArgs),
-}
-
 /// Arguments of `grainflow plot lb`.
 #[derive(Debug, clap::Args)]
-struct PlotLbArgs {
+pub(super) struct PlotLbArgs {
     /// The load-balancing history (JSON lines).
     file: PathBuf,
     /// The PNG to write.
@@ -219,31 +204,18 @@ fn print_report(args: &LbSimArgs, history: &History, dims: [u32; 3], r: &SimRepo
     println!("replayed in  {secs:.2} s");
 }
 
-pub(super) fn plot(args: PlotArgs) -> anyhow::Result<()> {
-    match args.chart {
-        Chart::Lb(a) => plot_lb(&a),
-    }
-}
-
 /// Draws the load per worker of the history in `a.file` to `a.output`.
-fn plot_lb(a: &PlotLbArgs) -> anyhow::Result<()> {
+pub(super) fn plot_lb(a: &PlotLbArgs) -> anyhow::Result<()> {
     let history = read_history(&a.file)?;
     if history.windows.is_empty() {
         bail!("{}: the history has no window to draw", a.file.display());
     }
-    let size = parse_size(&a.size)?;
+    let size = super::plot::parse_size(&a.size)?;
     grainflow::output::chart::ensure_font()?;
     draw_lb(&history, &a.file, &a.output, size)
         .with_context(|| format!("{}: cannot draw the chart", a.output.display()))?;
     eprintln!("wrote {}", a.output.display());
     Ok(())
-}
-
-fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
-    let bad = || anyhow!("--size `{text}`: expected WIDTHxHEIGHT, each 200 to 8000 pixels");
-    let (w, h) = text.split_once('x').ok_or_else(bad)?;
-    let px = |s: &str| s.parse::<u32>().ok().filter(|n| (200..=8000).contains(n));
-    Ok((px(w).ok_or_else(bad)?, px(h).ok_or_else(bad)?))
 }
 
 fn draw_lb(history: &History, file: &Path, output: &Path, size: (u32, u32)) -> anyhow::Result<()> {

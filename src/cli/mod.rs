@@ -9,6 +9,7 @@ mod cluster;
 mod lb;
 mod local_cluster;
 mod machine;
+mod plot;
 mod recovery;
 mod run;
 mod scaling;
@@ -67,8 +68,9 @@ pub enum Command {
     Scaling(scaling::ScalingArgs),
     /// Replay a load-balancing history offline with a strategy and a worker count.
     LbSim(lb::LbSimArgs),
-    /// Draw a chart (`plot lb`: load per worker over time).
-    Plot(lb::PlotArgs),
+    /// Draw a chart (`plot stats`: columns of a stats.csv over time; `plot lb`: load per
+    /// worker over time).
+    Plot(plot::PlotArgs),
 }
 
 /// Runs the parsed command line.
@@ -95,6 +97,6 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(args) => bench::bench(args),
         Command::Scaling(args) => scaling::scaling(args),
         Command::LbSim(args) => lb::lb_sim(args),
-        Command::Plot(args) => lb::plot(args),
+        Command::Plot(args) => plot::plot(args),
     }
 }
