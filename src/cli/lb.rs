@@ -310,14 +310,7 @@ fn draw_lb(history: &History, file: &Path, output: &Path, size: (u32, u32)) -> a
                 });
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| plot_err(&e))?;
+    grainflow::output::chart::draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 16)?;
     root.present().map_err(|e| plot_err(&e))?;
     Ok(())
 }

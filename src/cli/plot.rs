@@ -227,14 +227,7 @@ fn draw_stats(
                 PathElement::new([(lx, ly), (lx + 20, ly)], color.stroke_width(3))
             });
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| plot_err(&e))?;
+    grainflow::output::chart::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 16)?;
     root.present().map_err(|e| plot_err(&e))?;
     Ok(())
 }

@@ -354,13 +354,7 @@ where
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
+    grainflow::output::chart::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 16)
         .map_err(|e| err(&e))?;
     Ok(())
 }

@@ -1,7 +1,9 @@
-//! What every chart shares: the embedded font (no system fonts are needed) and the error
-//! type of a drawing.
+//! What every chart shares: the embedded font (no system fonts are needed), the boxed
+//! legend, and the error type of a drawing.
 
 use std::sync::OnceLock;
+
+use plotters::prelude::*;
 
 /// Why a chart could not be drawn.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -31,4 +33,24 @@ pub fn ensure_font() -> Result<(), ChartError> {
     } else {
         Err(ChartError("the embedded font cannot be read".into()))
     }
+}
+
+/// The series legend, boxed on a white ground at `position`, in `font_size` points.
+pub fn draw_legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    font_size: u32,
+) -> Result<(), ChartError>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", font_size))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| ChartError::from_display(&e))
 }

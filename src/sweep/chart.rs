@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::Sweep;
-use crate::output::chart::{ensure_font, ChartError};
+use crate::output::chart::{draw_legend, ensure_font, ChartError};
 
 /// Draws `sweep` to `png` and `svg` (width × height pixels), titled `title`.
 pub fn write_charts(
@@ -106,7 +106,7 @@ fn draw<DB: DrawingBackend>(
                 )
         }))
         .map_err(|e| err(&e))?;
-    draw_legend(&mut chart)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15)?;
     // Runs without a measured error (failed, or the reference itself), listed at the bottom.
     let unmeasured: Vec<String> = sweep
         .points
@@ -130,22 +130,6 @@ fn draw<DB: DrawingBackend>(
         .map_err(|e| err(&e))?;
     }
     Ok(())
-}
-
-/// The series legend, boxed in the upper right corner.
-fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>) -> Result<(), ChartError>
-where
-    DB: DrawingBackend + 'a,
-    CT: plotters::coord::CoordTranslate,
-{
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| ChartError::from_display(&e))
 }
 
 /// A tick label: two significant digits, plain or in exponent form.
@@ -271,6 +255,6 @@ pub fn write_stability_chart(
         .map_err(|e| err(&e))?
         .label("first step found to diverge")
         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red.stroke_width(3)));
-    draw_legend(&mut chart)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15)?;
     root.present().map_err(|e| err(&e))
 }
