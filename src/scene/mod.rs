@@ -78,7 +78,7 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
     let neighbour = settings::neighbour(&top, r_max)?;
     settings::check_blocks(&top, &run, (domain_min, domain_max), r_max, neighbour.skin)?;
     settings::check_adaptive_window(&top, &run, &time)?;
-    let output = settings::output(&top, source, time.steps)?;
+    let output = settings::output(&top, source, time.steps, (domain_min, domain_max))?;
     let divergence = settings::divergence(&top)?;
 
     Ok(Scene {

@@ -130,11 +130,13 @@ pub(crate) fn neighbour(root: &Tab<'_>, r_max: f64) -> Result<NeighbourSpec, Sce
     })
 }
 
-/// `[output]`; `steps` (when known) sets the default intervals.
+/// `[output]`; `steps` (when known) sets the default intervals; regions must meet the
+/// `domain`.
 pub(crate) fn output(
     root: &Tab<'_>,
     source: &Path,
     steps: Option<u64>,
+    domain: (DVec3, DVec3),
 ) -> Result<OutputSpec, SceneError> {
     let o = section(root, "output")?;
     if let Some(o) = &o {
@@ -175,7 +177,7 @@ pub(crate) fn output(
         },
         checkpoint_every: every("checkpoint_every")?.unwrap_or(0),
         regions: match get("regions") {
-            Some(f) => regions(&f)?,
+            Some(f) => regions(&f, domain)?,
             None => Vec::new(),
         },
     };
@@ -185,8 +187,9 @@ pub(crate) fn output(
     Ok(out)
 }
 
-/// `[[output.regions]]`: named boxes, each a pair of `stats.csv` columns.
-fn regions(list: &Field<'_>) -> Result<Vec<RegionSpec>, SceneError> {
+/// `[[output.regions]]`: named boxes, each a pair of `stats.csv` columns, each meeting the
+/// domain (one outside it could never hold a sphere: a typo).
+fn regions(list: &Field<'_>, (dmin, dmax): (DVec3, DVec3)) -> Result<Vec<RegionSpec>, SceneError> {
     let mut out: Vec<RegionSpec> = Vec::new();
     for f in list.array()? {
         let t = f.table()?;
@@ -213,6 +216,12 @@ fn regions(list: &Field<'_>) -> Result<Vec<RegionSpec>, SceneError> {
                 max[a],
                 min[a],
                 axis_name(a)
+            )));
+        }
+        if min.cmpge(dmax).any() || max.cmple(dmin).any() {
+            return Err(t.rule(format!(
+                "region \"{name}\" lies outside the domain [{}, {}, {}]..[{}, {}, {}]: it could never hold a sphere",
+                dmin.x, dmin.y, dmin.z, dmax.x, dmax.y, dmax.z
             )));
         }
         out.push(RegionSpec {
