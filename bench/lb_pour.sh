@@ -25,7 +25,10 @@ PY
 sets=(--set "particles.0.count=$count" --set "particles.0.radius.min=$rmin"
       --set "particles.0.radius.max=$rmax" --set "time.dt=$dt" --set "time.steps=$steps"
       --set "particles.0.velocity=[0.0,0.0,-0.5]" --set "particles.0.min=[0.0,0.0,0.01]"
-      --set "particles.0.max=[0.04,0.04,0.06]")
+      --set "particles.0.max=[0.04,0.04,0.06]"
+      # The blocks the documented figures were measured on: "auto" by threads alone, as
+      # before small scenes got fewer blocks (run.min_particles_per_block).
+      --set "run.min_particles_per_block=1")
 echo "pour of $count spheres (r $rmin–$rmax m), $steps steps of $dt s, 2 workers × 1 thread"
 for _ in $(seq "$repeats"); do
   declare -A wall final

@@ -464,7 +464,9 @@ fn adaptive_scene(dir: &Path) -> String {
 
 /// With `run.blocks = "auto"`, a resumed run keeps the checkpoint's blocks, and the plan's
 /// checks judge those: with `time.adapt_every = 1`, the 2 × 2 × 2 blocks planned for one
-/// thread pass, the 2 × 2 × 3 that "auto" plans for two would not.
+/// thread pass, the 2 × 2 × 3 that "auto" plans for two would not. (The scene's 600
+/// spheres would get one block by default: `run.min_particles_per_block = 1` lets "auto"
+/// plan by threads alone.)
 #[test]
 fn a_resumed_run_is_planned_with_its_checkpoints_blocks() {
     let tmp = tempfile::tempdir().expect("temporary directory");
@@ -473,6 +475,8 @@ fn a_resumed_run_is_planned_with_its_checkpoints_blocks() {
     let auto = [
         "--set",
         "run.blocks=\"auto\"",
+        "--set",
+        "run.min_particles_per_block=1",
         "--set",
         "time.adapt_every=1",
     ];

@@ -23,6 +23,7 @@ use std::path::Path;
 
 pub use errors::{At, SceneError};
 pub use model::*;
+pub use settings::DEFAULT_MIN_PARTICLES_PER_BLOCK;
 pub use sources::write_csv;
 
 use raw::{Ctx, Tab};

@@ -188,6 +188,9 @@ pub struct RunSpec {
     pub threads: usize,
     /// Seed of the counter-based random generator (random fills).
     pub seed: u64,
+    /// With automatic blocks, at most one block per this many particles (see
+    /// `sim::plan::auto_blocks`).
+    pub min_particles_per_block: u64,
 }
 
 /// Run-time divergence detection thresholds.

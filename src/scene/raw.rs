@@ -226,7 +226,10 @@ const SECTION_KEYS: &[(&str, &[&str])] = &[
             "regions",
         ],
     ),
-    ("run", &["blocks", "threads", "seed"]),
+    (
+        "run",
+        &["blocks", "threads", "seed", "min_particles_per_block"],
+    ),
     ("divergence", &["max_overlap_ratio", "energy_growth"]),
 ];
 

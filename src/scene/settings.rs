@@ -233,6 +233,14 @@ fn regions(list: &Field<'_>, (dmin, dmax): (DVec3, DVec3)) -> Result<Vec<RegionS
     Ok(out)
 }
 
+/// Particles per block below which more blocks cost more than they give: a block step has
+/// a fixed cost (scheduling, messages to its neighbours, its ghosts' copies, which grow as
+/// a block shrinks) that a few hundred particles no longer pay for. Measured on two
+/// threads: 600 falling spheres ran 3.9 times slower on 16 blocks than on one, two
+/// spheres 50–70 times; the 2 500-sphere pour was fastest on 4 (8.9 s, against 11.4 s on
+/// 16 and 11.9 s on one).
+pub const DEFAULT_MIN_PARTICLES_PER_BLOCK: u64 = 500;
+
 /// `[run]`.
 pub(crate) fn run(root: &Tab<'_>) -> Result<RunSpec, SceneError> {
     let r = section(root, "run")?;
@@ -241,9 +249,10 @@ pub(crate) fn run(root: &Tab<'_>) -> Result<RunSpec, SceneError> {
             blocks: BlocksSpec::Auto,
             threads: 0,
             seed: 0,
+            min_particles_per_block: DEFAULT_MIN_PARTICLES_PER_BLOCK,
         });
     };
-    r.check_keys(&["blocks", "threads", "seed"])?;
+    r.check_keys(&["blocks", "threads", "seed", "min_particles_per_block"])?;
     let blocks = match r.get("blocks") {
         None => BlocksSpec::Auto,
         Some(f) if f.str().is_ok() => {
@@ -272,10 +281,17 @@ pub(crate) fn run(root: &Tab<'_>) -> Result<RunSpec, SceneError> {
         Some(f) => f.u64()?,
         None => 0,
     };
+    let min_particles_per_block = match r.get("min_particles_per_block") {
+        Some(f) => Some(f.u64()?)
+            .filter(|&n| n >= 1)
+            .ok_or_else(|| f.invalid("must be ≥ 1"))?,
+        None => DEFAULT_MIN_PARTICLES_PER_BLOCK,
+    };
     Ok(RunSpec {
         blocks,
         threads,
         seed,
+        min_particles_per_block,
     })
 }
 

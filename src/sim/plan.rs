@@ -75,14 +75,36 @@ pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
     out
 }
 
-/// Chooses Bx×By×Bz for `threads` threads: 4 to 16 blocks per thread, blocks no narrower
-/// than the halo, as cubic as possible.
-pub fn auto_blocks(extent: DVec3, halo: f64, threads: usize) -> [u32; 3] {
+/// Chooses Bx×By×Bz for `threads` threads and `particles` particles: 4 to 16 blocks per
+/// thread, blocks no narrower than the halo, as cubic as possible. A small scene, with
+/// fewer than `per_block` particles (`run.min_particles_per_block`, by default
+/// [`crate::scene::DEFAULT_MIN_PARTICLES_PER_BLOCK`]) for each of 4 blocks per thread, runs
+/// on as many blocks as it has such shares (down to one), none of them cut across
+/// `gravity`: with so few blocks a thread has no other to take up when the spheres settle
+/// and leave the upper blocks empty (the pour on 2×2×1 blocks: 8.9 s; on 1×1×2, the same
+/// two threads, 12.1 s).
+pub fn auto_blocks(
+    extent: DVec3,
+    halo: f64,
+    threads: usize,
+    (particles, per_block): (usize, u64),
+    gravity: DVec3,
+) -> [u32; 3] {
     let max_axis = |l: f64| ((l / halo).floor() as u32).clamp(1, 64);
-    let limits = [max_axis(extent.x), max_axis(extent.y), max_axis(extent.z)];
-    let lo = 4 * threads as u32;
-    let hi = 16 * threads as u32;
-    let target = 8.0 * threads as f64;
+    let mut limits = [max_axis(extent.x), max_axis(extent.y), max_axis(extent.z)];
+    let most = u32::try_from(particles as u64 / per_block.max(1))
+        .unwrap_or(u32::MAX)
+        .max(1);
+    let few = most < 4 * threads as u32;
+    let hi = (16 * threads as u32).min(most);
+    // A small scene: any count up to its cap will do, none cut across gravity.
+    let lo = if few { 1 } else { 4 * threads as u32 };
+    let g = gravity.abs();
+    if few && g != DVec3::ZERO {
+        let down = (0..3).fold(0, |a, k| if g[k] > g[a] { k } else { a });
+        limits[down] = 1;
+    }
+    let target = (8.0 * threads as f64).min(f64::from(hi));
     let mut best = ([1, 1, 1], f64::INFINITY);
     for bx in 1..=limits[0] {
         for by in 1..=limits[1] {
@@ -160,7 +182,13 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
     let extent = scene.domain_max - scene.domain_min;
     let blocks = match scene.run.blocks {
         BlocksSpec::Grid(b) => b,
-        BlocksSpec::Auto => auto_blocks(extent, halo, threads),
+        BlocksSpec::Auto => auto_blocks(
+            extent,
+            halo,
+            threads,
+            (scene.particles.len(), scene.run.min_particles_per_block),
+            scene.gravity,
+        ),
     };
     for axis in 0..3 {
         let width = extent[axis] / blocks[axis] as f64;
@@ -247,10 +275,28 @@ mod tests {
 
     #[test]
     fn auto_blocks_respect_halo_and_thread_count() {
-        let b = auto_blocks(DVec3::new(0.02, 0.02, 0.09), 0.0012, 2);
-        let n = b[0] * b[1] * b[2];
-        assert!((8..=32).contains(&n), "{b:?}");
-        let b1 = auto_blocks(DVec3::new(0.003, 0.003, 0.003), 0.0012, 8);
+        const G: DVec3 = DVec3::new(0.0, 0.0, -9.81);
+        let count = |b: [u32; 3]| b[0] * b[1] * b[2];
+        let b = auto_blocks(DVec3::new(0.02, 0.02, 0.09), 0.0012, 2, (32_000, 500), G);
+        assert!((8..=32).contains(&count(b)), "{b:?}");
+        let b1 = auto_blocks(
+            DVec3::new(0.003, 0.003, 0.003),
+            0.0012,
+            8,
+            (1_000_000, 500),
+            G,
+        );
         assert!(b1.iter().all(|&k| k <= 2), "{b1:?}");
+        // Few particles: few blocks, down to one.
+        assert_eq!(
+            auto_blocks(DVec3::new(0.02, 0.02, 0.09), 0.0012, 2, (2, 500), G),
+            [1, 1, 1]
+        );
+        let b3 = auto_blocks(DVec3::new(0.04, 0.04, 0.1), 0.003, 2, (2_500, 500), G);
+        assert_eq!(
+            b3,
+            [2, 2, 1],
+            "a pour of 2 500: 4 blocks, none cut across gravity"
+        );
     }
 }
