@@ -237,8 +237,8 @@ fn regions(list: &Field<'_>, (dmin, dmax): (DVec3, DVec3)) -> Result<Vec<RegionS
 /// a fixed cost (scheduling, messages to its neighbours, its ghosts' copies, which grow as
 /// a block shrinks) that a few hundred particles no longer pay for. Measured on two
 /// threads: 600 falling spheres ran 3.9 times slower on 16 blocks than on one, two
-/// spheres 50–70 times; the 2 500-sphere pour was fastest on 4 (8.9 s, against 11.4 s on
-/// 16 and 11.9 s on one).
+/// spheres 50–70 times; the 2 500-sphere pour runs a little faster on 4 than on 16 (8.6–9.7
+/// s against 9.1–10.1 s, alternated) and than on one (11.9 s).
 pub const DEFAULT_MIN_PARTICLES_PER_BLOCK: u64 = 500;
 
 /// `[run]`.

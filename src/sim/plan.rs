@@ -81,7 +81,7 @@ pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
 /// [`crate::scene::DEFAULT_MIN_PARTICLES_PER_BLOCK`]) for each of 4 blocks per thread, runs
 /// on as many blocks as it has such shares (down to one), none of them cut across
 /// `gravity`: with so few blocks a thread has no other to take up when the spheres settle
-/// and leave the upper blocks empty (the pour on 2×2×1 blocks: 8.9 s; on 1×1×2, the same
+/// and leave the upper blocks empty (the pour on 2×2×1 blocks: 8.6–9.7 s; on 1×1×2, the same
 /// two threads, 12.1 s).
 pub fn auto_blocks(
     extent: DVec3,
