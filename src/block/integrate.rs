@@ -120,9 +120,8 @@ impl<L: ContactLaw> Block<L> {
                 }
                 e.potential.add(-(m * g.dot(p.x[i] - origin)));
                 stats.note_speed(p.id[i], v.dot(v));
-                let x = p.x[i];
-                for (sums, (lo, hi)) in stats.regions.iter_mut().zip(&params.regions) {
-                    if x.cmpge(*lo).all() && x.cmplt(*hi).all() {
+                for (sums, region) in stats.regions.iter_mut().zip(&params.regions) {
+                    if region.contains(p.x[i]) {
                         sums.count += 1;
                         sums.mass.add(m);
                     }

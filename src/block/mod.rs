@@ -90,9 +90,9 @@ pub struct BlockParams {
     /// Reference point of the gravitational potential energy (the domain corner lowest
     /// along gravity), m.
     pub potential_origin: DVec3,
-    /// The boxes `[min, max)` whose owned particles each statistics report counts and
-    /// weighs (`[[output.regions]]`, in file order).
-    pub regions: Vec<(DVec3, DVec3)>,
+    /// The regions whose owned particles each statistics report counts and weighs
+    /// (`[[output.regions]]`, in file order).
+    pub regions: Vec<crate::scene::RegionSpec>,
 }
 
 impl BlockParams {

@@ -117,12 +117,7 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     println!("output     {}", scene.output.dir.display());
     for r in &scene.output.regions {
         // How many spheres start inside: a region drawn in the wrong place shows at once.
-        let inside = scene
-            .particles
-            .x
-            .iter()
-            .filter(|x| x.cmpge(r.min).all() && x.cmplt(r.max).all())
-            .count();
+        let inside = scene.particles.x.iter().filter(|&&x| r.contains(x)).count();
         println!(
             "region     {}: [{}, {}, {}]..[{}, {}, {}] m, {inside} sphere(s) inside at the start (stats.csv: {}_count, {}_mass)",
             r.name, r.min.x, r.min.y, r.min.z, r.max.x, r.max.y, r.max.z, r.name, r.name

@@ -23,7 +23,7 @@ pub struct StatsRow {
 
 impl StatsRow {
     /// Combines block partial sums given in ascending block-id order.
-    pub fn combine(step: u64, time: f64, parts: impl Iterator<Item = BlockStats>) -> Self {
+    pub fn combine<'a>(step: u64, time: f64, parts: impl Iterator<Item = &'a BlockStats>) -> Self {
         let mut t = BlockStats::default();
         for p in parts {
             t.particles += p.particles;

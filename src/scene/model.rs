@@ -161,6 +161,14 @@ pub struct RegionSpec {
     pub max: DVec3,
 }
 
+impl RegionSpec {
+    /// Whether a sphere centred at `x` is in the region.
+    #[inline]
+    pub fn contains(&self, x: DVec3) -> bool {
+        x.cmpge(self.min).all() && x.cmplt(self.max).all()
+    }
+}
+
 impl OutputSpec {
     /// Fills the intervals left to their defaults, for a run of `steps` steps: VTK every
     /// max(1, steps / 50), statistics every max(1, steps / 100).

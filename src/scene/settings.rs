@@ -12,7 +12,7 @@ use super::model::{
     TimeSpec, TimeStepSpec,
 };
 use super::raw::{Field, Tab, TIME_KEYS};
-use super::validate::{axis_name, section};
+use super::validate::{axis_name, corners, section};
 use super::SceneError;
 
 /// `[time]`.
@@ -207,17 +207,7 @@ fn regions(list: &Field<'_>, (dmin, dmax): (DVec3, DVec3)) -> Result<Vec<RegionS
         if out.iter().any(|r| r.name == name) {
             return Err(nf.invalid("names another region too: each needs its own name"));
         }
-        let min = t.req("min", ": lower corner [x, y, z] (m)")?.vec3()?;
-        let maxf = t.req("max", ": upper corner [x, y, z] (m)")?;
-        let max = maxf.vec3()?;
-        if let Some(a) = (0..3).find(|&a| max[a] <= min[a]) {
-            return Err(maxf.invalid(format!(
-                "must exceed min along every axis ({} ≤ {} along {})",
-                max[a],
-                min[a],
-                axis_name(a)
-            )));
-        }
+        let (min, max) = corners(&t, " of the region")?;
         if min.cmpge(dmax).any() || max.cmple(dmin).any() {
             return Err(t.rule(format!(
                 "region \"{name}\" lies outside the domain [{}, {}, {}]..[{}, {}, {}]: it could never hold a sphere",

@@ -60,6 +60,20 @@ pub(crate) fn domain(root: &Tab<'_>) -> Result<(DVec3, DVec3, DVec3), SceneError
     Ok((min, max, gravity))
 }
 
+/// The `min` and `max` corners (m) of the box the table `t` gives, `max` above `min` along
+/// every axis; `of` says what the box is, for the hints (e.g. " of the region").
+pub(crate) fn corners(t: &Tab<'_>, of: &str) -> Result<(DVec3, DVec3), SceneError> {
+    let min = t
+        .req("min", &format!(": lower corner [x, y, z]{of} in m"))?
+        .vec3()?;
+    let mf = t.req("max", &format!(": upper corner [x, y, z]{of} in m"))?;
+    let max = mf.vec3()?;
+    if let Some(a) = (0..3).find(|&a| max[a] <= min[a]) {
+        return Err(mf.invalid(format!("must exceed {}.min along {}", t.path, axis_name(a))));
+    }
+    Ok((min, max))
+}
+
 /// `x`, `y` or `z`.
 pub(crate) fn axis_name(i: usize) -> &'static str {
     ["x", "y", "z"].get(i).copied().unwrap_or("?")
@@ -368,16 +382,7 @@ pub(crate) fn walls(
             let normal = unit(&nf)?;
             (WallShape::Plane { point, normal }, &["point", "normal"])
         } else {
-            let min = t.req("min", ": lower corner [x, y, z] in m")?.vec3()?;
-            let mf = t.req("max", ": upper corner [x, y, z] in m")?;
-            let max = mf.vec3()?;
-            if let Some(a) = (0..3).find(|&a| max[a] <= min[a]) {
-                return Err(mf.invalid(format!(
-                    "must exceed {}.min along {}",
-                    t.path,
-                    axis_name(a)
-                )));
-            }
+            let (min, max) = corners(&t, "")?;
             (WallShape::Box { min, max }, &["min", "max"])
         };
         for &geometric in WALL_GEOMETRY {

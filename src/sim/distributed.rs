@@ -208,7 +208,7 @@ pub(super) fn run<L: ContactLaw>(
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             for (b, r) in &reports {
-                if let (Some(s), Some(slot)) = (r.stats.clone(), c.get_mut(*b as usize)) {
+                if let (Some(s), Some(slot)) = (&r.stats, c.get_mut(*b as usize)) {
                     *slot = (s.particles, s.contacts);
                 }
             }

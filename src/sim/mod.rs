@@ -341,12 +341,7 @@ fn prepare<L: ContactLaw>(
         wall_speed: faces.iter().map(|f| f.travel(1.0)).fold(0.0, f64::max),
         walls: faces,
         potential_origin: origin,
-        regions: scene
-            .output
-            .regions
-            .iter()
-            .map(|r| (r.min, r.max))
-            .collect(),
+        regions: scene.output.regions.clone(),
     };
     let n = particles.len();
     let mut budget = 0.0;

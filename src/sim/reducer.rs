@@ -208,7 +208,7 @@ impl Reducer {
             let row = StatsRow::combine(
                 step,
                 time,
-                reports.iter().filter_map(|(_, r)| r.stats.clone()),
+                reports.iter().filter_map(|(_, r)| r.stats.as_ref()),
             );
             if let Some(w) = self.stats.as_mut() {
                 if let Err(e) = w.write(&row) {

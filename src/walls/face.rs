@@ -144,6 +144,25 @@ pub struct WallFace {
     pub lever: f64,
 }
 
+/// Where a face's frame at t = 0 is at some time: turned about the face's axis (a turning
+/// mesh's triangle, by this rotation) or shifted (every other face, by this vector).
+#[derive(Debug, Clone, Copy)]
+enum Pose {
+    Turned(DQuat),
+    Shifted(DVec3),
+}
+
+impl Pose {
+    /// A direction of the face's frame at t = 0, as it points now.
+    #[inline]
+    fn direction(self, v: DVec3) -> DVec3 {
+        match self {
+            Pose::Turned(q) => q * v,
+            Pose::Shifted(_) => v,
+        }
+    }
+}
+
 /// Why a wall cannot be turned into faces.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WallError {
@@ -177,38 +196,47 @@ impl WallFace {
         if t >= self.until {
             return (f64::INFINITY, DVec3::ZERO);
         }
-        let (dist, normal) = self.shape.contact(self.local(x, t));
-        (dist, self.turned(normal, t))
+        let pose = self.pose(t);
+        let (dist, normal) = self.shape.contact(self.in_own_frame(pose, x));
+        (dist, pose.direction(normal))
+    }
+
+    /// How the face's frame at t = 0 lies at time `t` (s); computed once per evaluation,
+    /// since a turning mesh's rotation costs a sine and a cosine.
+    #[inline]
+    fn pose(&self, t: f64) -> Pose {
+        if self.turns {
+            Pose::Turned(DQuat::from_scaled_axis(self.spin * t))
+        } else {
+            Pose::Shifted(self.velocity * t)
+        }
+    }
+
+    /// `x` relative to the face's point, in the frame the face has at t = 0 (its geometry,
+    /// `shape`, is given there), the face lying as `pose` says.
+    #[inline]
+    fn in_own_frame(&self, pose: Pose, x: DVec3) -> DVec3 {
+        match pose {
+            // The inverse rotation: the conjugate, the same bits as turning by −ω t.
+            Pose::Turned(q) => {
+                self.spin_origin + q.conjugate() * (x - self.spin_origin) - self.point
+            }
+            Pose::Shifted(shift) => x - (self.point + shift),
+        }
     }
 
     /// `x` at time `t` (s) relative to the face's point, in the frame the face has at
     /// t = 0: the face's geometry (`shape`) is given there.
     #[inline]
     pub fn local(&self, x: DVec3, t: f64) -> DVec3 {
-        if self.turns {
-            let back = DQuat::from_scaled_axis(self.spin * -t);
-            self.spin_origin + back * (x - self.spin_origin) - self.point
-        } else {
-            x - (self.point + self.velocity * t)
-        }
+        self.in_own_frame(self.pose(t), x)
     }
 
-    /// A direction of the face's frame at t = 0 as it points at time `t`.
-    #[inline]
-    fn turned(&self, v: DVec3, t: f64) -> DVec3 {
-        if self.turns {
-            DQuat::from_scaled_axis(self.spin * t) * v
-        } else {
-            v
-        }
-    }
-
-    /// Where the point `p` of the face's frame at t = 0 is at time `t`.
-    fn place(&self, p: DVec3, t: f64) -> DVec3 {
-        if self.turns {
-            self.spin_origin + DQuat::from_scaled_axis(self.spin * t) * (p - self.spin_origin)
-        } else {
-            p + self.velocity * t
+    /// Where the point `p` of the face's frame at t = 0 is, the face lying as `pose` says.
+    fn place(&self, pose: Pose, p: DVec3) -> DVec3 {
+        match pose {
+            Pose::Turned(q) => self.spin_origin + q * (p - self.spin_origin),
+            Pose::Shifted(shift) => p + shift,
         }
     }
 
@@ -219,8 +247,9 @@ impl WallFace {
     pub fn contact_region(&self, x: DVec3, t: f64) -> (f64, DVec3, Region) {
         match self.shape {
             FaceShape::Triangle(tri) if t < self.until => {
-                let (dist, normal, region) = tri.contact_region(self.local(x, t));
-                (dist, self.turned(normal, t), region)
+                let pose = self.pose(t);
+                let (dist, normal, region) = tri.contact_region(self.in_own_frame(pose, x));
+                (dist, pose.direction(normal), region)
             }
             _ => {
                 let (dist, normal) = self.contact(x, t);
@@ -247,9 +276,10 @@ impl WallFace {
         let FaceShape::Triangle(tri) = self.shape else {
             return None;
         };
-        let a = self.place(self.point, t);
-        let b = self.place(self.point + tri.e1, t);
-        let c = self.place(self.point + tri.e2, t);
+        let pose = self.pose(t);
+        let a = self.place(pose, self.point);
+        let b = self.place(pose, self.point + tri.e1);
+        let c = self.place(pose, self.point + tri.e2);
         Some((a.min(b).min(c), a.max(b).max(c)))
     }
 

@@ -212,10 +212,16 @@ fn append(out: &mut InitialParticles, b: Batch) {
     out.material.extend(b.mat);
 }
 
+/// The index of the source that produced particle `i` (`sources`: each one's end index).
+fn source_index(sources: &[(usize, Tab<'_>)], i: usize) -> usize {
+    sources
+        .partition_point(|(end, _)| *end <= i)
+        .min(sources.len() - 1)
+}
+
 /// The source (table) that produced particle `i`.
 fn source_of<'t, 'a>(sources: &'t [(usize, Tab<'a>)], i: usize) -> &'t Tab<'a> {
-    let k = sources.partition_point(|(end, _)| *end <= i);
-    &sources[k.min(sources.len() - 1)].1
+    &sources[source_index(sources, i)].1
 }
 
 /// Every sphere inside the domain and the walls; no two overlapping, but by what their
@@ -226,11 +232,7 @@ fn check(
     tolerance: &[Tolerance],
     env: &Env<'_>,
 ) -> Result<(), SceneError> {
-    let index = |i: usize| {
-        sources
-            .partition_point(|(end, _)| *end <= i)
-            .min(sources.len() - 1)
-    };
+    let index = |i: usize| source_index(sources, i);
     let (dmin, dmax) = env.domain;
     let walls = WallClearance::new(env.faces, env.domain, p.max_radius());
     for i in 0..p.len() {

@@ -15,7 +15,7 @@ use crate::rng::CounterRng;
 use crate::scene::errors::{fmt_len, fmt_num};
 use crate::scene::model::InitialParticles;
 use crate::scene::raw::Tab;
-use crate::scene::validate::axis_name;
+use crate::scene::validate::{axis_name, corners};
 use crate::scene::SceneError;
 
 /// Random attempts per particle before giving up.
@@ -65,14 +65,7 @@ pub(crate) fn build(
         return Err(cf.invalid(format!("must be in 1..={MAX_PARTICLES}")));
     }
     let region = if ty == "random_box" {
-        let min = t
-            .req("min", ": lower corner [x, y, z] of the region in m")?
-            .vec3()?;
-        let mf = t.req("max", ": upper corner [x, y, z] of the region in m")?;
-        let max = mf.vec3()?;
-        if let Some(a) = (0..3).find(|&a| max[a] <= min[a]) {
-            return Err(mf.invalid(format!("must exceed {}.min along {}", t.path, axis_name(a))));
-        }
+        let (min, max) = corners(t, " of the region")?;
         Region::Box { min, max }
     } else {
         let base = t

@@ -97,17 +97,26 @@ impl<'a> WallClearance<'a> {
         r: f64,
         tolerance: f64,
     ) -> Option<(usize, f64)> {
-        // Faces come in ascending order, so wall by wall: the nearest face of each.
-        let mut nearest: Vec<(usize, f64)> = Vec::new();
+        // Faces come in ascending order, so wall by wall: the nearest face of the wall at
+        // hand, and the first wall found overlapped.
+        let overlapped = |c: f64| c < -tolerance * r;
+        // (wall, its nearest face's clearance)
+        let mut current: Option<(usize, f64)> = None;
+        let mut found: Option<(usize, f64)> = None;
         self.candidates.for_each(x, |f| {
             let face = &self.faces[f as usize];
-            let c = face.distance(x, 0.0) - r;
-            match nearest.last_mut() {
-                Some((w, best)) if *w == face.wall as usize => *best = best.min(c),
-                _ => nearest.push((face.wall as usize, c)),
+            let (w, c) = (face.wall as usize, face.distance(x, 0.0) - r);
+            match current.as_mut() {
+                Some((at, best)) if *at == w => *best = best.min(c),
+                _ => {
+                    if found.is_none() {
+                        found = current.filter(|&(_, c)| overlapped(c));
+                    }
+                    current = Some((w, c));
+                }
             }
         });
-        nearest.into_iter().find(|&(_, c)| c < -tolerance * r)
+        found.or(current.filter(|&(_, c)| overlapped(c)))
     }
 }
 
