@@ -16,14 +16,16 @@ fn grainflow() -> Command {
 }
 
 /// The determinism pour (Hooke, friction, constant rolling torque: many hand-offs with
-/// history across block and worker boundaries) on 3×2×4 blocks, with output and two
-/// statistics regions (the bottom quarter, the left half) that spheres enter and leave.
+/// history across block and worker boundaries) on 3×2×4 blocks, with output, two
+/// statistics regions (the bottom quarter, the left half) that spheres enter and leave, and
+/// a sink in the middle of the floor, across four blocks, that removes spheres in contact.
 fn pour() -> String {
     let mut text = common::pour_scene("hooke", "constant");
     text.push_str("blocks = [3, 2, 4]\n\n[output]\nvtk_every = 1000\nstats_every = 100\n");
     text.push_str(
         "\n[[output.regions]]\nname = \"bottom\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.012, 0.012, 0.004]\n\
-         \n[[output.regions]]\nname = \"left\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.006, 0.012, 0.016]\n",
+         \n[[output.regions]]\nname = \"left\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.006, 0.012, 0.016]\n\
+         \n[[sinks]]\nname = \"drain\"\nmin = [0.003, 0.003, -0.001]\nmax = [0.009, 0.009, 0.0006]\n",
     );
     text
 }

@@ -2,7 +2,9 @@
 //! each neighbour receives as ghosts, and producing the step's outgoing messages.
 //!
 //! A block exchanges when one of its owned particles has moved more than skin/2 since its
-//! last exchange (`x_exch`). Ghosts are chosen from `x_exch`, within the halo width
+//! last exchange (`x_exch`), or when one entered a sink: that particle is removed there, at
+//! the step its own trajectory decides, whatever the blocks (its neighbours receive full
+//! ghost sets without it, and drop its contacts at their next list build). Ghosts are chosen from `x_exch`, within the halo width
 //! (2 r_max + skin) of the neighbour's region: then a particle stays within skin/2 of where it
 //! was chosen until the next exchange, which is what makes the ghost sets sufficient for every
 //! contact (see DESIGN.md, "Blocks, halos").
@@ -20,7 +22,15 @@ use super::{
 use crate::physics::ContactLaw;
 use grainflow_runtime::Outbox;
 
+/// Destination of an owned particle that stays.
 const STAYS: u32 = u32::MAX;
+/// Destination of an owned particle that entered a sink.
+const REMOVED: u32 = u32::MAX - 1;
+
+/// Whether destination `d` is a neighbour (the particle is handed off to it).
+fn leaves(d: u32) -> bool {
+    d != STAYS && d != REMOVED
+}
 
 impl<L: ContactLaw> Block<L> {
     /// Exchanges if needed; returns the messages for step `step + 1` when it did.
@@ -29,7 +39,7 @@ impl<L: ContactLaw> Block<L> {
         step: u64,
     ) -> Result<Option<Vec<HaloMsg<L::History>>>, BlockError> {
         let n_owned = self.p.n_owned;
-        if !self.owned_moved_since_exchange {
+        if !self.owned_moved_since_exchange && !self.owned_in_sink {
             return Ok(None);
         }
         self.owned_moved_since_exchange = false;
@@ -37,7 +47,17 @@ impl<L: ContactLaw> Block<L> {
         // Destination (neighbour index) of every owned particle.
         let mut dest = vec![STAYS; n_owned];
         let mut any_leaver = false;
+        let check_sinks = std::mem::take(&mut self.owned_in_sink);
         for (i, d) in dest.iter_mut().enumerate() {
+            if check_sinks {
+                let x = self.p.x[i];
+                if let Some(k) = self.params.sinks.iter().position(|s| s.contains(x)) {
+                    *d = REMOVED;
+                    self.removed[k].count += 1;
+                    self.removed[k].mass.add(1.0 / self.p.inv_mass[i]);
+                    continue;
+                }
+            }
             let owner = self.params.grid.owner_of(self.p.x[i]);
             if owner != self.id {
                 match self.neighbours.binary_search(&owner) {
@@ -71,7 +91,7 @@ impl<L: ContactLaw> Block<L> {
         if any_leaver {
             self.hand_off(&dest, &mut out);
             let leavers: Vec<u32> = (0..n_owned as u32)
-                .filter(|&i| dest[i as usize] != STAYS)
+                .filter(|&i| leaves(dest[i as usize]))
                 .collect();
             let mut departed = self.ghost_set(&leavers);
             if departed.omega.is_empty() {
@@ -111,7 +131,7 @@ impl<L: ContactLaw> Block<L> {
     /// Moves the leavers' states and contact histories into the messages of their new owners.
     fn hand_off(&self, dest: &[u32], out: &mut [HaloMsg<L::History>]) {
         for (i, &d) in dest.iter().enumerate() {
-            if d != STAYS {
+            if leaves(d) {
                 out[d as usize].arrivals.push(self.p.state(i));
             }
         }
@@ -119,7 +139,8 @@ impl<L: ContactLaw> Block<L> {
             return;
         }
         let fresh = L::History::default();
-        let leaving = |i: u32| dest.get(i as usize).is_some_and(|&d| d != STAYS);
+        // A removed particle's contacts go nowhere: its partners' blocks drop them.
+        let leaving = |i: u32| dest.get(i as usize).is_some_and(|&d| leaves(d));
         for (k, h) in self.pair_history.iter().enumerate() {
             if *h == fresh {
                 continue;
@@ -153,12 +174,15 @@ impl<L: ContactLaw> Block<L> {
     }
 
     /// For each neighbour, the owned particles whose `x_exch` lies within the halo width of
-    /// its region, skipping a particle's own destination (`dest`).
+    /// its region, skipping a particle's own destination (`dest`) and the removed ones.
     fn select_ghosts(&self, dest: &[u32]) -> Vec<Vec<u32>> {
         let halo = self.params.halo;
         let halo2 = halo * halo;
         let mut lists = vec![Vec::new(); self.neighbours.len()];
         for i in 0..self.p.n_owned {
+            if dest.get(i) == Some(&REMOVED) {
+                continue;
+            }
             let xe = self.p.x_exch[i];
             if self.region.contains_with_margin(xe, halo) {
                 continue;

@@ -68,6 +68,11 @@ impl<L: ContactLaw> Block<L> {
             } else {
                 Vec::new()
             },
+            removed: if want_stats {
+                self.removed.clone()
+            } else {
+                Vec::new()
+            },
             ..BlockStats::default()
         };
         let mut frame = want_frame.then(|| BlockFrame {
@@ -86,6 +91,8 @@ impl<L: ContactLaw> Block<L> {
         let limit = half_skin * half_skin;
         let mut moved_list = false;
         let mut moved_exch = false;
+        let sinks = &params.sinks;
+        let mut in_sink = false;
         let mut fastest2 = 0.0f64;
         for i in 0..n_owned {
             let f = s.force[i];
@@ -151,6 +158,9 @@ impl<L: ContactLaw> Block<L> {
                 }
                 moved_list |= (x - p.x_list[i]).length_squared() > limit;
                 moved_exch |= (x - p.x_exch[i]).length_squared() > limit;
+                if !sinks.is_empty() {
+                    in_sink |= sinks.iter().any(|s| s.contains(x));
+                }
                 p.x[i] = x;
             }
             p.v[i] = v;
@@ -176,6 +186,7 @@ impl<L: ContactLaw> Block<L> {
         self.clock.end_step(&self.params, step, dt);
         self.owned_moved_since_list |= moved_list;
         self.owned_moved_since_exchange |= moved_exch;
+        self.owned_in_sink |= in_sink;
         stats.fastest.1 = stats.fastest.1.sqrt();
         stats.settle_energies();
         if !want_stats && frame.is_none() {

@@ -10,8 +10,8 @@
 //!    particles in id order (so each particle's forces are summed in ascending partner-id
 //!    order), then the wall forces in face order;
 //! 4. [`integrate`]: finish v(n), report, then kick and drift to x(n+1), v(n+½);
-//! 5. [`exchange`]: hand off particles that left, select ghosts, and produce the messages for
-//!    step n+1.
+//! 5. [`exchange`]: remove the particles that entered a sink, hand off those that left,
+//!    select ghosts, and produce the messages for step n+1.
 //!
 //! Nothing here reads a clock or knows which thread or process runs it.
 
@@ -93,6 +93,9 @@ pub struct BlockParams {
     /// The regions whose owned particles each statistics report counts and weighs
     /// (`[[output.regions]]`, in file order).
     pub regions: Vec<crate::scene::RegionSpec>,
+    /// The sinks (`[[sinks]]`, in file order): an owned particle whose centre lies in one
+    /// after the drift of a step leaves the run at that step's exchange.
+    pub sinks: Vec<crate::scene::RegionSpec>,
 }
 
 impl BlockParams {
@@ -210,6 +213,10 @@ pub struct Block<L: ContactLaw> {
     scratch: ForceScratch,
     /// Steps run so far.
     steps_done: u64,
+    /// Owned particles summed over the actor steps run so far, the last one excepted (it
+    /// only completes the velocities): the work done, which sinks make less than the
+    /// particle count times the steps.
+    particle_steps: u64,
     /// Time (s) of the last list build.
     list_time: f64,
     rebuilds: u64,
@@ -224,6 +231,11 @@ pub struct Block<L: ContactLaw> {
     owned_moved_since_exchange: bool,
     /// Some ghost moved more than skin/2 since the last list build (set by the updates).
     ghost_moved_since_list: bool,
+    /// Some owned particle's centre entered a sink at the last drift: the exchange must run
+    /// to remove it (set by the drift).
+    owned_in_sink: bool,
+    /// Per sink, the particles this block removed so far (reported on statistics steps).
+    removed: Vec<RegionSums>,
 }
 
 impl<L: ContactLaw> Block<L> {
@@ -234,6 +246,7 @@ impl<L: ContactLaw> Block<L> {
         let neighbours = grid.neighbours(id);
         let neighbour_regions = neighbours.iter().map(|&n| grid.region(n)).collect();
         let clock = Clock::new(&params);
+        let removed = vec![RegionSums::default(); params.sinks.len()];
         Block {
             id,
             region: grid.region(id),
@@ -257,6 +270,7 @@ impl<L: ContactLaw> Block<L> {
             wall_history: Vec::new(),
             scratch: ForceScratch::default(),
             steps_done: 0,
+            particle_steps: 0,
             list_time: 0.0,
             rebuilds: 0,
             handoffs: 0,
@@ -264,6 +278,8 @@ impl<L: ContactLaw> Block<L> {
             owned_moved_since_list: false,
             owned_moved_since_exchange: false,
             ghost_moved_since_list: false,
+            owned_in_sink: false,
+            removed,
         }
     }
 
@@ -302,6 +318,11 @@ impl<L: ContactLaw> Block<L> {
         self.steps_done
     }
 
+    /// Owned particles summed over the actor steps run so far, the last one excepted.
+    pub fn particle_steps(&self) -> u64 {
+        self.particle_steps
+    }
+
     /// Number of neighbour-list rebuilds so far.
     pub fn rebuilds(&self) -> u64 {
         self.rebuilds
@@ -310,6 +331,11 @@ impl<L: ContactLaw> Block<L> {
     /// Number of particles this block has handed off to neighbours so far.
     pub fn handoffs(&self) -> u64 {
         self.handoffs
+    }
+
+    /// Per sink (in the scene's order), the particles this block removed so far.
+    pub fn removed(&self) -> &[RegionSums] {
+        &self.removed
     }
 
     /// Number of candidate pairs in the current Verlet list.
@@ -408,6 +434,7 @@ impl<L: ContactLaw> Actor for Block<L> {
         let mut outbox = if last {
             self.produce_empty_messages()
         } else {
+            self.particle_steps += self.p.n_owned as u64;
             let leavers = self.exchange_if_needed(step)?;
             self.produce_messages(leavers)
         };

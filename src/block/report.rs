@@ -31,6 +31,9 @@ pub struct BlockStats {
     pub fastest: (u64, f64),
     /// Per region of the scene's `[[output.regions]]`, in file order: its particles.
     pub regions: Vec<RegionSums>,
+    /// Per sink of the scene's `[[sinks]]`, in file order: the particles removed since the
+    /// run's start (before this step).
+    pub removed: Vec<RegionSums>,
 }
 
 /// The particles whose centres lie in one region: how many and their mass, summed exactly

@@ -72,6 +72,7 @@ pub(super) fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
         check_lists: true,
         potential_origin: DVec3::ZERO,
         regions: Vec::new(),
+        sinks: Vec::new(),
         wall_speed: 0.0,
         walls: crate::walls::faces(&[crate::walls::WallSpec {
             name: "box".into(),

@@ -105,13 +105,14 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             plan.dt * plan.steps as f64
         ),
     }
+    let n_blocks = plan.blocks.iter().product::<u32>();
     println!(
-        "blocks     {} × {} × {} = {} on {} thread(s), halo {:.4e} m",
+        "blocks     {} × {} × {} = {n_blocks} on {} thread(s), halo {:.4e} m",
         plan.blocks[0],
         plan.blocks[1],
         plan.blocks[2],
-        plan.blocks.iter().product::<u32>(),
-        plan.threads,
+        // The pool never has more threads than blocks.
+        plan.threads.min(n_blocks as usize),
         plan.halo
     );
     println!("output     {}", scene.output.dir.display());
@@ -121,6 +122,18 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         println!(
             "region     {}: [{}, {}, {}]..[{}, {}, {}] m, {inside} sphere(s) inside at the start (stats.csv: {}_count, {}_mass)",
             r.name, r.min.x, r.min.y, r.min.z, r.max.x, r.max.y, r.max.z, r.name, r.name
+        );
+    }
+    for s in &scene.sinks {
+        let inside = scene.particles.x.iter().filter(|&&x| s.contains(x)).count();
+        let start = if inside > 0 {
+            format!("{inside} sphere(s) inside at the start, removed after the first step")
+        } else {
+            "empty at the start".to_string()
+        };
+        println!(
+            "sink       {}: [{}, {}, {}]..[{}, {}, {}] m, {start} (stats.csv: {}_removed, {}_removed_mass)",
+            s.name, s.min.x, s.min.y, s.min.z, s.max.x, s.max.y, s.max.z, s.name, s.name
         );
     }
     let t = grainflow::physics::terms(&scene.model);

@@ -277,8 +277,12 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
         ),
         _ => format!("{} steps of {:.4e} s", s.steps, s.plan.dt),
     };
+    let removed = match s.removed {
+        0 => String::new(),
+        n => format!(" ({n} removed by the sinks)"),
+    };
     println!(
-        "{}: {} particles, {steps} ({}), blocks {:?} on {place}",
+        "{}: {} particles{removed}, {steps} ({}), blocks {:?} on {place}",
         args.scene.display(),
         s.particles,
         s.model,

@@ -38,6 +38,12 @@ impl StatsRow {
             for (sum, part) in t.regions.iter_mut().zip(&p.regions) {
                 sum.merge(part);
             }
+            if t.removed.len() < p.removed.len() {
+                t.removed.resize(p.removed.len(), RegionSums::default());
+            }
+            for (sum, part) in t.removed.iter_mut().zip(&p.removed) {
+                sum.merge(part);
+            }
         }
         t.settle_energies();
         StatsRow {
@@ -54,14 +60,15 @@ impl StatsRow {
 }
 
 /// The first line of `stats.csv`, before the columns of the regions (`NAME_count,NAME_mass`
-/// each, in the scene's order).
+/// each, in the scene's order) and then of the sinks (`NAME_removed,NAME_removed_mass`).
 const HEADER: &str = "step,time,particles,ke_translational,ke_rotational,potential,contacts,wall_contacts,max_overlap_ratio";
 
 /// Writer of `stats.csv`, flushed after every row so a crash loses nothing.
 pub struct StatsWriter {
     out: BufWriter<File>,
-    /// Regions of the scene (each row writes that many pairs of columns).
-    regions: usize,
+    /// Regions and sinks of the scene (each row writes a pair of columns per region, then
+    /// per sink).
+    columns: Columns,
     /// Bytes in the file so far (all flushed).
     len: u64,
     /// SHA-256 of those bytes so far (a checkpoint records it, to recognise the file).
@@ -80,20 +87,33 @@ fn sha256() -> ring::digest::Context {
     ring::digest::Context::new(&ring::digest::SHA256)
 }
 
+/// How many regions and sinks the rows of a `stats.csv` have columns for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Columns {
+    /// Statistics regions (`[[output.regions]]`).
+    pub regions: usize,
+    /// Sinks (`[[sinks]]`).
+    pub sinks: usize,
+}
+
 impl StatsWriter {
     /// Creates `path` and writes the header, with the columns of the regions named
-    /// `regions`.
-    pub fn create(path: &Path, regions: &[&str]) -> io::Result<Self> {
+    /// `regions` and then those of the sinks named `sinks`.
+    pub fn create(path: &Path, regions: &[&str], sinks: &[&str]) -> io::Result<Self> {
         let mut w = StatsWriter {
             out: BufWriter::new(File::create(path)?),
-            regions: regions.len(),
+            columns: Columns {
+                regions: regions.len(),
+                sinks: sinks.len(),
+            },
             len: 0,
             digest: sha256(),
         };
-        let columns: String = regions
+        let regions = regions.iter().map(|r| format!(",{r}_count,{r}_mass"));
+        let sinks = sinks
             .iter()
-            .map(|r| format!(",{r}_count,{r}_mass"))
-            .collect();
+            .map(|s| format!(",{s}_removed,{s}_removed_mass"));
+        let columns: String = regions.chain(sinks).collect();
         w.line(format_args!("{HEADER}{columns}"))?;
         Ok(w)
     }
@@ -102,8 +122,8 @@ impl StatsWriter {
     /// `len` bytes (the rows up to that run's checkpoint), to append the rows that follow.
     /// Fails if the file is shorter than that, or if those bytes are not the ones whose
     /// SHA-256 the checkpoint recorded (`digest`, see [`StatsWriter::digest`]). The scene
-    /// is the one that wrote it, with `regions` regions.
-    pub fn resume(path: &Path, len: u64, digest: &[u8; 32], regions: usize) -> io::Result<Self> {
+    /// is the one that wrote it, whose rows have `columns`.
+    pub fn resume(path: &Path, len: u64, digest: &[u8; 32], columns: Columns) -> io::Result<Self> {
         let mut file = OpenOptions::new().read(true).write(true).open(path)?;
         let on_disk = file.metadata()?.len();
         if on_disk < len {
@@ -131,7 +151,7 @@ impl StatsWriter {
         file.seek(SeekFrom::Start(len))?;
         Ok(StatsWriter {
             out: BufWriter::new(file),
-            regions,
+            columns,
             len,
             digest: hash,
         })
@@ -175,9 +195,15 @@ impl StatsWriter {
     pub fn write(&mut self, r: &StatsRow) -> io::Result<()> {
         let t = &r.totals;
         let mut regions = String::new();
-        for k in 0..self.regions {
-            let sums = t.regions.get(k).copied().unwrap_or_default();
-            regions += &format!(",{},{}", sums.count, sums.mass.value());
+        let pairs = [
+            (&t.regions, self.columns.regions),
+            (&t.removed, self.columns.sinks),
+        ];
+        for (of, n) in pairs {
+            for k in 0..n {
+                let sums = of.get(k).copied().unwrap_or_default();
+                regions += &format!(",{},{}", sums.count, sums.mass.value());
+            }
         }
         self.line(format_args!(
             "{},{},{},{},{},{},{},{},{}{regions}",

@@ -80,6 +80,7 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
     settings::check_blocks(&top, &run, (domain_min, domain_max), r_max, neighbour.skin)?;
     settings::check_adaptive_window(&top, &run, &time)?;
     let output = settings::output(&top, source, time.steps, (domain_min, domain_max))?;
+    let sinks = settings::sinks(&top, &output.regions)?;
     let divergence = settings::divergence(&top)?;
 
     Ok(Scene {
@@ -90,6 +91,7 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
         materials,
         model,
         walls,
+        sinks,
         particles,
         time,
         neighbour,

@@ -149,11 +149,14 @@ pub struct OutputSpec {
     pub regions: Vec<RegionSpec>,
 }
 
-/// A box whose spheres (by centre) `stats.csv` counts and weighs at every statistics row:
-/// a hopper's bin, to follow the mass discharged.
+/// A named box that holds the spheres whose centres lie in it: a statistics region
+/// (`[[output.regions]]`, whose spheres `stats.csv` counts and weighs at every row, such as
+/// a hopper's bin) or a sink (`[[sinks]]`, which removes the spheres that enter it, such as
+/// a hopper's outlet).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegionSpec {
-    /// Column prefix in `stats.csv` (`NAME_count`, `NAME_mass`).
+    /// Column prefix in `stats.csv` (`NAME_count` and `NAME_mass` for a region,
+    /// `NAME_removed` and `NAME_removed_mass` for a sink).
     pub name: String,
     /// Lower corner (m), inclusive.
     pub min: DVec3,
@@ -230,6 +233,9 @@ pub struct Scene {
     pub model: ModelSpec,
     /// Walls.
     pub walls: Vec<WallSpec>,
+    /// Sinks (`[[sinks]]`, in file order): a sphere whose centre enters one at the end of a
+    /// step leaves the run.
+    pub sinks: Vec<RegionSpec>,
     /// Initial particles.
     pub particles: InitialParticles,
     /// Time integration.

@@ -193,34 +193,79 @@ fn regions(list: &Field<'_>, (dmin, dmax): (DVec3, DVec3)) -> Result<Vec<RegionS
     let mut out: Vec<RegionSpec> = Vec::new();
     for f in list.array()? {
         let t = f.table()?;
-        t.check_keys(&["name", "min", "max"])?;
-        let nf = t.req(
-            "name",
-            ": the prefix of its stats.csv columns, e.g. \"bin\"",
-        )?;
-        let name = nf.str()?;
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(nf.invalid(
-                "must be letters, digits and _ (it names the columns NAME_count and NAME_mass)",
-            ));
-        }
-        if out.iter().any(|r| r.name == name) {
-            return Err(nf.invalid("names another region too: each needs its own name"));
-        }
-        let (min, max) = corners(&t, " of the region")?;
-        if min.cmpge(dmax).any() || max.cmple(dmin).any() {
+        let region = named_box(&t, "region", ["count", "mass"], &out)?;
+        if region.min.cmpge(dmax).any() || region.max.cmple(dmin).any() {
             return Err(t.rule(format!(
-                "region \"{name}\" lies outside the domain [{}, {}, {}]..[{}, {}, {}]: it could never hold a sphere",
-                dmin.x, dmin.y, dmin.z, dmax.x, dmax.y, dmax.z
+                "region \"{}\" lies outside the domain [{}, {}, {}]..[{}, {}, {}]: it could never hold a sphere",
+                region.name, dmin.x, dmin.y, dmin.z, dmax.x, dmax.y, dmax.z
             )));
         }
-        out.push(RegionSpec {
-            name: name.to_string(),
-            min,
-            max,
-        });
+        out.push(region);
     }
     Ok(out)
+}
+
+/// `[[sinks]]`: named boxes that remove the spheres entering them, each a pair of
+/// `stats.csv` columns (`NAME_removed`, `NAME_removed_mass`) that must differ from the
+/// `regions`' columns. A sink may lie partly or wholly outside the domain (spheres are
+/// free to leave it, as through a hopper's outlet with no floor below).
+pub(crate) fn sinks(root: &Tab<'_>, regions: &[RegionSpec]) -> Result<Vec<RegionSpec>, SceneError> {
+    let Some(list) = root.get("sinks") else {
+        return Ok(Vec::new());
+    };
+    let mut out: Vec<RegionSpec> = Vec::new();
+    for f in list.array()? {
+        let t = f.table()?;
+        let sink = named_box(&t, "sink", ["removed", "removed_mass"], &out)?;
+        let columns = [
+            format!("{}_removed", sink.name),
+            format!("{}_removed_mass", sink.name),
+        ];
+        let taken = regions.iter().find(|r| {
+            let theirs = [format!("{}_count", r.name), format!("{}_mass", r.name)];
+            columns.iter().any(|c| theirs.contains(c))
+        });
+        if let Some(r) = taken {
+            return Err(t.req("name", "")?.invalid(format!(
+                "its stats.csv columns {} and {} would clash with those of the region \"{}\": give it another name",
+                columns[0], columns[1], r.name
+            )));
+        }
+        out.push(sink);
+    }
+    Ok(out)
+}
+
+/// The name and corners of a named box (`what`: "region" or "sink"), whose `stats.csv`
+/// columns are `NAME_` followed by each of `columns`; its name must differ from those of
+/// the boxes `before` it.
+fn named_box(
+    t: &Tab<'_>,
+    what: &str,
+    columns: [&str; 2],
+    before: &[RegionSpec],
+) -> Result<RegionSpec, SceneError> {
+    t.check_keys(&["name", "min", "max"])?;
+    let [a, b] = columns;
+    let nf = t.req(
+        "name",
+        &format!(": the prefix of its stats.csv columns NAME_{a} and NAME_{b}"),
+    )?;
+    let name = nf.str()?;
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(nf.invalid(format!(
+            "must be letters, digits and _ (it names the columns NAME_{a} and NAME_{b})"
+        )));
+    }
+    if before.iter().any(|r| r.name == name) {
+        return Err(nf.invalid(format!("names another {what} too: each needs its own name")));
+    }
+    let (min, max) = corners(t, &format!(" of the {what}"))?;
+    Ok(RegionSpec {
+        name: name.to_string(),
+        min,
+        max,
+    })
 }
 
 /// Particles per block below which more blocks cost more than they give: a block step has

@@ -19,6 +19,7 @@ pub(crate) const SECTIONS: &[&str] = &[
     "materials",
     "contact",
     "walls",
+    "sinks",
     "particles",
     "time",
     "neighbour",

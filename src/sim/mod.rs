@@ -148,8 +148,10 @@ pub struct RunSummary {
     pub model: String,
     /// Final particle states, by id.
     pub final_state: FinalState,
-    /// Number of particles.
+    /// Number of particles at the end.
     pub particles: usize,
+    /// Particles the sinks removed (all of them, since the run's start).
+    pub removed: u64,
     /// Wall-clock time of the stepping (s).
     pub wall: Duration,
     /// Compute time summed over threads.
@@ -342,6 +344,7 @@ fn prepare<L: ContactLaw>(
         walls: faces,
         potential_origin: origin,
         regions: scene.output.regions.clone(),
+        sinks: scene.sinks.clone(),
     };
     let n = particles.len();
     let mut budget = 0.0;
@@ -443,6 +446,11 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         }
     };
     let resumed = header.as_ref().map(|h| (&h.reducer, h.time_steps));
+    // The work the run being continued did, not counted in this process's rate.
+    let particle_steps_before: u64 = match &start {
+        checkpoint::Start::Resume(frozen) => frozen.iter().map(|f| f.actor.particle_steps()).sum(),
+        checkpoint::Start::Fresh(_) => 0,
+    };
     let mut reducer = Reducer::for_run(scene, opts, &plan, budget, moving_walls, resumed)?;
     let first_step = header.as_ref().map_or(0, |h| h.step);
     let steps = first_step..last_step + 1;
@@ -499,9 +507,18 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     let steps_run = actors
         .first()
         .map_or(plan.steps, |b| b.steps_run().saturating_sub(1) / substeps);
-    // The steps this process ran (a resumed run's rate counts only those).
-    let steps_here = steps_run.saturating_sub(checkpoints.log.resumed_from.unwrap_or(0));
     let rebuilds = actors.iter().map(|b| b.rebuilds()).sum();
+    let removed = actors
+        .iter()
+        .flat_map(|b| b.removed())
+        .map(|r| r.count)
+        .sum();
+    // The work this process did (a resumed run's rate counts only its own steps).
+    let particle_steps = actors
+        .iter()
+        .map(|b| b.particle_steps())
+        .sum::<u64>()
+        .saturating_sub(particle_steps_before);
     let handoffs = actors.iter().map(|b| b.handoffs()).sum();
     // Gather the final state block by block, freeing each block as it is read.
     let mut final_state = FinalState::default();
@@ -546,12 +563,14 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     let particles = final_state.len();
     Ok(RunSummary {
         steps: steps_run,
-        particle_steps_per_second: particles as f64 * steps_here as f64
+        particle_steps_per_second: particle_steps as f64
+            / substeps as f64
             / timing.wall.as_secs_f64().max(1e-9),
         plan,
         model,
         final_state,
         particles,
+        removed,
         wall: timing.wall,
         compute: timing.compute,
         idle: timing.idle,

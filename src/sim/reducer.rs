@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::block::{BlockError, BlockReport};
-use crate::output::{SeriesEntry, StatsRow, StatsWriter, VtkSeries};
+use crate::output::{Columns, SeriesEntry, StatsRow, StatsWriter, VtkSeries};
 use crate::scene::Scene;
 use crate::walls::WallSpec;
 
@@ -86,16 +86,18 @@ impl Reducer {
             move |source| SimError::Io { path, source }
         };
         let state = resumed.map(|r| r.0);
-        let regions: Vec<&str> = scene
-            .output
-            .regions
-            .iter()
-            .map(|r| r.name.as_str())
-            .collect();
+        fn names(boxes: &[crate::scene::RegionSpec]) -> Vec<&str> {
+            boxes.iter().map(|r| r.name.as_str()).collect()
+        }
+        let (regions, sinks) = (names(&scene.output.regions), names(&scene.sinks));
+        let columns = Columns {
+            regions: regions.len(),
+            sinks: sinks.len(),
+        };
         let (stats, vtk) = if opts.write_output {
             std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
             let stats = match state.and_then(|s| s.stats) {
-                Some((len, digest)) => StatsWriter::resume(&stats_path, len, &digest, regions.len()).map_err(|e| SimError::Io {
+                Some((len, digest)) => StatsWriter::resume(&stats_path, len, &digest, columns).map_err(|e| SimError::Io {
                     path: stats_path.clone(),
                     source: std::io::Error::new(
                         e.kind(),
@@ -104,7 +106,7 @@ impl Reducer {
                         ),
                     ),
                 })?,
-                None => StatsWriter::create(&stats_path, &regions).map_err(io_err(&stats_path))?,
+                None => StatsWriter::create(&stats_path, &regions, &sinks).map_err(io_err(&stats_path))?,
             };
             let name = scene.source.file_stem().map_or_else(
                 || "grainflow".to_string(),

@@ -19,6 +19,10 @@ pub fn scene(dir: &Path) -> String {
         text.contains("checkpoint_every"),
         "the scene was not rewritten"
     );
+    // A drain in the middle of the floor, across the four blocks: what it removed must
+    // survive checkpoints, kills, recoveries and extensions too.
+    let text = text
+        + "\n[[sinks]]\nname = \"drain\"\nmin = [0.003, 0.003, -0.001]\nmax = [0.009, 0.009, 0.0006]\n";
     let path = dir.join("pour.toml");
     std::fs::write(&path, text).expect("write the scene");
     path.to_string_lossy().into_owned()

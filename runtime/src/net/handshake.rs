@@ -33,8 +33,9 @@ use super::frame::{Frame, FrameKind, DEFAULT_MAX_FRAME_BYTES};
 /// runs, and runs resumed from one; 5: the final report gives its compute threads' time off
 /// the CPU; 6: the job names the old VTK pieces each worker removes, and wall faces may be
 /// cylinders and turn; 7: wall faces may be removed at a time, and be mesh triangles that
-/// turn; 8: statistics reports carry the sums of the scene's regions).
-pub const PROTOCOL_VERSION: u32 = 8;
+/// turn; 8: statistics reports carry the sums of the scene's regions; 9: scenes have sinks,
+/// and statistics reports what they removed).
+pub const PROTOCOL_VERSION: u32 = 9;
 
 /// Time each side gives the other to complete its part of the handshake.
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
@@ -360,10 +361,11 @@ mod tests {
             "{msg}"
         );
         assert!(msg.contains("node 7") && msg.contains("node 1"), "{msg}");
-        peer.protocol_version = 9;
+        peer.protocol_version = PROTOCOL_VERSION + 1;
         let msg = local.check_peer(&peer).unwrap_err().to_string();
+        let theirs = format!("version {}", PROTOCOL_VERSION + 1);
         assert!(
-            msg.contains("version 9") && msg.contains(&format!("version {PROTOCOL_VERSION}")),
+            msg.contains(&theirs) && msg.contains(&format!("version {PROTOCOL_VERSION}")),
             "{msg}"
         );
         peer = Hello::new([0xaa; 32], 7, Role::Worker);

@@ -31,8 +31,9 @@ const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 /// The format version this build writes and reads (2: the header says where the run that
 /// wrote it ends, and the scene's identity leaves out its duration; 3: wall faces may be
 /// cylinders and turn; 4: wall faces may be removed at a time; 5: mesh triangles, which may
-/// turn; 6: the blocks count and weigh the particles of the scene's regions).
-pub const VERSION: u32 = 6;
+/// turn; 6: the blocks count and weigh the particles of the scene's regions; 7: scenes have
+/// sinks, and the blocks count what they removed).
+pub const VERSION: u32 = 7;
 
 /// What [`Header::writer`] says of this build.
 pub(crate) fn this_writer() -> String {
