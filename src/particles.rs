@@ -68,6 +68,37 @@ pub struct ParticleState {
     pub x_exch: DVec3,
 }
 
+/// Mass (kg) of a sphere of radius `r` (m) and density `rho` (kg/m³).
+pub fn sphere_mass(r: f64, rho: f64) -> f64 {
+    rho * (4.0 / 3.0) * std::f64::consts::PI * r * r * r
+}
+
+impl ParticleState {
+    /// A solid sphere of radius `r` (m) and density `rho` (kg/m³) at `x` moving at `v`
+    /// and spinning at `omega`: its mass and moment of inertia (2/5 m r²) from them.
+    pub fn sphere(
+        id: u64,
+        x: DVec3,
+        v: DVec3,
+        omega: DVec3,
+        (r, rho): (f64, f64),
+        material: u16,
+    ) -> Self {
+        let m = sphere_mass(r, rho);
+        ParticleState {
+            id,
+            x,
+            v,
+            omega,
+            radius: r,
+            inv_mass: 1.0 / m,
+            inv_inertia: 1.0 / (0.4 * m * r * r),
+            material,
+            x_exch: x,
+        }
+    }
+}
+
 impl Particles {
     /// Total number of particles, owned and ghosts.
     pub fn len(&self) -> usize {
@@ -152,6 +183,28 @@ impl Particles {
         self.inv_inertia.push(p.inv_inertia);
         self.x_exch.push(p.x_exch);
         self.n_owned += 1;
+    }
+
+    /// Appends owned particles after the owned ones, before the ghosts (whose order is
+    /// kept, so ghost sections, which count from the first ghost, stay valid).
+    pub fn push_owned_keep_ghosts(&mut self, new: &[ParticleState]) {
+        let n = self.n_owned;
+        fn insert<T: Copy>(v: &mut Vec<T>, at: usize, items: impl Iterator<Item = T>) {
+            let tail = v.split_off(at.min(v.len()));
+            v.extend(items);
+            v.extend_from_slice(&tail);
+        }
+        insert(&mut self.id, n, new.iter().map(|p| p.id));
+        insert(&mut self.x, n, new.iter().map(|p| p.x));
+        insert(&mut self.v, n, new.iter().map(|p| p.v));
+        insert(&mut self.omega, n, new.iter().map(|p| p.omega));
+        insert(&mut self.radius, n, new.iter().map(|p| p.radius));
+        insert(&mut self.inv_mass, n, new.iter().map(|p| p.inv_mass));
+        insert(&mut self.material, n, new.iter().map(|p| p.material));
+        insert(&mut self.x_list, n, new.iter().map(|p| p.x));
+        insert(&mut self.inv_inertia, n, new.iter().map(|p| p.inv_inertia));
+        insert(&mut self.x_exch, n, new.iter().map(|p| p.x_exch));
+        self.n_owned += new.len();
     }
 
     /// Keeps only the owned particles listed in `order` (indices into the current owned

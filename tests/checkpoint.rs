@@ -453,8 +453,13 @@ fn an_adaptive_run_killed_and_resumed_ends_as_if_never_stopped() {
 
 /// The checkpoint scene with adaptive steps: about 15 000 of them (20 000 at the
 /// fixed-fraction step). Returns its path.
+/// The checkpoint scene with adaptive steps, without its inlet (inlets need fixed steps).
 fn adaptive_scene(dir: &Path) -> String {
     let text = std::fs::read_to_string(scene(dir)).expect("read the scene");
+    let text = match text.find("\n[[inlets]]") {
+        Some(at) => text[..at].to_string(),
+        None => text,
+    };
     let text = text.replace("steps = 20000", "dt = \"adaptive\"\nend = 0.147");
     assert!(text.contains("adaptive"), "the scene was not rewritten");
     let path = dir.join("adaptive.toml");

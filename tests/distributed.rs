@@ -18,14 +18,17 @@ fn grainflow() -> Command {
 /// The determinism pour (Hooke, friction, constant rolling torque: many hand-offs with
 /// history across block and worker boundaries) on 3×2×4 blocks, with output, two
 /// statistics regions (the bottom quarter, the left half) that spheres enter and leave, and
-/// a sink in the middle of the floor, across four blocks, that removes spheres in contact.
+/// a sink in the middle of the floor, across four blocks, that removes spheres in contact,
+/// and an inlet at the top whose batches land on the pour.
 fn pour() -> String {
     let mut text = common::pour_scene("hooke", "constant");
     text.push_str("blocks = [3, 2, 4]\n\n[output]\nvtk_every = 1000\nstats_every = 100\n");
     text.push_str(
         "\n[[output.regions]]\nname = \"bottom\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.012, 0.012, 0.004]\n\
          \n[[output.regions]]\nname = \"left\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.006, 0.012, 0.016]\n\
-         \n[[sinks]]\nname = \"drain\"\nmin = [0.003, 0.003, -0.001]\nmax = [0.009, 0.009, 0.0006]\n",
+         \n[[sinks]]\nname = \"drain\"\nmin = [0.003, 0.003, -0.001]\nmax = [0.009, 0.009, 0.0006]\n\
+         \n[[inlets]]\nname = \"feed\"\nmin = [0.0, 0.0, 0.013]\nmax = [0.012, 0.012, 0.016]\n\
+         radius = 0.0005\ncount = 12\nevery = 0.002\nvelocity = [0.0, 0.0, -0.1]\n",
     );
     text
 }

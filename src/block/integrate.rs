@@ -73,6 +73,11 @@ impl<L: ContactLaw> Block<L> {
             } else {
                 Vec::new()
             },
+            inserted: if want_stats {
+                self.inserted.clone()
+            } else {
+                Vec::new()
+            },
             ..BlockStats::default()
         };
         let mut frame = want_frame.then(|| BlockFrame {

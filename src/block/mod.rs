@@ -3,7 +3,8 @@
 //!
 //! One step `n` of a block, in a fixed order (the order of operations is part of the
 //! determinism contract):
-//! 1. [`layout`]: apply the neighbours' messages (arrivals, ghost sets or ghost updates);
+//! 1. [`layout`]: apply the neighbours' messages (arrivals, ghost sets or ghost updates),
+//!    then [`inlet`]: let in the inlets' spheres due at this step;
 //! 2. [`rebuild`]: rebuild the Verlet lists if the layout changed or some particle moved more
 //!    than skin/2 since the last build, carrying contact histories over by global ids;
 //! 3. [`contacts`]: compute every pair force once, canonically oriented, and add it into both
@@ -21,6 +22,7 @@ pub mod error;
 pub mod exchange;
 pub mod grid;
 pub mod halo;
+pub mod inlet;
 pub mod integrate;
 pub mod kernel;
 pub mod layout;
@@ -96,6 +98,17 @@ pub struct BlockParams {
     /// The sinks (`[[sinks]]`, in file order): an owned particle whose centre lies in one
     /// after the drift of a step leaves the run at that step's exchange.
     pub sinks: Vec<crate::scene::RegionSpec>,
+    /// The inlets (`[[inlets]]`, in file order): each block lets in the spheres of their
+    /// batches whose centres it owns (see [`inlet`]).
+    pub inlets: Vec<crate::scene::InletSpec>,
+    /// The run's seed, from which every block draws the same batches.
+    pub seed: u64,
+    /// Id of the first sphere an inlet may add (the initial spheres have the ids below);
+    /// sphere j of batch b of inlet i gets `first_inserted_id + (b · inlets + i) · stride
+    /// + j`, `stride` being the largest batch ([`BlockParams::inlet_id_stride`]).
+    pub first_inserted_id: u64,
+    /// The largest batch of any inlet.
+    pub inlet_id_stride: u64,
 }
 
 impl BlockParams {
@@ -236,6 +249,10 @@ pub struct Block<L: ContactLaw> {
     owned_in_sink: bool,
     /// Per sink, the particles this block removed so far (reported on statistics steps).
     removed: Vec<RegionSums>,
+    /// Per inlet, the particles it added to this block so far.
+    inserted: Vec<RegionSums>,
+    /// Per inlet, the next batch to consider.
+    next_batch: Vec<u64>,
 }
 
 impl<L: ContactLaw> Block<L> {
@@ -247,6 +264,8 @@ impl<L: ContactLaw> Block<L> {
         let neighbour_regions = neighbours.iter().map(|&n| grid.region(n)).collect();
         let clock = Clock::new(&params);
         let removed = vec![RegionSums::default(); params.sinks.len()];
+        let inserted = vec![RegionSums::default(); params.inlets.len()];
+        let next_batch = vec![0; params.inlets.len()];
         Block {
             id,
             region: grid.region(id),
@@ -280,6 +299,8 @@ impl<L: ContactLaw> Block<L> {
             ghost_moved_since_list: false,
             owned_in_sink: false,
             removed,
+            inserted,
+            next_batch,
         }
     }
 
@@ -336,6 +357,11 @@ impl<L: ContactLaw> Block<L> {
     /// Per sink (in the scene's order), the particles this block removed so far.
     pub fn removed(&self) -> &[RegionSums] {
         &self.removed
+    }
+
+    /// Per inlet (in the scene's order), the particles it added to this block so far.
+    pub fn inserted(&self) -> &[RegionSums] {
+        &self.inserted
     }
 
     /// Number of candidate pairs in the current Verlet list.
@@ -411,6 +437,10 @@ impl<L: ContactLaw> Actor for Block<L> {
         {
             let _phase = tracing::trace_span!("apply_inbox").entered();
             self.apply_inbox(step, inbox)?;
+        }
+        if !self.params.inlets.is_empty() {
+            let _phase = tracing::trace_span!("inlets").entered();
+            self.admit_inlets(step);
         }
         self.clock.begin_step(&self.params, step)?;
         if !self.needs_rebuild && self.moved_beyond_half_skin(step) {

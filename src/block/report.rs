@@ -34,6 +34,9 @@ pub struct BlockStats {
     /// Per sink of the scene's `[[sinks]]`, in file order: the particles removed since the
     /// run's start (before this step).
     pub removed: Vec<RegionSums>,
+    /// Per inlet of the scene's `[[inlets]]`, in file order: the particles it added since
+    /// the run's start (this step's included).
+    pub inserted: Vec<RegionSums>,
 }
 
 /// The particles whose centres lie in one region: how many and their mass, summed exactly

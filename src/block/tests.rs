@@ -73,6 +73,10 @@ pub(super) fn params(dims: [u32; 3], last_step: u64) -> BlockParams {
         potential_origin: DVec3::ZERO,
         regions: Vec::new(),
         sinks: Vec::new(),
+        inlets: Vec::new(),
+        seed: 0,
+        first_inserted_id: 0,
+        inlet_id_stride: 0,
         wall_speed: 0.0,
         walls: crate::walls::faces(&[crate::walls::WallSpec {
             name: "box".into(),

@@ -136,6 +136,19 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             s.name, s.min.x, s.min.y, s.min.z, s.max.x, s.max.y, s.max.z, s.name, s.name
         );
     }
+    for i in &scene.inlets {
+        let batches = grainflow::sim::plan::inlet_batches(i, plan.dt, plan.steps);
+        let until = if i.until.is_finite() {
+            format!("until {} s", i.until)
+        } else {
+            "to the end".to_string()
+        };
+        println!(
+            "inlet      {}: [{}, {}, {}]..[{}, {}, {}] m (within the domain), {} sphere(s) every {} s from {} s {until}: {batches} batch(es) in this run, at most {} sphere(s) (stats.csv: {}_inserted, {}_inserted_mass)",
+            i.name, i.min.x, i.min.y, i.min.z, i.max.x, i.max.y, i.max.z, i.count, i.every, i.start,
+            batches * u64::from(i.count), i.name, i.name
+        );
+    }
     let t = grainflow::physics::terms(&scene.model);
     let yes = |b: bool| if b { "yes" } else { "no" };
     let walls_of_kind = |kind: &str| {

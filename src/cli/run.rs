@@ -265,7 +265,13 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
     let wall = s.wall.as_secs_f64();
     let place = match &s.distributed {
         Some(d) => format!("{} worker(s)", d.workers.len()),
-        None => format!("{} thread(s)", s.plan.threads),
+        // The pool never has more threads than blocks.
+        None => format!(
+            "{} thread(s)",
+            s.plan
+                .threads
+                .min(s.plan.blocks.iter().product::<u32>() as usize)
+        ),
     };
     let steps = match (&s.plan.adaptive, s.plan.end) {
         (Some(_), Some(end)) => format!(
@@ -277,9 +283,11 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
         ),
         _ => format!("{} steps of {:.4e} s", s.steps, s.plan.dt),
     };
-    let removed = match s.removed {
-        0 => String::new(),
-        n => format!(" ({n} removed by the sinks)"),
+    let removed = match (s.inserted, s.removed) {
+        (0, 0) => String::new(),
+        (i, 0) => format!(" ({i} added by the inlets)"),
+        (0, r) => format!(" ({r} removed by the sinks)"),
+        (i, r) => format!(" ({i} added by the inlets, {r} removed by the sinks)"),
     };
     println!(
         "{}: {} particles{removed}, {steps} ({}), blocks {:?} on {place}",

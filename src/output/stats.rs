@@ -44,6 +44,12 @@ impl StatsRow {
             for (sum, part) in t.removed.iter_mut().zip(&p.removed) {
                 sum.merge(part);
             }
+            if t.inserted.len() < p.inserted.len() {
+                t.inserted.resize(p.inserted.len(), RegionSums::default());
+            }
+            for (sum, part) in t.inserted.iter_mut().zip(&p.inserted) {
+                sum.merge(part);
+            }
         }
         t.settle_energies();
         StatsRow {
@@ -60,7 +66,8 @@ impl StatsRow {
 }
 
 /// The first line of `stats.csv`, before the columns of the regions (`NAME_count,NAME_mass`
-/// each, in the scene's order) and then of the sinks (`NAME_removed,NAME_removed_mass`).
+/// each, in the scene's order), then of the sinks (`NAME_removed,NAME_removed_mass`) and of
+/// the inlets (`NAME_inserted,NAME_inserted_mass`).
 const HEADER: &str = "step,time,particles,ke_translational,ke_rotational,potential,contacts,wall_contacts,max_overlap_ratio";
 
 /// Writer of `stats.csv`, flushed after every row so a crash loses nothing.
@@ -94,17 +101,36 @@ pub struct Columns {
     pub regions: usize,
     /// Sinks (`[[sinks]]`).
     pub sinks: usize,
+    /// Inlets (`[[inlets]]`).
+    pub inlets: usize,
+}
+
+/// The names of the regions, sinks and inlets whose columns a `stats.csv` has.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ColumnNames<'a> {
+    /// Statistics regions.
+    pub regions: &'a [&'a str],
+    /// Sinks.
+    pub sinks: &'a [&'a str],
+    /// Inlets.
+    pub inlets: &'a [&'a str],
 }
 
 impl StatsWriter {
-    /// Creates `path` and writes the header, with the columns of the regions named
-    /// `regions` and then those of the sinks named `sinks`.
-    pub fn create(path: &Path, regions: &[&str], sinks: &[&str]) -> io::Result<Self> {
+    /// Creates `path` and writes the header, with the columns of the regions, sinks and
+    /// inlets named in `names` (in that order).
+    pub fn create(path: &Path, names: ColumnNames<'_>) -> io::Result<Self> {
+        let ColumnNames {
+            regions,
+            sinks,
+            inlets,
+        } = names;
         let mut w = StatsWriter {
             out: BufWriter::new(File::create(path)?),
             columns: Columns {
                 regions: regions.len(),
                 sinks: sinks.len(),
+                inlets: inlets.len(),
             },
             len: 0,
             digest: sha256(),
@@ -113,7 +139,10 @@ impl StatsWriter {
         let sinks = sinks
             .iter()
             .map(|s| format!(",{s}_removed,{s}_removed_mass"));
-        let columns: String = regions.chain(sinks).collect();
+        let inlets = inlets
+            .iter()
+            .map(|i| format!(",{i}_inserted,{i}_inserted_mass"));
+        let columns: String = regions.chain(sinks).chain(inlets).collect();
         w.line(format_args!("{HEADER}{columns}"))?;
         Ok(w)
     }
@@ -198,6 +227,7 @@ impl StatsWriter {
         let pairs = [
             (&t.regions, self.columns.regions),
             (&t.removed, self.columns.sinks),
+            (&t.inserted, self.columns.inlets),
         ];
         for (of, n) in pairs {
             for k in 0..n {

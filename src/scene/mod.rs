@@ -16,7 +16,7 @@ pub mod model;
 mod overrides;
 mod raw;
 mod settings;
-mod sources;
+pub(crate) mod sources;
 mod validate;
 
 use std::path::Path;
@@ -74,13 +74,28 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
         seed: run.seed,
         dir,
     };
-    let particles = sources::particles(&top, &env)?;
-    let r_max = particles.max_radius();
+    // A scene may start empty when inlets fill it.
+    let particles = if top.get("particles").is_none() && top.get("inlets").is_some() {
+        InitialParticles::default()
+    } else {
+        sources::particles(&top, &env)?
+    };
+    let output = settings::output(&top, source, time.steps, (domain_min, domain_max))?;
+    let sinks = settings::sinks(&top, &output.regions)?;
+    let taken = sources::inlet::taken_columns(&output.regions, &sinks);
+    let inlets = sources::inlet::inlets(&top, &materials, (domain_min, domain_max), &taken)?;
+    if let (Some(_), TimeStepSpec::Adaptive { .. }) = (inlets.first(), time.dt) {
+        return Err(top.req("inlets", "")?.invalid(
+            "need a fixed time step (time.dt or time.dt_fraction): a batch enters at the step its time falls in, which adaptive steps do not know in advance",
+        ));
+    }
+    let r_max = inlets
+        .iter()
+        .map(|i| i.radius.max())
+        .fold(particles.max_radius(), f64::max);
     let neighbour = settings::neighbour(&top, r_max)?;
     settings::check_blocks(&top, &run, (domain_min, domain_max), r_max, neighbour.skin)?;
     settings::check_adaptive_window(&top, &run, &time)?;
-    let output = settings::output(&top, source, time.steps, (domain_min, domain_max))?;
-    let sinks = settings::sinks(&top, &output.regions)?;
     let divergence = settings::divergence(&top)?;
 
     Ok(Scene {
@@ -92,6 +107,7 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
         model,
         walls,
         sinks,
+        inlets,
         particles,
         time,
         neighbour,

@@ -236,6 +236,9 @@ pub struct Scene {
     /// Sinks (`[[sinks]]`, in file order): a sphere whose centre enters one at the end of a
     /// step leaves the run.
     pub sinks: Vec<RegionSpec>,
+    /// Inlets (`[[inlets]]`, in file order): boxes where batches of new spheres appear
+    /// during the run.
+    pub inlets: Vec<InletSpec>,
     /// Initial particles.
     pub particles: InitialParticles,
     /// Time integration.
@@ -250,7 +253,87 @@ pub struct Scene {
     pub divergence: DivergenceSpec,
 }
 
+/// An inlet: every `every` seconds from `start` until `until`, a batch of `count` spheres
+/// is placed at random in the box (without overlap among them, from the run's seed, the
+/// inlet's index and the batch's), and each sphere that would touch no other sphere and no
+/// wall at that time enters the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InletSpec {
+    /// Column prefix in `stats.csv` (`NAME_inserted`, `NAME_inserted_mass`).
+    pub name: String,
+    /// Lower corner of the box the centres are drawn in, already shrunk into the domain
+    /// (m).
+    pub min: DVec3,
+    /// Upper corner (m).
+    pub max: DVec3,
+    /// Radii.
+    pub radius: RadiusSpec,
+    /// Material index into [`Scene::materials`].
+    pub material: u16,
+    /// The material's density (kg/m³).
+    pub density: f64,
+    /// Velocity of every new sphere (m/s).
+    pub velocity: DVec3,
+    /// Spheres per batch.
+    pub count: u32,
+    /// Time between batches (s).
+    pub every: f64,
+    /// Time of the first batch (s).
+    pub start: f64,
+    /// No batch at or after this time (s; infinite: until the run ends).
+    pub until: f64,
+}
+
+impl InletSpec {
+    /// Time (s) of batch `b`.
+    pub fn batch_time(&self, b: u64) -> f64 {
+        self.start + b as f64 * self.every
+    }
+}
+
+/// Particle radii: a constant or a size distribution, drawn from the counter-based
+/// generator (particle `k` of a stream gets the same radius whatever else changes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum RadiusSpec {
+    /// Every particle has this radius (m).
+    Const(f64),
+    /// Uniform in [min, max] (m).
+    Uniform {
+        /// Smallest radius.
+        min: f64,
+        /// Largest radius.
+        max: f64,
+    },
+    /// Normal(mean, std) truncated to [min, max] (rejection sampling).
+    Normal {
+        /// Mean (m).
+        mean: f64,
+        /// Standard deviation (m).
+        std: f64,
+        /// Smallest radius.
+        min: f64,
+        /// Largest radius.
+        max: f64,
+    },
+    /// One of `values`, with cumulative weights `cum` (last = total).
+    Discrete {
+        /// The radii (m).
+        values: Vec<f64>,
+        /// Cumulative weights.
+        cum: Vec<f64>,
+    },
+}
+
 impl Scene {
+    /// The largest radius any sphere of the run may have (m): the initial ones' and the
+    /// inlets'.
+    pub fn max_radius(&self) -> f64 {
+        self.inlets
+            .iter()
+            .map(|i| i.radius.max())
+            .fold(self.particles.max_radius(), f64::max)
+    }
+
     /// Fixes the step count once the time step `dt` (s) is known and returns it: `steps` if
     /// the scene gave it, else `end / dt` rounded up ([`TimeSpec::steps_for`]). Also fills
     /// the output intervals left to their defaults. The engine calls this after computing

@@ -20,6 +20,7 @@ pub(crate) const SECTIONS: &[&str] = &[
     "contact",
     "walls",
     "sinks",
+    "inlets",
     "particles",
     "time",
     "neighbour",

@@ -152,6 +152,8 @@ pub struct RunSummary {
     pub particles: usize,
     /// Particles the sinks removed (all of them, since the run's start).
     pub removed: u64,
+    /// Particles the inlets added (all of them, since the run's start).
+    pub inserted: u64,
     /// Wall-clock time of the stepping (s).
     pub wall: Duration,
     /// Compute time summed over threads.
@@ -276,24 +278,16 @@ impl LawVisitor for RunWithLaw<'_> {
 
 /// The state of initial particle `k`: masses and inertias from the material density.
 pub fn initial_state(scene: &Scene, particles: &InitialParticles, k: usize) -> ParticleState {
-    let r = particles.radius[k];
-    let m = plan::sphere_mass(
-        r,
-        scene.materials[particles.material[k] as usize]
-            .props
-            .density,
-    );
-    ParticleState {
-        id: particles.id[k],
-        x: particles.x[k],
-        v: particles.v[k],
-        omega: particles.omega[k],
-        radius: r,
-        inv_mass: 1.0 / m,
-        inv_inertia: 1.0 / (0.4 * m * r * r),
-        material: particles.material[k],
-        x_exch: particles.x[k],
-    }
+    let material = particles.material[k];
+    let rho = scene.materials[material as usize].props.density;
+    ParticleState::sphere(
+        particles.id[k],
+        particles.x[k],
+        particles.v[k],
+        particles.omega[k],
+        (particles.radius[k], rho),
+        material,
+    )
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
@@ -345,6 +339,15 @@ fn prepare<L: ContactLaw>(
         potential_origin: origin,
         regions: scene.output.regions.clone(),
         sinks: scene.sinks.clone(),
+        inlets: scene.inlets.clone(),
+        seed: scene.run.seed,
+        first_inserted_id: scene.particles.len() as u64,
+        inlet_id_stride: scene
+            .inlets
+            .iter()
+            .map(|i| u64::from(i.count))
+            .max()
+            .unwrap_or(0),
     };
     let n = particles.len();
     let mut budget = 0.0;
@@ -388,8 +391,8 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     } = inputs;
     let model = law.describe();
     let substeps = crate::block::clock::substeps(scene.time.integrator);
-    // Moving walls can add energy, so the energy watch is off with them.
-    let moving_walls = faces.iter().any(WallFace::moves);
+    // Moving walls and inlets bring energy in: the energy watch has no budget to hold to.
+    let moving_walls = faces.iter().any(WallFace::moves) || !scene.inlets.is_empty();
     let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
     if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
         // The packing test executor's segments must reach their ends; checkpoints, in
@@ -513,6 +516,11 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         .flat_map(|b| b.removed())
         .map(|r| r.count)
         .sum();
+    let inserted = actors
+        .iter()
+        .flat_map(|b| b.inserted())
+        .map(|r| r.count)
+        .sum();
     // The work this process did (a resumed run's rate counts only its own steps).
     let particle_steps = actors
         .iter()
@@ -571,6 +579,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         final_state,
         particles,
         removed,
+        inserted,
         wall: timing.wall,
         compute: timing.compute,
         idle: timing.idle,

@@ -7,7 +7,7 @@ use glam::DVec3;
 use crate::block::{AdaptiveRule, StepRule};
 use crate::physics::timestep::{critical_time_step, CriticalStep, ParticleExtent};
 use crate::physics::StepModel;
-use crate::scene::{BlocksSpec, Scene, TimeStepSpec};
+use crate::scene::{BlocksSpec, InletSpec, Scene, TimeStepSpec};
 use crate::walls::WallFace;
 
 use super::SimError;
@@ -54,10 +54,7 @@ pub struct Plan {
     pub stats_every: u64,
 }
 
-/// Mass (kg) of a sphere of radius `r` (m) and density `rho` (kg/m³).
-pub fn sphere_mass(r: f64, rho: f64) -> f64 {
-    rho * (4.0 / 3.0) * std::f64::consts::PI * r * r * r
-}
+pub use crate::particles::sphere_mass;
 
 /// The smallest particle of each material (`None` for materials no particle uses).
 pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
@@ -72,7 +69,37 @@ pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
         e.min_radius = e.min_radius.min(r);
         e.min_mass = e.min_mass.min(mass);
     }
+    for inlet in &scene.inlets {
+        let r = inlet.radius.min();
+        let mass = sphere_mass(r, inlet.density);
+        let e = out[inlet.material as usize].get_or_insert(ParticleExtent {
+            min_radius: r,
+            min_mass: mass,
+        });
+        e.min_radius = e.min_radius.min(r);
+        e.min_mass = e.min_mass.min(mass);
+    }
     out
+}
+
+/// The batches `inlet` sends in a run of `steps` steps of `dt` (s).
+pub fn inlet_batches(inlet: &InletSpec, dt: f64, steps: u64) -> u64 {
+    let stop = inlet.until.min(dt * steps as f64);
+    if stop > inlet.start {
+        ((stop - inlet.start) / inlet.every).ceil() as u64
+    } else {
+        0
+    }
+}
+
+/// The most spheres the inlets can add in a run of `steps` steps of `dt` (s): every batch
+/// whole.
+pub fn inlet_capacity(scene: &Scene, dt: f64, steps: u64) -> u64 {
+    scene
+        .inlets
+        .iter()
+        .map(|i| inlet_batches(i, dt, steps) * u64::from(i.count))
+        .sum()
 }
 
 /// Chooses Bx×By×Bz for `threads` threads and `particles` particles: 4 to 16 blocks per
@@ -177,7 +204,7 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
         (None, Some(end)) => crate::scene::TimeSpec::steps_for(end, dt),
         (None, None) => return Err(SimError::NoDuration),
     };
-    let max_radius = scene.particles.radius.iter().cloned().fold(0.0, f64::max);
+    let max_radius = scene.max_radius();
     let halo = 2.0 * max_radius + scene.neighbour.skin;
     let extent = scene.domain_max - scene.domain_min;
     let blocks = match scene.run.blocks {
@@ -186,7 +213,10 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
             extent,
             halo,
             threads,
-            (scene.particles.len(), scene.run.min_particles_per_block),
+            (
+                scene.particles.len() + inlet_capacity(scene, dt, steps) as usize,
+                scene.run.min_particles_per_block,
+            ),
             scene.gravity,
         ),
     };

@@ -19,10 +19,13 @@ pub fn scene(dir: &Path) -> String {
         text.contains("checkpoint_every"),
         "the scene was not rewritten"
     );
-    // A drain in the middle of the floor, across the four blocks: what it removed must
-    // survive checkpoints, kills, recoveries and extensions too.
+    // A drain in the middle of the floor, across the four blocks, and an inlet at the top:
+    // what they removed and added, and the inlet's next batches, must survive checkpoints,
+    // kills, recoveries and extensions too.
     let text = text
-        + "\n[[sinks]]\nname = \"drain\"\nmin = [0.003, 0.003, -0.001]\nmax = [0.009, 0.009, 0.0006]\n";
+        + "\n[[sinks]]\nname = \"drain\"\nmin = [0.003, 0.003, -0.001]\nmax = [0.009, 0.009, 0.0006]\n"
+        + "\n[[inlets]]\nname = \"feed\"\nmin = [0.0, 0.0, 0.013]\nmax = [0.012, 0.012, 0.016]\n"
+        + "radius = 0.0005\ncount = 12\nevery = 0.01\nvelocity = [0.0, 0.0, -0.1]\n";
     let path = dir.join("pour.toml");
     std::fs::write(&path, text).expect("write the scene");
     path.to_string_lossy().into_owned()

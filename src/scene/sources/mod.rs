@@ -8,10 +8,11 @@
 //! and purpose, so a source's particles do not change when another source is edited.
 
 mod csv;
+pub(crate) mod inlet;
 mod lattice;
 mod radius;
 mod random;
-mod space;
+pub(crate) mod space;
 
 use std::path::Path;
 

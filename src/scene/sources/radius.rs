@@ -9,23 +9,8 @@ use crate::scene::SceneError;
 /// Draws per particle reserved for the rejection sampling of the truncated normal.
 const NORMAL_TRIES: u64 = 1 << 14;
 
-/// A radius specification (m).
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) enum Radius {
-    /// Every particle has this radius.
-    Const(f64),
-    /// Uniform in [min, max].
-    Uniform { min: f64, max: f64 },
-    /// Normal(mean, std) truncated to [min, max] (rejection sampling).
-    Normal {
-        mean: f64,
-        std: f64,
-        min: f64,
-        max: f64,
-    },
-    /// One of `values`, with cumulative weights `cum` (last = total).
-    Discrete { values: Vec<f64>, cum: Vec<f64> },
-}
+/// A radius specification (m): the scene model's [`RadiusSpec`].
+pub(crate) use crate::scene::model::RadiusSpec as Radius;
 
 impl Radius {
     /// Reads `radius = number` or `radius = { distribution = …, … }`.
