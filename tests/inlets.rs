@@ -7,10 +7,7 @@
 //! workers; in `tests/checkpoint.rs`, through kills and resumptions).
 
 mod common;
-use common::opts;
-
-use grainflow::scene;
-use grainflow::sim;
+use common::{assert_same_lines, run_text};
 
 const G: f64 = 9.81;
 const DT: f64 = 1e-5;
@@ -58,15 +55,8 @@ blocks = {blocks:?}
 
 /// Runs scene `text` on `threads`, returning `stats.csv` and `final_state.csv` as text.
 fn run(text: &str, threads: usize) -> (String, String) {
-    let dir = tempfile::tempdir().expect("temporary directory");
-    let mut s = scene::parse_str(text, &dir.path().join("inlet.toml"), &[])
-        .unwrap_or_else(|e| panic!("{e}"));
-    s.output.dir = dir.path().join("out");
-    let mut o = opts(true);
-    o.threads = Some(threads);
-    sim::run(&s, &o).unwrap_or_else(|e| panic!("{e}"));
-    let read = |f: &str| std::fs::read_to_string(dir.path().join("out").join(f)).expect(f);
-    (read("stats.csv"), read("final_state.csv"))
+    let f = run_text(text, threads);
+    (f.stats, f.final_state)
 }
 
 /// The rows of a CSV text as numbers, by column name.
@@ -161,8 +151,8 @@ fn batches_enter_at_their_step_and_fall_freely() {
 fn free_fall_from_an_inlet_is_the_same_bytes_on_any_blocks() {
     let one = run(&fall_text([1, 1, 1]), 1);
     let many = run(&fall_text([2, 2, 4]), 2);
-    assert_eq!(one.0, many.0, "stats.csv depends on the blocks");
-    assert_eq!(one.1, many.1, "final_state.csv depends on the blocks");
+    assert_same_lines(&one.0, &many.0, "stats.csv");
+    assert_same_lines(&one.1, &many.1, "final_state.csv");
 }
 
 /// An empty box fed from the top with batches of 60 spheres every 10 ms, each batch

@@ -114,6 +114,20 @@ fn examples_load() {
         (top - 0.1).abs() < 1e-15 && (outlet - 0.05).abs() < 1e-15,
         "{outlet} {top}"
     );
+    assert_eq!(q.sinks.len(), 1);
+
+    // Empty at the start, fed by an inlet, drained by a sink.
+    let f = scene::load(&examples().join("fed_hopper.toml"), &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(f.particles.is_empty());
+    assert_eq!((f.inlets.len(), f.sinks.len()), (1, 1));
+    let feed = &f.inlets[0];
+    assert_eq!((feed.count, feed.every, feed.start), (80, 0.04, 0.0));
+    assert_eq!(feed.until, f64::INFINITY);
+    assert!(
+        (f.max_radius() - 0.0018).abs() < 1e-15,
+        "{}",
+        f.max_radius()
+    );
 }
 
 #[test]

@@ -6,10 +6,7 @@
 //! on any workers).
 
 mod common;
-use common::opts;
-
-use grainflow::scene;
-use grainflow::sim;
+use common::{assert_same_lines, run_text};
 
 const G: f64 = 9.81;
 /// Sphere radius and the column's spacing (m): 20 spheres, 2 mm apart, the lowest 35 mm up.
@@ -63,29 +60,8 @@ blocks = {blocks:?}
 /// Runs scene `text` on `threads`, returning `stats.csv` and `final_state.csv` as text and
 /// the run's hand-offs.
 fn run(text: &str, threads: usize) -> (String, String, u64) {
-    let dir = tempfile::tempdir().expect("temporary directory");
-    let mut s = scene::parse_str(text, &dir.path().join("sink.toml"), &[])
-        .unwrap_or_else(|e| panic!("{e}"));
-    s.output.dir = dir.path().join("out");
-    let mut o = opts(true);
-    o.threads = Some(threads);
-    let run = sim::run(&s, &o).unwrap_or_else(|e| panic!("{e}"));
-    let read = |f: &str| std::fs::read_to_string(dir.path().join("out").join(f)).expect(f);
-    (read("stats.csv"), read("final_state.csv"), run.handoffs)
-}
-
-/// Asserts that two files' texts are the same, naming the first line that differs.
-fn assert_same_lines(a: &str, b: &str, what: &str) {
-    let first = a.lines().zip(b.lines()).position(|(x, y)| x != y);
-    if let Some(k) = first {
-        let (x, y) = (a.lines().nth(k), b.lines().nth(k));
-        panic!(
-            "{what} depends on the blocks: line {}: {x:?} against {y:?}",
-            k + 1
-        );
-    }
-    assert_eq!(a.lines().count(), b.lines().count(), "{what}: line counts");
-    assert_eq!(a, b, "{what} depends on the blocks");
+    let f = run_text(text, threads);
+    (f.stats, f.final_state, f.handoffs)
 }
 
 /// The columns of a `stats.csv` header.

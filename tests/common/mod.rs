@@ -41,6 +41,50 @@ pub fn opts(write_output: bool) -> RunOptions {
     }
 }
 
+/// What a run of scene text wrote: `stats.csv` and `final_state.csv` as text, and the
+/// run's hand-offs.
+pub struct RunFiles {
+    /// `stats.csv`.
+    pub stats: String,
+    /// `final_state.csv`.
+    pub final_state: String,
+    /// Particles handed off between blocks.
+    pub handoffs: u64,
+}
+
+/// Runs scene `text` on `threads` threads with its output in a temporary directory,
+/// panicking with the error on failure.
+pub fn run_text(text: &str, threads: usize) -> RunFiles {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let mut s = grainflow::scene::parse_str(text, &dir.path().join("scene.toml"), &[])
+        .unwrap_or_else(|e| panic!("{e}"));
+    s.output.dir = dir.path().join("out");
+    let mut o = opts(true);
+    o.threads = Some(threads);
+    let run = sim::run(&s, &o).unwrap_or_else(|e| panic!("{e}"));
+    let read = |f: &str| std::fs::read_to_string(dir.path().join("out").join(f)).expect(f);
+    RunFiles {
+        stats: read("stats.csv"),
+        final_state: read("final_state.csv"),
+        handoffs: run.handoffs,
+    }
+}
+
+/// Asserts that two runs' files (`what`: which file) are the same text, naming the first
+/// line that differs.
+pub fn assert_same_lines(a: &str, b: &str, what: &str) {
+    let first = a.lines().zip(b.lines()).position(|(x, y)| x != y);
+    if let Some(k) = first {
+        let (x, y) = (a.lines().nth(k), b.lines().nth(k));
+        panic!(
+            "{what} depends on the blocks: line {}: {x:?} against {y:?}",
+            k + 1
+        );
+    }
+    assert_eq!(a.lines().count(), b.lines().count(), "{what}: line counts");
+    assert_eq!(a, b, "{what} depends on the blocks");
+}
+
 /// Runs a scene with output off, panicking with the error on failure.
 pub fn run(scene: &Scene) -> RunSummary {
     sim::run(scene, &opts(false)).unwrap_or_else(|e| panic!("run failed: {e}"))
