@@ -298,12 +298,18 @@ pub(super) fn print_summary(args: &SceneArgs, s: &RunSummary) {
     );
     let busy = s.compute.as_secs_f64();
     let idle = s.idle.as_secs_f64();
-    let off = s.off_cpu.map_or(String::new(), |t| {
-        format!(
-            " ({:.1} % of compute off the CPU)",
-            100.0 * t.as_secs_f64() / busy.max(1e-12)
-        )
-    });
+    // Below a second of compute, thread start-up and hand-offs around almost no work
+    // dominate the time off the CPU (a two-sphere run showed 50 %, a one-sphere run on 16
+    // blocks 179 %): the figure says nothing there.
+    let off = s
+        .off_cpu
+        .filter(|_| busy >= 1.0)
+        .map_or(String::new(), |t| {
+            format!(
+                " ({:.1} % of compute off the CPU)",
+                100.0 * t.as_secs_f64() / busy.max(1e-12)
+            )
+        });
     println!(
         "wall {wall:.3} s, {:.3e} particle-steps/s; compute {:.1} %{off}, waiting {:.1} % of thread time; {} list rebuilds",
         s.particle_steps_per_second,
