@@ -3,7 +3,8 @@
 //! closed form, and, where batches land on each other and a sink drains the box, by what
 //! must hold whatever the randomness: spheres enter only where they touch nothing (the
 //! overlaps stay those of contacts), fewer enter than are offered once the box fills, and
-//! the run is the same bytes on one block and on eight (and, in `tests/distributed.rs`, on
+//! the new spheres' ids lie above the initial ones', and the run is the same bytes on one
+//! block and on eight (and, in `tests/distributed.rs`, on
 //! workers; in `tests/checkpoint.rs`, through kills and resumptions).
 
 mod common;
@@ -147,6 +148,22 @@ fn batches_enter_at_their_step_and_fall_freely() {
     }
 }
 
+fn parse(text: &str) -> grainflow::scene::Scene {
+    grainflow::scene::parse_str(text, std::path::Path::new("inlet.toml"), &[])
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn batches_faster_than_the_steps_are_refused() {
+    let text = fall_text([1, 1, 1]).replace(&format!("every = {EVERY:?}"), "every = 5e-6");
+    let scene = parse(&text);
+    let e = grainflow::sim::plan::plan(&scene, 1).expect_err("every < dt accepted");
+    assert!(
+        e.to_string().contains("inlets[0].every = 0.000005 s"),
+        "{e}"
+    );
+}
+
 #[test]
 fn free_fall_from_an_inlet_is_the_same_bytes_on_any_blocks() {
     let one = run(&fall_text([1, 1, 1]), 1);
@@ -155,9 +172,9 @@ fn free_fall_from_an_inlet_is_the_same_bytes_on_any_blocks() {
     assert_same_lines(&one.1, &many.1, "final_state.csv");
 }
 
-/// An empty box fed from the top with batches of 60 spheres every 10 ms, each batch
-/// landing on the last, and drained through a hole in the floor (friction, tangential
-/// springs, rolling resistance).
+/// A box holding 150 spheres at the start, fed from the top with batches of 60 spheres every
+/// 10 ms, each batch landing on the last, and drained through a hole in the floor
+/// (friction, tangential springs, rolling resistance).
 fn feed_text(blocks: [u32; 3]) -> String {
     format!(
         r#"
@@ -180,6 +197,13 @@ rolling = "constant"
 type = "box"
 min = [0.0, 0.0, 0.0]
 max = [0.02, 0.02, 0.04]
+
+[[particles]]
+type = "random_box"
+min = [0.0, 0.0, 0.002]
+max = [0.02, 0.02, 0.02]
+count = 150
+radius = {{ distribution = "uniform", min = 0.0006, max = 0.0009 }}
 
 [[inlets]]
 name = "feed"
@@ -224,7 +248,21 @@ fn a_box_fed_and_drained_is_the_same_bytes_on_any_blocks() {
     );
     let offered = 60 * 12;
     eprintln!("{inserted} of {offered} spheres entered, {removed} drained, {particles} left");
-    assert_eq!(inserted - removed, particles, "the counts do not add up");
+    assert_eq!(
+        150 + inserted - removed,
+        particles,
+        "the counts do not add up"
+    );
+    // The new spheres' ids lie above the initial ones', all distinct.
+    let (fh, spheres) = table(&final_one);
+    let ids: Vec<u64> = spheres.iter().map(|s| s[col(&fh, "id")] as u64).collect();
+    let distinct: std::collections::BTreeSet<u64> = ids.iter().copied().collect();
+    assert_eq!(distinct.len(), ids.len(), "repeated ids in final_state.csv");
+    let new = ids.iter().filter(|&&i| i >= 150).count() as u64;
+    assert!(
+        new > 0 && new <= inserted,
+        "{new} spheres with inserted ids"
+    );
     assert!(removed > 0, "nothing drained");
     assert!(
         inserted < offered && inserted > offered / 2,

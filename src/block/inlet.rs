@@ -25,11 +25,6 @@ struct DueBatch {
     spheres: Vec<(DVec3, f64)>,
 }
 
-/// The first time step whose time `n · dt` reaches `t` (s).
-fn due_step(t: f64, dt: f64) -> u64 {
-    (t / dt).ceil() as u64
-}
-
 impl<L: ContactLaw> Block<L> {
     /// Lets in the spheres of the batches due at actor step `step` whose centres this block
     /// owns (at whole time steps, not on the last).
@@ -48,7 +43,7 @@ impl<L: ContactLaw> Block<L> {
             loop {
                 let b = self.next_batch[i];
                 let tb = inlet.batch_time(b);
-                if tb >= inlet.until || due_step(tb, params.dt) > n {
+                if tb >= inlet.until || inlet.due_step(b, params.dt) > n {
                     break;
                 }
                 self.next_batch[i] += 1;

@@ -289,6 +289,12 @@ impl InletSpec {
     pub fn batch_time(&self, b: u64) -> f64 {
         self.start + b as f64 * self.every
     }
+
+    /// The time step batch `b` enters at with steps of `dt` (s): the first whose time
+    /// `n · dt` reaches the batch's.
+    pub fn due_step(&self, b: u64, dt: f64) -> u64 {
+        (self.batch_time(b) / dt).ceil() as u64
+    }
 }
 
 /// Particle radii: a constant or a size distribution, drawn from the counter-based

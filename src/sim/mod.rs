@@ -49,6 +49,16 @@ pub enum SimError {
     /// `time.dt_fraction` was given but nothing bounds the step (no particles).
     #[error("time.dt_fraction needs a critical step, but the scene has no particle to compute it from: give time.dt")]
     NoCriticalStep,
+    /// An inlet's batches come faster than the time steps.
+    #[error("inlets[{index}].every = {every} s is shorter than the time step {dt:.4e} s: at most one batch of an inlet enters per step; give a larger every (and count, for the same rate)")]
+    InletTooFrequent {
+        /// The inlet's place in the scene.
+        index: usize,
+        /// Its interval (s).
+        every: f64,
+        /// The time step (s).
+        dt: f64,
+    },
     /// Neither steps nor end were given.
     #[error("the scene gives neither time.steps nor time.end")]
     NoDuration,
@@ -341,7 +351,8 @@ fn prepare<L: ContactLaw>(
         sinks: scene.sinks.clone(),
         inlets: scene.inlets.clone(),
         seed: scene.run.seed,
-        first_inserted_id: scene.particles.len() as u64,
+        // Above every initial id (`scene.particles` is empty by now: the run took them).
+        first_inserted_id: particles.id.iter().max().map_or(0, |&i| i + 1),
         inlet_id_stride: scene
             .inlets
             .iter()

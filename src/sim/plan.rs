@@ -82,14 +82,15 @@ pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
     out
 }
 
-/// The batches `inlet` sends in a run of `steps` steps of `dt` (s).
+/// The batches of `inlet` that enter a run of `steps` steps of `dt` (s): those due before
+/// the last step, which only completes the velocities (see `crate::block::inlet`).
 pub fn inlet_batches(inlet: &InletSpec, dt: f64, steps: u64) -> u64 {
-    let stop = inlet.until.min(dt * steps as f64);
-    if stop > inlet.start {
-        ((stop - inlet.start) / inlet.every).ceil() as u64
-    } else {
-        0
-    }
+    (0..)
+        .take_while(|&b| {
+            let t = inlet.batch_time(b);
+            t < inlet.until && inlet.due_step(b, dt) < steps
+        })
+        .count() as u64
 }
 
 /// The most spheres the inlets can add in a run of `steps` steps of `dt` (s): every batch
@@ -98,8 +99,8 @@ pub fn inlet_capacity(scene: &Scene, dt: f64, steps: u64) -> u64 {
     scene
         .inlets
         .iter()
-        .map(|i| inlet_batches(i, dt, steps) * u64::from(i.count))
-        .sum()
+        .map(|i| inlet_batches(i, dt, steps).saturating_mul(u64::from(i.count)))
+        .fold(0, u64::saturating_add)
 }
 
 /// Chooses Bx×By×Bz for `threads` threads and `particles` particles: 4 to 16 blocks per
@@ -204,6 +205,13 @@ pub fn plan(scene: &Scene, threads: usize) -> Result<Plan, SimError> {
         (None, Some(end)) => crate::scene::TimeSpec::steps_for(end, dt),
         (None, None) => return Err(SimError::NoDuration),
     };
+    if let Some((index, i)) = scene.inlets.iter().enumerate().find(|(_, i)| i.every < dt) {
+        return Err(SimError::InletTooFrequent {
+            index,
+            every: i.every,
+            dt,
+        });
+    }
     let max_radius = scene.max_radius();
     let halo = 2.0 * max_radius + scene.neighbour.skin;
     let extent = scene.domain_max - scene.domain_min;

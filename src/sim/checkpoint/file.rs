@@ -32,8 +32,9 @@ const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 /// wrote it ends, and the scene's identity leaves out its duration; 3: wall faces may be
 /// cylinders and turn; 4: wall faces may be removed at a time; 5: mesh triangles, which may
 /// turn; 6: the blocks count and weigh the particles of the scene's regions; 7: scenes have
-/// sinks, and the blocks count what they removed).
-pub const VERSION: u32 = 7;
+/// sinks, and the blocks count what they removed; 8: scenes have inlets, and the blocks
+/// count what they let in and the next batch of each).
+pub const VERSION: u32 = 8;
 
 /// What [`Header::writer`] says of this build.
 pub(crate) fn this_writer() -> String {
