@@ -11,5 +11,5 @@ mod wall_mesh;
 
 pub use exact_sum::ExactSum;
 pub use final_state::{FinalParticle, FinalState};
-pub use stats::{ColumnNames, Columns, StatsRow, StatsWriter};
+pub use stats::{ColumnNames, StatsRow, StatsWriter};
 pub use vtk::{SeriesEntry, VtkSeries};

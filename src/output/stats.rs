@@ -21,6 +21,16 @@ pub struct StatsRow {
     pub totals: BlockStats,
 }
 
+/// Adds one block's per-box sums to the totals, box by box.
+fn merge_sums(totals: &mut Vec<RegionSums>, part: &[RegionSums]) {
+    if totals.len() < part.len() {
+        totals.resize(part.len(), RegionSums::default());
+    }
+    for (sum, p) in totals.iter_mut().zip(part) {
+        sum.merge(p);
+    }
+}
+
 impl StatsRow {
     /// Combines block partial sums given in ascending block-id order.
     pub fn combine<'a>(step: u64, time: f64, parts: impl Iterator<Item = &'a BlockStats>) -> Self {
@@ -32,24 +42,9 @@ impl StatsRow {
             t.wall_contacts += p.wall_contacts;
             t.max_overlap_ratio = t.max_overlap_ratio.max(p.max_overlap_ratio);
             t.note_speed(p.fastest.0, p.fastest.1);
-            if t.regions.len() < p.regions.len() {
-                t.regions.resize(p.regions.len(), RegionSums::default());
-            }
-            for (sum, part) in t.regions.iter_mut().zip(&p.regions) {
-                sum.merge(part);
-            }
-            if t.removed.len() < p.removed.len() {
-                t.removed.resize(p.removed.len(), RegionSums::default());
-            }
-            for (sum, part) in t.removed.iter_mut().zip(&p.removed) {
-                sum.merge(part);
-            }
-            if t.inserted.len() < p.inserted.len() {
-                t.inserted.resize(p.inserted.len(), RegionSums::default());
-            }
-            for (sum, part) in t.inserted.iter_mut().zip(&p.inserted) {
-                sum.merge(part);
-            }
+            merge_sums(&mut t.regions, &p.regions);
+            merge_sums(&mut t.removed, &p.removed);
+            merge_sums(&mut t.inserted, &p.inserted);
         }
         t.settle_energies();
         StatsRow {
@@ -94,15 +89,35 @@ fn sha256() -> ring::digest::Context {
     ring::digest::Context::new(&ring::digest::SHA256)
 }
 
-/// How many regions and sinks the rows of a `stats.csv` have columns for.
+/// How many regions, sinks and inlets the rows of a `stats.csv` have columns for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Columns {
-    /// Statistics regions (`[[output.regions]]`).
-    pub regions: usize,
-    /// Sinks (`[[sinks]]`).
-    pub sinks: usize,
-    /// Inlets (`[[inlets]]`).
-    pub inlets: usize,
+struct Columns {
+    regions: usize,
+    sinks: usize,
+    inlets: usize,
+}
+
+impl From<ColumnNames<'_>> for Columns {
+    fn from(n: ColumnNames<'_>) -> Self {
+        Columns {
+            regions: n.regions.len(),
+            sinks: n.sinks.len(),
+            inlets: n.inlets.len(),
+        }
+    }
+}
+
+/// The suffixes of a statistics region's two columns (`NAME_count`, `NAME_mass`).
+pub const REGION_COLUMNS: [&str; 2] = ["count", "mass"];
+/// The suffixes of a sink's two columns (`NAME_removed`, `NAME_removed_mass`).
+pub const SINK_COLUMNS: [&str; 2] = ["removed", "removed_mass"];
+/// The suffixes of an inlet's two columns (`NAME_inserted`, `NAME_inserted_mass`).
+pub const INLET_COLUMNS: [&str; 2] = ["inserted", "inserted_mass"];
+
+/// The two `stats.csv` columns of the region, sink or inlet `name` (`suffixes`: one of
+/// [`REGION_COLUMNS`], [`SINK_COLUMNS`], [`INLET_COLUMNS`]).
+pub fn box_columns(name: &str, suffixes: [&str; 2]) -> [String; 2] {
+    suffixes.map(|s| format!("{name}_{s}"))
 }
 
 /// The names of the regions, sinks and inlets whose columns a `stats.csv` has.
@@ -120,29 +135,28 @@ impl StatsWriter {
     /// Creates `path` and writes the header, with the columns of the regions, sinks and
     /// inlets named in `names` (in that order).
     pub fn create(path: &Path, names: ColumnNames<'_>) -> io::Result<Self> {
-        let ColumnNames {
-            regions,
-            sinks,
-            inlets,
-        } = names;
         let mut w = StatsWriter {
             out: BufWriter::new(File::create(path)?),
-            columns: Columns {
-                regions: regions.len(),
-                sinks: sinks.len(),
-                inlets: inlets.len(),
-            },
+            columns: names.into(),
             len: 0,
             digest: sha256(),
         };
-        let regions = regions.iter().map(|r| format!(",{r}_count,{r}_mass"));
-        let sinks = sinks
-            .iter()
-            .map(|s| format!(",{s}_removed,{s}_removed_mass"));
-        let inlets = inlets
-            .iter()
-            .map(|i| format!(",{i}_inserted,{i}_inserted_mass"));
-        let columns: String = regions.chain(sinks).chain(inlets).collect();
+        let boxes = |names: &[&str], suffixes| {
+            let columns: Vec<String> = names
+                .iter()
+                .flat_map(|n| box_columns(n, suffixes))
+                .collect();
+            columns
+        };
+        let columns: String = [
+            boxes(names.regions, REGION_COLUMNS),
+            boxes(names.sinks, SINK_COLUMNS),
+            boxes(names.inlets, INLET_COLUMNS),
+        ]
+        .concat()
+        .iter()
+        .map(|c| format!(",{c}"))
+        .collect();
         w.line(format_args!("{HEADER}{columns}"))?;
         Ok(w)
     }
@@ -151,8 +165,13 @@ impl StatsWriter {
     /// `len` bytes (the rows up to that run's checkpoint), to append the rows that follow.
     /// Fails if the file is shorter than that, or if those bytes are not the ones whose
     /// SHA-256 the checkpoint recorded (`digest`, see [`StatsWriter::digest`]). The scene
-    /// is the one that wrote it, whose rows have `columns`.
-    pub fn resume(path: &Path, len: u64, digest: &[u8; 32], columns: Columns) -> io::Result<Self> {
+    /// is the one that wrote it, whose rows have the columns of `names`.
+    pub fn resume(
+        path: &Path,
+        len: u64,
+        digest: &[u8; 32],
+        names: ColumnNames<'_>,
+    ) -> io::Result<Self> {
         let mut file = OpenOptions::new().read(true).write(true).open(path)?;
         let on_disk = file.metadata()?.len();
         if on_disk < len {
@@ -180,7 +199,7 @@ impl StatsWriter {
         file.seek(SeekFrom::Start(len))?;
         Ok(StatsWriter {
             out: BufWriter::new(file),
-            columns,
+            columns: names.into(),
             len,
             digest: hash,
         })

@@ -89,10 +89,7 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
             "need a fixed time step (time.dt or time.dt_fraction): a batch enters at the step its time falls in, which adaptive steps do not know in advance",
         ));
     }
-    let r_max = inlets
-        .iter()
-        .map(|i| i.radius.max())
-        .fold(particles.max_radius(), f64::max);
+    let r_max = model::max_radius(&particles, &inlets);
     let neighbour = settings::neighbour(&top, r_max)?;
     settings::check_blocks(&top, &run, (domain_min, domain_max), r_max, neighbour.skin)?;
     settings::check_adaptive_window(&top, &run, &time)?;

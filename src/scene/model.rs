@@ -330,14 +330,19 @@ pub enum RadiusSpec {
     },
 }
 
+/// The largest radius (m) of the `particles` and of the spheres the `inlets` may add.
+pub(crate) fn max_radius(particles: &InitialParticles, inlets: &[InletSpec]) -> f64 {
+    inlets
+        .iter()
+        .map(|i| i.radius.max())
+        .fold(particles.max_radius(), f64::max)
+}
+
 impl Scene {
     /// The largest radius any sphere of the run may have (m): the initial ones' and the
     /// inlets'.
     pub fn max_radius(&self) -> f64 {
-        self.inlets
-            .iter()
-            .map(|i| i.radius.max())
-            .fold(self.particles.max_radius(), f64::max)
+        max_radius(&self.particles, &self.inlets)
     }
 
     /// Fixes the step count once the time step `dt` (s) is known and returns it: `steps` if

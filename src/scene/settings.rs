@@ -14,6 +14,7 @@ use super::model::{
 use super::raw::{Field, Tab, TIME_KEYS};
 use super::validate::{axis_name, corners, section};
 use super::SceneError;
+use crate::output::stats::{box_columns, REGION_COLUMNS, SINK_COLUMNS};
 
 /// `[time]`.
 pub(crate) fn time(root: &Tab<'_>) -> Result<TimeSpec, SceneError> {
@@ -193,7 +194,7 @@ fn regions(list: &Field<'_>, (dmin, dmax): (DVec3, DVec3)) -> Result<Vec<RegionS
     let mut out: Vec<RegionSpec> = Vec::new();
     for f in list.array()? {
         let t = f.table()?;
-        let region = named_box(&t, "region", ["count", "mass"], &out)?;
+        let region = named_box(&t, "region", REGION_COLUMNS, &out)?;
         if region.min.cmpge(dmax).any() || region.max.cmple(dmin).any() {
             return Err(t.rule(format!(
                 "region \"{}\" lies outside the domain [{}, {}, {}]..[{}, {}, {}]: it could never hold a sphere",
@@ -216,13 +217,10 @@ pub(crate) fn sinks(root: &Tab<'_>, regions: &[RegionSpec]) -> Result<Vec<Region
     let mut out: Vec<RegionSpec> = Vec::new();
     for f in list.array()? {
         let t = f.table()?;
-        let sink = named_box(&t, "sink", ["removed", "removed_mass"], &out)?;
-        let columns = [
-            format!("{}_removed", sink.name),
-            format!("{}_removed_mass", sink.name),
-        ];
+        let sink = named_box(&t, "sink", SINK_COLUMNS, &out)?;
+        let columns = box_columns(&sink.name, SINK_COLUMNS);
         let taken = regions.iter().find(|r| {
-            let theirs = [format!("{}_count", r.name), format!("{}_mass", r.name)];
+            let theirs = box_columns(&r.name, REGION_COLUMNS);
             columns.iter().any(|c| theirs.contains(c))
         });
         if let Some(r) = taken {
@@ -246,6 +244,20 @@ fn named_box(
     before: &[RegionSpec],
 ) -> Result<RegionSpec, SceneError> {
     t.check_keys(&["name", "min", "max"])?;
+    let name = box_name(t, what, columns, |n| before.iter().any(|r| r.name == n))?;
+    let (min, max) = corners(t, &format!(" of the {what}"))?;
+    Ok(RegionSpec { name, min, max })
+}
+
+/// The `name` of a region, sink or inlet (`what`) of table `t`: letters, digits and `_`
+/// (it prefixes the `stats.csv` columns `NAME_` + each of `columns`), and not one that
+/// `taken` says another of its kind has.
+pub(crate) fn box_name(
+    t: &Tab<'_>,
+    what: &str,
+    columns: [&str; 2],
+    taken: impl Fn(&str) -> bool,
+) -> Result<String, SceneError> {
     let [a, b] = columns;
     let nf = t.req(
         "name",
@@ -257,15 +269,10 @@ fn named_box(
             "must be letters, digits and _ (it names the columns NAME_{a} and NAME_{b})"
         )));
     }
-    if before.iter().any(|r| r.name == name) {
+    if taken(name) {
         return Err(nf.invalid(format!("names another {what} too: each needs its own name")));
     }
-    let (min, max) = corners(t, &format!(" of the {what}"))?;
-    Ok(RegionSpec {
-        name: name.to_string(),
-        min,
-        max,
-    })
+    Ok(name.to_string())
 }
 
 /// Particles per block below which more blocks cost more than they give: a block step has

@@ -59,25 +59,24 @@ pub use crate::particles::sphere_mass;
 /// The smallest particle of each material (`None` for materials no particle uses).
 pub fn extents(scene: &Scene) -> Vec<Option<ParticleExtent>> {
     let mut out: Vec<Option<ParticleExtent>> = vec![None; scene.materials.len()];
-    for (k, &m) in scene.particles.material.iter().enumerate() {
-        let r = scene.particles.radius[k];
-        let mass = sphere_mass(r, scene.materials[m as usize].props.density);
-        let e = out[m as usize].get_or_insert(ParticleExtent {
+    let mut note = |material: u16, r: f64, rho: f64| {
+        let mass = sphere_mass(r, rho);
+        let e = out[material as usize].get_or_insert(ParticleExtent {
             min_radius: r,
             min_mass: mass,
         });
         e.min_radius = e.min_radius.min(r);
         e.min_mass = e.min_mass.min(mass);
+    };
+    for (k, &m) in scene.particles.material.iter().enumerate() {
+        note(
+            m,
+            scene.particles.radius[k],
+            scene.materials[m as usize].props.density,
+        );
     }
     for inlet in &scene.inlets {
-        let r = inlet.radius.min();
-        let mass = sphere_mass(r, inlet.density);
-        let e = out[inlet.material as usize].get_or_insert(ParticleExtent {
-            min_radius: r,
-            min_mass: mass,
-        });
-        e.min_radius = e.min_radius.min(r);
-        e.min_mass = e.min_mass.min(mass);
+        note(inlet.material, inlet.radius.min(), inlet.density);
     }
     out
 }

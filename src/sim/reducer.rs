@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::block::{BlockError, BlockReport};
-use crate::output::{ColumnNames, Columns, SeriesEntry, StatsRow, StatsWriter, VtkSeries};
+use crate::output::{ColumnNames, SeriesEntry, StatsRow, StatsWriter, VtkSeries};
 use crate::scene::Scene;
 use crate::walls::WallSpec;
 
@@ -91,10 +91,10 @@ impl Reducer {
         }
         let (regions, sinks) = (names(&scene.output.regions), names(&scene.sinks));
         let inlets: Vec<&str> = scene.inlets.iter().map(|i| i.name.as_str()).collect();
-        let columns = Columns {
-            regions: regions.len(),
-            sinks: sinks.len(),
-            inlets: inlets.len(),
+        let columns = ColumnNames {
+            regions: &regions,
+            sinks: &sinks,
+            inlets: &inlets,
         };
         let (stats, vtk) = if opts.write_output {
             std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
@@ -108,14 +108,7 @@ impl Reducer {
                         ),
                     ),
                 })?,
-                None => StatsWriter::create(
-                    &stats_path,
-                    ColumnNames {
-                        regions: &regions,
-                        sinks: &sinks,
-                        inlets: &inlets,
-                    },
-                ).map_err(io_err(&stats_path))?,
+                None => StatsWriter::create(&stats_path, columns).map_err(io_err(&stats_path))?,
             };
             let name = scene.source.file_stem().map_or_else(
                 || "grainflow".to_string(),

@@ -9,10 +9,12 @@ use glam::DVec3;
 
 use super::radius::Radius;
 use super::space::CellGrid;
+use crate::output::stats::{box_columns, INLET_COLUMNS, REGION_COLUMNS, SINK_COLUMNS};
 use crate::rng::CounterRng;
 use crate::scene::errors::{fmt_len, fmt_num};
 use crate::scene::model::{InletSpec, Material, RegionSpec};
 use crate::scene::raw::Tab;
+use crate::scene::settings::box_name;
 use crate::scene::validate::{corners, material_ref};
 use crate::scene::SceneError;
 
@@ -45,22 +47,14 @@ pub(crate) fn inlets(
     for f in list.array()? {
         let t = f.table()?;
         t.check_keys(KEYS)?;
-        let nf = t.req(
-            "name",
-            ": the prefix of its stats.csv columns NAME_inserted and NAME_inserted_mass",
-        )?;
-        let name = nf.str()?.to_string();
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(nf.invalid(
-                "must be letters, digits and _ (it names the columns NAME_inserted and NAME_inserted_mass)",
-            ));
-        }
-        if out.iter().any(|i| i.name == name) {
-            return Err(nf.invalid("names another inlet too: each needs its own name"));
-        }
-        let mine = [format!("{name}_inserted"), format!("{name}_inserted_mass")];
-        if let Some(c) = mine.iter().find(|c| columns.contains(c)) {
-            return Err(nf.invalid(format!(
+        let name = box_name(&t, "inlet", INLET_COLUMNS, |n| {
+            out.iter().any(|i| i.name == n)
+        })?;
+        if let Some(c) = box_columns(&name, INLET_COLUMNS)
+            .iter()
+            .find(|c| columns.contains(c))
+        {
+            return Err(t.req("name", "")?.invalid(format!(
                 "its stats.csv column {c} is a region's or a sink's too: give it another name"
             )));
         }
@@ -132,13 +126,10 @@ pub(crate) fn inlets(
 pub(crate) fn taken_columns(regions: &[RegionSpec], sinks: &[RegionSpec]) -> Vec<String> {
     let regions = regions
         .iter()
-        .flat_map(|r| [format!("{}_count", r.name), format!("{}_mass", r.name)]);
-    let sinks = sinks.iter().flat_map(|s| {
-        [
-            format!("{}_removed", s.name),
-            format!("{}_removed_mass", s.name),
-        ]
-    });
+        .flat_map(|r| box_columns(&r.name, REGION_COLUMNS));
+    let sinks = sinks
+        .iter()
+        .flat_map(|s| box_columns(&s.name, SINK_COLUMNS));
     regions.chain(sinks).collect()
 }
 
