@@ -206,16 +206,25 @@ fn workers_write_the_same_files_as_an_in_process_run() {
 #[test]
 fn adaptive_steps_on_workers_write_the_in_process_files() {
     // The blocks end the run themselves when they reach the end time; the step sizes
-    // travel in the halos, across workers too.
+    // travel in the halos, across workers too. The spheres are cohesive: the law's fifth
+    // slot travels with the job and with every migrating block.
     let dir = tempfile::tempdir().expect("tempdir");
     let mut text = common::pour_scene("hertz", "none");
     text.push_str("blocks = [2, 2, 2]\n\n[output]\nvtk_every = 2000\nstats_every = 100\n");
     let scene = dir.path().join("pour.toml");
     std::fs::write(&scene, text).expect("write scene");
-    let sets = ["--set", "time.dt=\"adaptive\"", "--set", "time.end=0.04"];
+    let sets = [
+        "--set",
+        "time.dt=\"adaptive\"",
+        "--set",
+        "time.end=0.04",
+        "--set",
+        "materials.glass.cohesion_energy_density=2e4",
+    ];
     let local = dir.path().join("local");
     let summary = run(&scene, &local, &[&sets[..], &["--threads", "2"]].concat());
     assert!(summary.contains("adaptive steps"), "{summary}");
+    assert!(summary.contains("+ sjkr"), "the cohesive law: {summary}");
     let reference = files(&local);
     assert!(reference.iter().any(|(n, _)| n == "final_state.csv"));
     let out = dir.path().join("workers");

@@ -3,6 +3,7 @@
   drum_angle.py init FRAMES_DIR OUT.data        grainflow's step-0 frame as a LAMMPS data file
   drum_angle.py compare FRAMES_DIR DUMP TMIN DT  the free surface's angle and the centre of
                                                  mass, per code, over the frames from TMIN s
+  drum_angle.py angle FRAMES_DIR TMIN DT         the same for grainflow's frames alone
 
 The angle: in 3 mm bins along x, the highest sphere top; a line fitted through the central
 60 % of the surface; atan of its slope. The centre of mass is mass-weighted, relative to the
@@ -119,8 +120,9 @@ def write_init(frames, out):
 def compare(frames, dump, tmin, dt):
     runs = {
         "grainflow": {s: grainflow_frame(frames, s)[1:] for s in grainflow_steps(frames)},
-        "LAMMPS": lammps_frames(dump),
     }
+    if dump is not None:
+        runs["LAMMPS"] = lammps_frames(dump)
     for name, by_step in runs.items():
         figures = [measure(*by_step[s]) for s in sorted(by_step) if s * dt >= tmin - 1e-9]
         angle = mean_sd([f[0] for f in figures])
@@ -136,5 +138,7 @@ if __name__ == "__main__":
         write_init(sys.argv[2], sys.argv[3])
     elif len(sys.argv) == 6 and sys.argv[1] == "compare":
         compare(sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5]))
+    elif len(sys.argv) == 5 and sys.argv[1] == "angle":
+        compare(sys.argv[2], None, float(sys.argv[3]), float(sys.argv[4]))
     else:
         sys.exit(__doc__)

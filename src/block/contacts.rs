@@ -173,6 +173,7 @@ impl<L: ContactLaw> Block<L> {
                 } else {
                     DVec3::ZERO
                 },
+                wall: false,
             };
             let f = law.force(at(mat, a), at(mat, b), &kin, &mut hist[k], dt);
             // SAFETY (both): a, b < n_local, see `at`.
@@ -251,6 +252,7 @@ impl<L: ContactLaw> Block<L> {
                 v_rel: self.p.v[i] - face.surface_velocity(xi - normal * dist),
                 w_lever: if L::ROTATES { wi * ri } else { DVec3::ZERO },
                 w_rel: if L::ROLLS { wi } else { DVec3::ZERO },
+                wall: true,
             };
             let f = self.law.force(
                 self.p.material[i],

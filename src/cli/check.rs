@@ -83,6 +83,7 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         println!("walls      {}; {}", scene.walls.len(), removed.join(", "));
     }
     println!("model      {}", describe(&scene.model));
+    print_cohesion(&scene);
     println!("critical   {}", plan.critical);
     match &plan.adaptive {
         Some(a) => println!(
@@ -159,10 +160,11 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
             .count()
     };
     println!(
-        "terms      tangential history {}, rotation {}, rolling resistance {}; walls: {} plane(s), {} box(es), {} cylinder(s), {} cone(s), {} mesh(es) of {} triangle(s)",
+        "terms      tangential history {}, rotation {}, rolling resistance {}, cohesion {}; walls: {} plane(s), {} box(es), {} cylinder(s), {} cone(s), {} mesh(es) of {} triangle(s)",
         yes(t.history),
         yes(t.rotation),
         yes(t.rolling),
+        yes(t.cohesion),
         walls_of_kind("plane"),
         walls_of_kind("box"),
         walls_of_kind("cylinder"),
@@ -191,6 +193,61 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
 }
 
 /// The `workers` lines: how `workers` workers would share the blocks.
+/// One line per cohesive material pair: its mixed k, how deep a contact at rest sinks, and
+/// how many times the weight of the pair's smallest sphere the attraction at rest is (the
+/// Bond number), between two spheres and on a wall of the second material.
+fn print_cohesion(scene: &scene::Scene) {
+    use grainflow::physics::cohesion::{rest_attraction, rest_overlap_ratio};
+    use grainflow::physics::mixing::{arithmetic_mean, effective_young};
+    if scene.model.cohesion == grainflow::physics::CohesionModel::None {
+        return;
+    }
+    let extents = plan::extents(scene);
+    let weight = scene.gravity.length();
+    let mats = &scene.materials;
+    for (a, ma) in mats.iter().enumerate() {
+        for (b, mb) in mats.iter().enumerate().skip(a) {
+            let (pa, pb) = (&ma.props, &mb.props);
+            let k = arithmetic_mean(pa.cohesion_energy_density, pb.cohesion_energy_density);
+            if k == 0.0 {
+                continue;
+            }
+            let e_star = effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+            let mut line = format!(
+                "cohesion   {}–{}: k = {k:.4e} J/m³, a contact at rest sinks to {:.4} R*",
+                ma.name,
+                mb.name,
+                rest_overlap_ratio(k, e_star)
+            );
+            let (ea, eb) = (extents[a], extents[b]);
+            let bond = |r_eff: f64, mass: f64| rest_attraction(k, e_star, r_eff) / (mass * weight);
+            if weight > 0.0 {
+                if let (Some(ea), Some(eb)) = (ea, eb) {
+                    let (ra, rb) = (ea.min_radius, eb.min_radius);
+                    line += &format!(
+                        "; at rest it pulls {:.3} × the smallest sphere's weight between two spheres",
+                        bond(ra * rb / (ra + rb), ea.min_mass.min(eb.min_mass))
+                    );
+                }
+                for (sphere, wall) in [(ea, b), (eb, a)] {
+                    let on_wall = scene.walls.iter().any(|w| usize::from(w.material) == wall);
+                    if let (Some(e), true) = (sphere, on_wall) {
+                        line += &format!(
+                            ", {:.3} × on a {} wall",
+                            bond(e.min_radius, e.min_mass),
+                            mats[wall].name
+                        );
+                    }
+                    if a == b {
+                        break;
+                    }
+                }
+            }
+            println!("{line}");
+        }
+    }
+}
+
 fn print_placement(
     args: &CheckArgs,
     workers: u32,

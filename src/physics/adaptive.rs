@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use super::dispatch::{visit_sub_models, SubModelVisitor};
 use super::spec::{MaterialProps, ModelSpec};
-use super::submodel::{Damping, Normal, PowerLaw, Rolling, Tangential};
+use super::submodel::{Cohesion, Damping, Normal, PowerLaw, Rolling, Tangential};
 use super::table::PairTable;
 use super::timestep::{damped_verlet_bound, for_each_config, ParticleExtent};
 
@@ -83,8 +83,10 @@ impl StepModel {
         }
         impl SubModelVisitor for Build<'_> {
             type Output = StepModel;
-            fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> StepModel {
-                let table = PairTable::<N, D, T, R>::new(self.materials);
+            fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(
+                self,
+            ) -> StepModel {
+                let table = PairTable::<N, D, T, R, C>::new(self.materials);
                 let mut model = StepModel {
                     modes: Vec::new(),
                     fixed_bound: f64::INFINITY,
@@ -130,7 +132,7 @@ impl StepModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::physics::spec::{NormalModel, RollingModel, TangentialModel};
+    use crate::physics::spec::{CohesionModel, NormalModel, RollingModel, TangentialModel};
     use crate::sim::plan::sphere_mass;
 
     fn glass() -> MaterialProps {
@@ -150,6 +152,7 @@ mod tests {
             normal,
             tangential: TangentialModel::None,
             rolling: RollingModel::None,
+            cohesion: CohesionModel::None,
         };
         let r = 1e-3;
         let m = sphere_mass(r, 2500.0);

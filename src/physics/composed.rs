@@ -6,7 +6,9 @@
 //!    near the end of a damped contact Fn is slightly attractive; clipping would change the
 //!    realised restitution and break the comparison with LAMMPS);
 //! 3. Coulomb limit μ|Fn| and 4. tangential force, if the tangential slot is present;
-//! 5. rolling torque, if the rolling slot is present.
+//! 5. rolling torque, if the rolling slot is present;
+//! 6. cohesion: an attraction added to the normal force, if the cohesion slot is present.
+//!    The Coulomb and rolling limits do not see it (see [`super::cohesion`]).
 //!
 //! Absent slots are `PRESENT == false` constants, so their code is removed at compile time.
 
@@ -16,9 +18,10 @@ use std::sync::Arc;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use super::cohesion::NoCohesion;
 use super::law::{ContactForce, ContactKinematics, ContactLaw};
 use super::spec::MaterialProps;
-use super::submodel::{ContactState, Damping, Normal, Rolling, Tangential};
+use super::submodel::{Cohesion, ContactState, Damping, Normal, Rolling, Tangential};
 use super::table::{Models, PairTable};
 
 /// Per-contact history of a composed law: the tangential and rolling slots' histories.
@@ -31,18 +34,18 @@ pub struct ComposedHistory<TH, RH> {
     pub rolling: RH,
 }
 
-/// A contact law made of a normal spring `N`, a damping `D`, a tangential model `T` and a
-/// rolling model `R`, holding the per-pair coefficient table (shared, cheap to clone).
+/// A contact law made of a normal spring `N`, a damping `D`, a tangential model `T`, a
+/// rolling model `R` and a cohesion model `C` (none by default), holding the per-pair coefficient table (shared, cheap to clone).
 ///
 /// It serialises as the material list it was built from (the table is rebuilt on
 /// deserialisation), so a migrating block carries its law.
-pub struct Composed<N: Normal, D: Damping, T: Tangential, R: Rolling> {
-    table: Arc<PairTable<N, D, T, R>>,
+pub struct Composed<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion = NoCohesion> {
+    table: Arc<PairTable<N, D, T, R, C>>,
     materials: Arc<Vec<MaterialProps>>,
-    _models: Models<N, D, T, R>,
+    _models: Models<N, D, T, R, C>,
 }
 
-impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Composed<N, D, T, R> {
+impl<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion> Composed<N, D, T, R, C> {
     /// Builds the law and its coefficient table from the scene's materials.
     pub fn new(materials: &[MaterialProps]) -> Self {
         Composed {
@@ -53,18 +56,26 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Composed<N, D, T, R> {
     }
 
     /// The mixed coefficient table.
-    pub fn table(&self) -> &PairTable<N, D, T, R> {
+    pub fn table(&self) -> &PairTable<N, D, T, R, C> {
         &self.table
     }
 
     /// `normal + damping + tangential + rolling` keywords, e.g.
-    /// `hooke + viscous + cundall-strack + none`.
+    /// `hooke + viscous + cundall-strack + none`, then `+ cohesion` when present (e.g.
+    /// `+ sjkr`).
     pub fn name() -> String {
-        format!("{} + {} + {} + {}", N::NAME, D::NAME, T::NAME, R::NAME)
+        let base = format!("{} + {} + {} + {}", N::NAME, D::NAME, T::NAME, R::NAME);
+        if C::PRESENT {
+            format!("{base} + {}", C::NAME)
+        } else {
+            base
+        }
     }
 }
 
-impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Clone for Composed<N, D, T, R> {
+impl<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion> Clone
+    for Composed<N, D, T, R, C>
+{
     fn clone(&self) -> Self {
         Composed {
             table: Arc::clone(&self.table),
@@ -74,14 +85,16 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Clone for Composed<N, D, 
     }
 }
 
-impl<N: Normal, D: Damping, T: Tangential, R: Rolling> Serialize for Composed<N, D, T, R> {
+impl<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion> Serialize
+    for Composed<N, D, T, R, C>
+{
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         self.materials.as_slice().serialize(s)
     }
 }
 
-impl<'de, N: Normal, D: Damping, T: Tangential, R: Rolling> Deserialize<'de>
-    for Composed<N, D, T, R>
+impl<'de, N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion> Deserialize<'de>
+    for Composed<N, D, T, R, C>
 {
     fn deserialize<De: serde::Deserializer<'de>>(d: De) -> Result<Self, De::Error> {
         let materials = Vec::<MaterialProps>::deserialize(d)?;
@@ -89,7 +102,9 @@ impl<'de, N: Normal, D: Damping, T: Tangential, R: Rolling> Deserialize<'de>
     }
 }
 
-impl<N: Normal, D: Damping, T: Tangential, R: Rolling> std::fmt::Debug for Composed<N, D, T, R> {
+impl<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion> std::fmt::Debug
+    for Composed<N, D, T, R, C>
+{
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Composed")
             .field("name", &Self::name())
@@ -98,7 +113,9 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> std::fmt::Debug for Compo
     }
 }
 
-impl<N: Normal, D: Damping, T: Tangential, R: Rolling> ContactLaw for Composed<N, D, T, R> {
+impl<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion> ContactLaw
+    for Composed<N, D, T, R, C>
+{
     type History = ComposedHistory<T::History, R::History>;
     const ROTATES: bool = T::PRESENT || R::PRESENT;
     const ROLLS: bool = R::PRESENT;
@@ -139,6 +156,12 @@ impl<N: Normal, D: Damping, T: Tangential, R: Rolling> ContactLaw for Composed<N
             }
             if R::PRESENT {
                 out.rolling = R::torque(&pc.rolling, &s, &mut history.rolling);
+            }
+        }
+        if C::PRESENT {
+            let pull = C::attraction(&pc.cohesion, k);
+            if pull != 0.0 {
+                out.force -= k.n * pull;
             }
         }
         out

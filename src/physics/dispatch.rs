@@ -3,7 +3,9 @@
 //! [`dispatch`] is called once per run (or per step, it is cheap); it matches the spec once
 //! and calls the visitor with the concrete [`Composed`] type, so the force kernel the
 //! visitor instantiates contains no branch on the model. The supported combinations are
-//! normal {hooke, hertz} × tangential {none, history} × rolling {none, constant, epsd}:
+//! normal {hooke, hertz} × tangential {none, history} × rolling {none, constant, epsd},
+//! and with hertz cohesion {none, sjkr} (a scene refuses cohesion with hooke, see
+//! [`super::cohesion`]):
 //!
 //! | spec                | normal  | damping         | tangential (history) |
 //! |---------------------|---------|-----------------|----------------------|
@@ -11,15 +13,19 @@
 //! | `NormalModel::Hertz`| `Hertz` | `HertzViscous`  | `Mindlin`            |
 //!
 //! `TangentialModel::None` → `NoTangential`; `RollingModel::{None, ConstantTorque,
-//! ElasticPlastic}` → `NoRolling`, `ConstantTorque`, `Epsd`.
+//! ElasticPlastic}` → `NoRolling`, `ConstantTorque`, `Epsd`; `CohesionModel::{None, Sjkr}`
+//! → `NoCohesion`, `Sjkr`.
 
+use super::cohesion::{NoCohesion, Sjkr};
 use super::composed::Composed;
 use super::damping::{HertzViscous, LinearViscous};
 use super::law::ContactLaw;
 use super::normal::{Hertz, Hooke};
 use super::rolling::{ConstantTorque, Epsd, NoRolling};
-use super::spec::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
-use super::submodel::{Damping, Normal, Rolling, Tangential};
+use super::spec::{
+    CohesionModel, MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel,
+};
+use super::submodel::{Cohesion, Damping, Normal, Rolling, Tangential};
 use super::tangential::{CundallStrack, Mindlin, NoTangential};
 
 /// Receives the monomorphised law chosen by [`dispatch`].
@@ -30,13 +36,13 @@ pub trait LawVisitor {
     fn visit<L: ContactLaw>(self, law: L) -> Self::Output;
 }
 
-/// Receives the four sub-model types chosen by a [`ModelSpec`], without building a law
+/// Receives the five sub-model types chosen by a [`ModelSpec`], without building a law
 /// (used by [`dispatch`], [`describe`] and the time-step bound).
 pub trait SubModelVisitor {
     /// What the visit returns.
     type Output;
     /// Called once with the concrete sub-model types.
-    fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> Self::Output;
+    fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(self) -> Self::Output;
 }
 
 /// Builds the law selected by `spec` (coefficient table from `materials`, particle and wall
@@ -52,42 +58,53 @@ pub fn dispatch<V: LawVisitor>(
     }
     impl<V: LawVisitor> SubModelVisitor for Build<'_, V> {
         type Output = V::Output;
-        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> V::Output {
+        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(self) -> V::Output {
             self.visitor
-                .visit(Composed::<N, D, T, R>::new(self.materials))
+                .visit(Composed::<N, D, T, R, C>::new(self.materials))
         }
     }
     visit_sub_models(spec, Build { materials, visitor })
 }
 
 /// Calls `visitor` with the sub-model types selected by `spec` (the keyword table).
+///
+/// Panics on hooke with cohesion, which the scene refuses (a linear spring has no rest
+/// point under the attraction).
 pub fn visit_sub_models<V: SubModelVisitor>(spec: &ModelSpec, visitor: V) -> V::Output {
-    match spec.normal {
-        NormalModel::Hooke => {
-            with_tangential::<Hooke, LinearViscous, CundallStrack, V>(spec, visitor)
+    match (spec.normal, spec.cohesion) {
+        (NormalModel::Hooke, CohesionModel::None) => {
+            with_tangential::<Hooke, LinearViscous, CundallStrack, NoCohesion, V>(spec, visitor)
         }
-        NormalModel::Hertz => with_tangential::<Hertz, HertzViscous, Mindlin, V>(spec, visitor),
+        (NormalModel::Hooke, CohesionModel::Sjkr) => {
+            panic!("cohesion needs the hertz normal model (the scene refuses it with hooke)")
+        }
+        (NormalModel::Hertz, CohesionModel::None) => {
+            with_tangential::<Hertz, HertzViscous, Mindlin, NoCohesion, V>(spec, visitor)
+        }
+        (NormalModel::Hertz, CohesionModel::Sjkr) => {
+            with_tangential::<Hertz, HertzViscous, Mindlin, Sjkr, V>(spec, visitor)
+        }
     }
 }
 
-fn with_tangential<N: Normal, D: Damping, TH: Tangential, V: SubModelVisitor>(
+fn with_tangential<N: Normal, D: Damping, TH: Tangential, C: Cohesion, V: SubModelVisitor>(
     spec: &ModelSpec,
     visitor: V,
 ) -> V::Output {
     match spec.tangential {
-        TangentialModel::None => with_rolling::<N, D, NoTangential, V>(spec, visitor),
-        TangentialModel::History => with_rolling::<N, D, TH, V>(spec, visitor),
+        TangentialModel::None => with_rolling::<N, D, NoTangential, C, V>(spec, visitor),
+        TangentialModel::History => with_rolling::<N, D, TH, C, V>(spec, visitor),
     }
 }
 
-fn with_rolling<N: Normal, D: Damping, T: Tangential, V: SubModelVisitor>(
+fn with_rolling<N: Normal, D: Damping, T: Tangential, C: Cohesion, V: SubModelVisitor>(
     spec: &ModelSpec,
     visitor: V,
 ) -> V::Output {
     match spec.rolling {
-        RollingModel::None => visitor.visit::<N, D, T, NoRolling>(),
-        RollingModel::ConstantTorque => visitor.visit::<N, D, T, ConstantTorque>(),
-        RollingModel::ElasticPlastic => visitor.visit::<N, D, T, Epsd>(),
+        RollingModel::None => visitor.visit::<N, D, T, NoRolling, C>(),
+        RollingModel::ConstantTorque => visitor.visit::<N, D, T, ConstantTorque, C>(),
+        RollingModel::ElasticPlastic => visitor.visit::<N, D, T, Epsd, C>(),
     }
 }
 
@@ -97,8 +114,8 @@ pub fn describe(spec: &ModelSpec) -> String {
     struct Name;
     impl SubModelVisitor for Name {
         type Output = String;
-        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> String {
-            Composed::<N, D, T, R>::name()
+        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(self) -> String {
+            Composed::<N, D, T, R, C>::name()
         }
     }
     visit_sub_models(spec, Name)
@@ -113,6 +130,8 @@ pub struct LawTerms {
     pub rotation: bool,
     /// Rolling resistance torque.
     pub rolling: bool,
+    /// Cohesion's attraction.
+    pub cohesion: bool,
 }
 
 /// The terms of the law `spec` selects, from the law's own constants.
@@ -120,11 +139,12 @@ pub fn terms(spec: &ModelSpec) -> LawTerms {
     struct Terms;
     impl SubModelVisitor for Terms {
         type Output = LawTerms;
-        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> LawTerms {
+        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(self) -> LawTerms {
             LawTerms {
-                history: <Composed<N, D, T, R> as ContactLaw>::HAS_HISTORY,
-                rotation: <Composed<N, D, T, R> as ContactLaw>::ROTATES,
-                rolling: <Composed<N, D, T, R> as ContactLaw>::ROLLS,
+                history: <Composed<N, D, T, R, C> as ContactLaw>::HAS_HISTORY,
+                rotation: <Composed<N, D, T, R, C> as ContactLaw>::ROTATES,
+                rolling: <Composed<N, D, T, R, C> as ContactLaw>::ROLLS,
+                cohesion: C::PRESENT,
             }
         }
     }

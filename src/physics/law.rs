@@ -33,6 +33,8 @@ pub struct ContactKinematics {
     /// Relative angular velocity ω_i − ω_j (rad/s), used by rolling resistance; ω_i for a
     /// wall.
     pub w_rel: DVec3,
+    /// Whether `j` is a wall (the geometry of the contact area differs).
+    pub wall: bool,
 }
 
 impl ContactKinematics {
@@ -62,7 +64,8 @@ pub struct ContactForce {
     pub lever: DVec3,
     /// Rolling-resistance torque on `i` (N·m); `j` receives −`rolling`.
     pub rolling: DVec3,
-    /// Magnitude of the normal force (N), for statistics and the Coulomb limit.
+    /// Magnitude of the repulsive normal force (N), elastic and damping, without a
+    /// cohesion's attraction: what the Coulomb and rolling limits see.
     pub normal_magnitude: f64,
 }
 

@@ -4,14 +4,15 @@
 //! - [`spec`]: what a scene asks for ([`MaterialProps`], [`ModelSpec`]);
 //! - [`law`]: what the force kernel calls ([`ContactLaw`], [`ContactKinematics`],
 //!   [`ContactForce`]);
-//! - [`submodel`]: the four slots (normal, damping, tangential, rolling) a law is composed
-//!   of, implemented in [`normal`], [`damping`], [`tangential`] and [`rolling`], one file
-//!   per sub-model; [`mixing`] holds the pair mixing rules;
+//! - [`submodel`]: the five slots (normal, damping, tangential, rolling, cohesion) a law is
+//!   composed of, implemented in [`normal`], [`damping`], [`tangential`], [`rolling`] and
+//!   [`cohesion`], one file per sub-model; [`mixing`] holds the pair mixing rules;
 //! - [`table`]: per-material-pair coefficients; [`composed`]: the [`Composed`] law;
 //! - [`mod@dispatch`]: spec → monomorphised law, once per run ([`dispatch()`], [`LawVisitor`]);
 //! - [`timestep`]: the critical time step ([`critical_time_step`]); [`adaptive`]: the
 //!   state-dependent stable step of the adaptive time step ([`StepModel`]).
 pub mod adaptive;
+pub mod cohesion;
 pub mod composed;
 pub mod damping;
 pub mod dispatch;
@@ -32,6 +33,8 @@ pub use adaptive::{ContactMode, StepModel};
 pub use composed::{Composed, ComposedHistory};
 pub use dispatch::{describe, dispatch, terms, LawTerms, LawVisitor};
 pub use law::{ContactForce, ContactKinematics, ContactLaw};
-pub use spec::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
+pub use spec::{
+    CohesionModel, MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel,
+};
 pub use table::{PairCoeffs, PairTable};
 pub use timestep::{critical_time_step, CriticalStep, ParticleExtent};

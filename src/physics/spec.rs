@@ -30,6 +30,9 @@ pub struct MaterialProps {
     /// Tangential damping as a fraction of the normal damping coefficient, in [0, 1]
     /// (LAMMPS' gammat / gamman); default 0.5.
     pub tangential_damping_ratio: f64,
+    /// Cohesion energy density k (J/m³, ≥ 0) of the simplified JKR model: a contact of
+    /// area A pulls its bodies together with k·A. 0 (the default) is a dry material.
+    pub cohesion_energy_density: f64,
 }
 
 impl Default for MaterialProps {
@@ -44,6 +47,7 @@ impl Default for MaterialProps {
             kn: 2000.0,
             kt: 2000.0 * 2.0 / 7.0,
             tangential_damping_ratio: 0.5,
+            cohesion_energy_density: 0.0,
         }
     }
 }
@@ -78,6 +82,15 @@ pub enum RollingModel {
     ElasticPlastic,
 }
 
+/// Cohesion sub-model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CohesionModel {
+    /// Dry contacts.
+    None,
+    /// Simplified JKR: an attractive normal force k·A while in contact, A the contact area.
+    Sjkr,
+}
+
 /// The contact model a scene selected, sub-model by sub-model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ModelSpec {
@@ -87,4 +100,6 @@ pub struct ModelSpec {
     pub tangential: TangentialModel,
     /// Rolling sub-model.
     pub rolling: RollingModel,
+    /// Cohesion sub-model.
+    pub cohesion: CohesionModel,
 }

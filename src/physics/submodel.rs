@@ -1,5 +1,5 @@
-//! The four sub-model slots a contact law is composed of — normal, damping, tangential,
-//! rolling — as small traits (after LAMMPS' `granular_model.h` slots).
+//! The five sub-model slots a contact law is composed of — normal, damping, tangential,
+//! rolling, cohesion — as small traits (after LAMMPS' `granular_model.h` slots).
 //!
 //! Each sub-model declares:
 //! - its per-material-pair coefficients (`Coeffs`) and the mixing rule that builds them from
@@ -9,8 +9,8 @@
 //! - its contribution to the critical time step (`time_step_bound`).
 //!
 //! [`Composed`](super::Composed) calls them in the order of LAMMPS' `calculate_forces`:
-//! normal, damping, Coulomb limit, tangential, rolling; absent slots (`PRESENT == false`) are
-//! skipped at compile time.
+//! normal, damping, Coulomb limit, tangential, rolling, then the cohesion's attraction;
+//! absent slots (`PRESENT == false`) are skipped at compile time.
 
 use std::fmt::Debug;
 
@@ -160,6 +160,20 @@ pub trait Rolling: Send + Sync + 'static {
     fn torque(c: &Self::Coeffs, s: &ContactState<'_>, h: &mut Self::History) -> DVec3;
     /// This sub-model's bound on the time step for one material pair, if it has one.
     fn time_step_bound(c: &Self::Coeffs, pair: &PairBound<'_>) -> Option<CriticalStep>;
+}
+
+/// Cohesion sub-model (slot 6): an attractive normal force while the bodies overlap.
+pub trait Cohesion: Send + Sync + 'static {
+    /// Mixed per-pair coefficients.
+    type Coeffs: Coefficients;
+    /// Keyword, e.g. `sjkr`.
+    const NAME: &'static str;
+    /// Whether this slot is filled (false for [`NoCohesion`](super::cohesion::NoCohesion)).
+    const PRESENT: bool;
+    /// Mixing rule.
+    fn mix(a: &MaterialProps, b: &MaterialProps) -> Self::Coeffs;
+    /// The magnitude (N, ≥ 0) of the force pulling the two bodies together.
+    fn attraction(c: &Self::Coeffs, k: &ContactKinematics) -> f64;
 }
 
 /// Component of `v` in the tangent plane of the unit normal `n`: v − (v·n) n.

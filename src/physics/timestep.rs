@@ -21,7 +21,7 @@ use std::fmt;
 
 use super::dispatch::{visit_sub_models, SubModelVisitor};
 use super::spec::{MaterialProps, ModelSpec};
-use super::submodel::{Damping, Normal, Rolling, Tangential};
+use super::submodel::{Cohesion, Damping, Normal, Rolling, Tangential};
 use super::table::PairTable;
 
 /// Size of the smallest particles of one material.
@@ -120,8 +120,10 @@ pub fn critical_time_step(
     }
     impl SubModelVisitor for Bound<'_> {
         type Output = CriticalStep;
-        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling>(self) -> CriticalStep {
-            let table = PairTable::<N, D, T, R>::new(self.materials);
+        fn visit<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(
+            self,
+        ) -> CriticalStep {
+            let table = PairTable::<N, D, T, R, C>::new(self.materials);
             critical_time_step_for(&table, self.materials, self.extents)
         }
     }
@@ -131,8 +133,8 @@ pub fn critical_time_step(
 }
 
 /// [`critical_time_step`] for an already built table.
-pub fn critical_time_step_for<N: Normal, D: Damping, T: Tangential, R: Rolling>(
-    table: &PairTable<N, D, T, R>,
+pub fn critical_time_step_for<N: Normal, D: Damping, T: Tangential, R: Rolling, C: Cohesion>(
+    table: &PairTable<N, D, T, R, C>,
     materials: &[MaterialProps],
     extents: &[Option<ParticleExtent>],
 ) -> CriticalStep {

@@ -212,7 +212,7 @@ pub(crate) const TIME_KEYS: &[&str] = &[
 /// Keys of the fixed sections, to say "`dt` belongs in [time]" when a key is misplaced.
 const SECTION_KEYS: &[(&str, &[&str])] = &[
     ("domain", &["min", "max", "gravity"]),
-    ("contact", &["normal", "tangential", "rolling"]),
+    ("contact", &["normal", "tangential", "rolling", "cohesion"]),
     ("time", TIME_KEYS),
     ("neighbour", &["skin", "check"]),
     (

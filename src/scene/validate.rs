@@ -10,7 +10,9 @@ use super::errors::io_reason;
 use super::model::Material;
 use super::raw::{Field, Tab};
 use super::SceneError;
-use crate::physics::{MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel};
+use crate::physics::{
+    CohesionModel, MaterialProps, ModelSpec, NormalModel, RollingModel, TangentialModel,
+};
 use crate::walls::{WallFace, WallMotion, WallShape, WallSpec};
 
 /// Top-level sections.
@@ -91,6 +93,7 @@ const MATERIAL_KEYS: &[&str] = &[
     "kn",
     "kt",
     "tangential_damping_ratio",
+    "cohesion_energy_density",
 ];
 
 /// `[materials.NAME]`, in file order.
@@ -147,6 +150,12 @@ pub(crate) fn materials(root: &Tab<'_>) -> Result<Vec<Material>, SceneError> {
                 Some(d.tangential_damping_ratio),
                 |v| (0.0..=1.0).contains(&v),
                 "must be in [0, 1]",
+            )?,
+            cohesion_energy_density: t.num(
+                "cohesion_energy_density",
+                Some(d.cohesion_energy_density),
+                |v| v >= 0.0 && v.is_finite(),
+                "must be ≥ 0 (J/m³)",
             )?,
         };
         out.push(Material {
@@ -211,7 +220,7 @@ pub(crate) fn material_index(f: &Field<'_>, mats: &[Material]) -> Option<u16> {
 pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, SceneError> {
     let c = section(root, "contact")?;
     if let Some(c) = &c {
-        c.check_keys(&["normal", "tangential", "rolling"])?;
+        c.check_keys(&["normal", "tangential", "rolling", "cohesion"])?;
     }
     let pick = |key: &str, allowed: &[&str]| -> Result<String, SceneError> {
         match c.as_ref().and_then(|c| c.get(key)) {
@@ -238,11 +247,89 @@ pub(crate) fn contact(root: &Tab<'_>, mats: &[Material]) -> Result<ModelSpec, Sc
         _ if any_rolling => RollingModel::ConstantTorque,
         _ => RollingModel::None,
     };
+    let cohesive = mats.iter().find(|m| m.props.cohesion_energy_density > 0.0);
+    let cohesion = match pick("cohesion", &["auto", "none", "sjkr"])?.as_str() {
+        "sjkr" => CohesionModel::Sjkr,
+        "none" => CohesionModel::None,
+        _ if cohesive.is_some() => CohesionModel::Sjkr,
+        _ => CohesionModel::None,
+    };
+    if cohesion == CohesionModel::Sjkr && normal == NormalModel::Hooke {
+        let why = "cohesion needs contact.normal = \"hertz\": against a linear spring the \
+                   attraction grows as fast as the repulsion, so a contact has no rest point";
+        return Err(
+            match (c.as_ref().and_then(|c| c.get("cohesion")), cohesive) {
+                (Some(f), _) => f.invalid(why),
+                (None, Some(m)) => materials_table(root, &m.name)?
+                    .req("cohesion_energy_density", "")?
+                    .invalid(why),
+                (None, None) => root.rule(why),
+            },
+        );
+    }
     Ok(ModelSpec {
         normal,
         tangential,
         rolling,
+        cohesion,
     })
+}
+
+/// The `[materials.NAME]` table of material `name`.
+fn materials_table<'a>(root: &Tab<'a>, name: &str) -> Result<Tab<'a>, SceneError> {
+    root.req("materials", "")?.table()?.req(name, "")?.table()
+}
+
+/// Refuses a cohesion so strong against the Hertz spring that a contact at rest would sink
+/// past half the divergence threshold (`max_overlap_ratio` of the smaller radius): the run
+/// would stop as diverged, or its overlaps mean nothing physical.
+pub(crate) fn check_cohesion(
+    root: &Tab<'_>,
+    model: &ModelSpec,
+    mats: &[Material],
+    max_overlap_ratio: f64,
+) -> Result<(), SceneError> {
+    if model.cohesion != CohesionModel::Sjkr {
+        return Ok(());
+    }
+    let limit = 0.5 * max_overlap_ratio;
+    for (ia, a) in mats.iter().enumerate() {
+        for b in &mats[ia..] {
+            let (pa, pb) = (&a.props, &b.props);
+            let k = crate::physics::mixing::arithmetic_mean(
+                pa.cohesion_energy_density,
+                pb.cohesion_energy_density,
+            );
+            let e_star =
+                crate::physics::mixing::effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+            // δ*/R*, and R* ≤ the smaller radius (a wall's R* is the sphere's radius).
+            let ratio = crate::physics::cohesion::rest_overlap_ratio(k, e_star);
+            if ratio > limit {
+                // The largest k the pair may have: ratio scales as k².
+                let most = k * (limit / ratio).sqrt();
+                let named = if pa.cohesion_energy_density >= pb.cohesion_energy_density {
+                    a
+                } else {
+                    b
+                };
+                let pair = if a.name == b.name {
+                    format!("\"{}\" on itself", a.name)
+                } else {
+                    format!("\"{}\" against \"{}\"", a.name, b.name)
+                };
+                return Err(materials_table(root, &named.name)?
+                    .req("cohesion_energy_density", "")?
+                    .invalid(format!(
+                        "{pair}: a contact at rest would sink to {:.3} of the effective radius \
+                         (E* = {e_star:.3e} Pa, mixed k = {k:.3e} J/m³), past half of \
+                         divergence.max_overlap_ratio = {max_overlap_ratio}: keep the pair's \
+                         mixed cohesion below {most:.3e} J/m³ or raise young",
+                        ratio
+                    )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The keys every wall may have besides its type's geometry.

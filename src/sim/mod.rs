@@ -307,8 +307,11 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     } = inputs;
     let model = law.describe();
     let substeps = crate::block::clock::substeps(scene.time.integrator);
-    // Moving walls and inlets bring energy in: the energy watch has no budget to hold to.
-    let moving_walls = faces.iter().any(WallFace::moves) || !scene.inlets.is_empty();
+    // Moving walls and inlets bring energy in, and cohesion turns adhesion into motion as
+    // contacts snap shut: the energy watch has no budget to hold to.
+    let energy_enters = faces.iter().any(WallFace::moves)
+        || !scene.inlets.is_empty()
+        || scene.model.cohesion != crate::physics::CohesionModel::None;
     let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
     if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
         // The packing test executor's segments must reach their ends; checkpoints, in
@@ -370,7 +373,7 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
         checkpoint::Start::Resume(frozen) => frozen.iter().map(|f| f.actor.particle_steps()).sum(),
         checkpoint::Start::Fresh(_) => 0,
     };
-    let mut reducer = Reducer::for_run(scene, opts, &plan, budget, moving_walls, resumed)?;
+    let mut reducer = Reducer::for_run(scene, opts, &plan, budget, energy_enters, resumed)?;
     let first_step = header.as_ref().map_or(0, |h| h.step);
     let steps = first_step..last_step + 1;
     let mut checkpoints = checkpoint::Checkpoints {

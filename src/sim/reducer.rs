@@ -63,7 +63,7 @@ pub(crate) struct Reducer {
 
 impl Reducer {
     /// Sets up the reducer of a run: statistics file, VTK series, progress bar, energy
-    /// watch against `budget` (J; none with `moving_walls`). A run resumed from a
+    /// watch against `budget` (J; none when `energy_enters`: moving walls, inlets or cohesion). A run resumed from a
     /// checkpoint (`resumed`: its reducer's state and the time step) continues the files
     /// and figures the checkpoint's run left instead of starting new ones.
     pub(crate) fn for_run(
@@ -71,10 +71,10 @@ impl Reducer {
         opts: &RunOptions,
         plan: &Plan,
         budget: f64,
-        moving_walls: bool,
+        energy_enters: bool,
         resumed: Option<(&ReducerState, u64)>,
     ) -> Result<Reducer, SimError> {
-        let energy_limit = if moving_walls || budget <= 0.0 {
+        let energy_limit = if energy_enters || budget <= 0.0 {
             f64::INFINITY
         } else {
             scene.divergence.energy_growth * budget

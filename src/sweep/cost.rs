@@ -51,6 +51,12 @@ pub fn suggestions(scene: &Scene) -> Vec<String> {
                 .to_string(),
         );
     }
+    if t.cohesion && props().all(|m| m.cohesion_energy_density == 0.0) {
+        out.push(
+            "no material has cohesion: contact.cohesion = \"none\" drops the cohesion term"
+                .to_string(),
+        );
+    }
     if t.rolling && props().all(|m| m.rolling_friction == 0.0) {
         out.push(
             "no material has rolling friction: contact.rolling = \"none\" drops the rolling term"
@@ -95,6 +101,9 @@ pub fn probe_costs(
             "rolling resistance".into(),
             Some("contact.rolling=none".into()),
         ));
+    }
+    if law.cohesion {
+        variants.push(("cohesion".into(), Some("contact.cohesion=none".into())));
     }
     if law.history {
         let what = if law.rolling {

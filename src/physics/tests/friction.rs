@@ -31,6 +31,7 @@ fn kin(n: DVec3, overlap: f64, v_rel: DVec3, w_rel: DVec3) -> ContactKinematics 
         v_rel,
         w_lever: DVec3::ZERO,
         w_rel,
+        wall: false,
     }
 }
 

@@ -106,6 +106,7 @@ impl Impact {
                 v_rel: DVec3::new(vi - vj, 0.0, 0.0),
                 w_lever: DVec3::ZERO,
                 w_rel: DVec3::ZERO,
+                wall: false,
             };
             let cf = law.force(self.materials.0, self.materials.1, &k, &mut history, dt);
             f = cf.force.x;

@@ -127,6 +127,7 @@ fn hooke_history_matches_lammps_formulas() {
             v_rel: i.v - j.v,
             w_lever: i.w * i.r + j.w * j.r,
             w_rel: i.w - j.w,
+            wall: false,
         };
         let f = law.force(0, 0, &k, &mut ours, lmp.dt);
         let scale = f_ref.length();

@@ -5,6 +5,7 @@
 //! velocity-Verlet integrator (LAMMPS' half-step order) that builds
 //! [`ContactKinematics`](super::ContactKinematics) each step exactly as the force kernel
 //! will.
+mod cohesion;
 mod friction;
 mod impact;
 mod integrator;

@@ -1,5 +1,5 @@
 //! Property test: for random valid materials, random kinematics (including δ = 0 and
-//! ω_rel = 0) and random step sequences, every one of the 12 dispatched laws returns a finite
+//! ω_rel = 0) and random step sequences, every one of the 18 dispatched laws returns a finite
 //! force, lever and rolling torque, never panics, and respects its Coulomb and rolling
 //! limits (relative slack 1e-9, plus 1e-12 |F| for the round-off of
 //! extracting Ft from the total force).
@@ -8,8 +8,8 @@ use glam::DVec3;
 use proptest::prelude::*;
 
 use crate::physics::{
-    dispatch, ContactKinematics, ContactLaw, LawVisitor, MaterialProps, ModelSpec, NormalModel,
-    RollingModel, TangentialModel,
+    dispatch, CohesionModel, ContactKinematics, ContactLaw, LawVisitor, MaterialProps, ModelSpec,
+    NormalModel, RollingModel, TangentialModel,
 };
 
 fn material() -> impl Strategy<Value = MaterialProps> {
@@ -17,9 +17,10 @@ fn material() -> impl Strategy<Value = MaterialProps> {
         (1.0e5f64..1.0e12, -0.9f64..0.49, 0.01f64..=1.0, 0.0f64..2.0),
         (0.0f64..1.0, 1.0f64..1.0e9, 1.0f64..1.0e9, 0.0f64..=1.0),
         any::<bool>(),
+        prop_oneof![Just(0.0), 0.0f64..1.0e6],
     )
         .prop_map(
-            |((young, poisson, e, mu), (mu_r, kn, kt, ratio), rigid)| MaterialProps {
+            |((young, poisson, e, mu), (mu_r, kn, kt, ratio), rigid, cohesion)| MaterialProps {
                 density: 2500.0,
                 young: if rigid { f64::INFINITY } else { young },
                 poisson,
@@ -29,6 +30,7 @@ fn material() -> impl Strategy<Value = MaterialProps> {
                 kn,
                 kt,
                 tangential_damping_ratio: ratio,
+                cohesion_energy_density: cohesion,
             },
         )
 }
@@ -44,8 +46,9 @@ fn kinematics() -> impl Strategy<Value = ContactKinematics> {
         vector(100.0),
         vector(100.0),
         prop_oneof![Just(DVec3::ZERO), vector(1000.0)],
+        any::<bool>(),
     )
-        .prop_map(|(n, (r_eff, frac, m_eff), v_rel, w_lever, w_rel)| {
+        .prop_map(|(n, (r_eff, frac, m_eff), v_rel, w_lever, w_rel, wall)| {
             let n = if n.length() > 1e-3 {
                 n.normalize()
             } else {
@@ -55,12 +58,17 @@ fn kinematics() -> impl Strategy<Value = ContactKinematics> {
             ContactKinematics {
                 n,
                 overlap,
-                distance: 4.0 * r_eff - overlap,
+                distance: if wall {
+                    r_eff - overlap
+                } else {
+                    4.0 * r_eff - overlap
+                },
                 r_eff,
                 m_eff,
                 v_rel,
                 w_lever,
                 w_rel,
+                wall,
             }
         })
 }
@@ -123,7 +131,7 @@ proptest! {
         materials in proptest::collection::vec(material(), 1..4),
         steps in proptest::collection::vec((any::<u16>(), any::<u16>(), kinematics()), 1..24),
         dt in 1.0e-9f64..1.0e-3,
-        which in 0usize..12,
+        which in 0usize..18,
     ) {
         // A rigid (E = ∞) material may only be a wall's: `i` is never rigid, and material 0
         // never is, so every pair has a finite E*.
@@ -138,14 +146,21 @@ proptest! {
                 (a, b % n, k)
             })
             .collect();
+        // 0..12: every normal, tangential and rolling model, dry; 12..18: hertz with cohesion.
+        let (normal, cohesion, which) = if which < 12 {
+            ([NormalModel::Hooke, NormalModel::Hertz][which % 2], CohesionModel::None, which)
+        } else {
+            (NormalModel::Hertz, CohesionModel::Sjkr, 2 * (which - 12))
+        };
         let spec = ModelSpec {
-            normal: [NormalModel::Hooke, NormalModel::Hertz][which % 2],
+            normal,
             tangential: [TangentialModel::None, TangentialModel::History][(which / 2) % 2],
             rolling: [
                 RollingModel::None,
                 RollingModel::ConstantTorque,
                 RollingModel::ElasticPlastic,
             ][which / 4],
+            cohesion,
         };
         let run = Run { steps, dt, materials: materials.clone() };
         let out = dispatch(&spec, &materials, run);

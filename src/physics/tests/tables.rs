@@ -7,8 +7,8 @@ use crate::physics::normal::{Hertz, Hooke};
 use crate::physics::rolling::{ConstantTorque, Epsd};
 use crate::physics::tangential::{CundallStrack, Mindlin};
 use crate::physics::{
-    critical_time_step, describe, dispatch, ContactKinematics, ContactLaw, LawVisitor,
-    MaterialProps, ModelSpec, NormalModel, PairTable, ParticleExtent, RollingModel,
+    critical_time_step, describe, dispatch, CohesionModel, ContactKinematics, ContactLaw,
+    LawVisitor, MaterialProps, ModelSpec, NormalModel, PairTable, ParticleExtent, RollingModel,
     TangentialModel,
 };
 
@@ -84,6 +84,7 @@ fn spec(n: NormalModel, t: TangentialModel, r: RollingModel) -> ModelSpec {
         normal: n,
         tangential: t,
         rolling: r,
+        cohesion: CohesionModel::None,
     }
 }
 
@@ -207,6 +208,7 @@ impl LawVisitor for Check {
             v_rel: glam::DVec3::ZERO,
             w_lever: glam::DVec3::ZERO,
             w_rel: glam::DVec3::ZERO,
+            wall: false,
         };
         let f = law.force(0, 0, &k, &mut L::History::default(), 1.0e-6);
         let expect = match self.spec.normal {

@@ -33,8 +33,9 @@ const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 /// cylinders and turn; 4: wall faces may be removed at a time; 5: mesh triangles, which may
 /// turn; 6: the blocks count and weigh the particles of the scene's regions; 7: scenes have
 /// sinks, and the blocks count what they removed; 8: scenes have inlets, and the blocks
-/// count what they let in and the next batch of each).
-pub const VERSION: u32 = 8;
+/// count what they let in and the next batch of each; 9: materials have a cohesion energy
+/// density, and laws a cohesion slot).
+pub const VERSION: u32 = 9;
 
 /// What [`Header::writer`] says of this build.
 pub(crate) fn this_writer() -> String {
@@ -537,9 +538,10 @@ mod tests {
             Err(CheckpointError::NotACheckpoint { .. })
         ));
         let mut other = std::fs::read(written(&dir)).expect("bytes");
-        other[MAGIC.len()] = 9;
+        // A version this build does not speak.
+        other[MAGIC.len()] = 99;
         std::fs::write(&path, &other).expect("write");
-        let err = read::<Vec<f64>>(&path, |_| Ok(())).expect_err("version 9");
-        assert!(err.to_string().contains("version 9"), "{err}");
+        let err = read::<Vec<f64>>(&path, |_| Ok(())).expect_err("version 99");
+        assert!(err.to_string().contains("version 99"), "{err}");
     }
 }
