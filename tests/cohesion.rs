@@ -213,3 +213,25 @@ fn a_cohesive_pour_gives_the_same_bits_on_any_blocks() {
     let s = common::assert_same_bits_on_blocks(&scene, [2, 2, 2], "cohesive pour");
     assert!(s.final_state.len() == 600);
 }
+
+/// The rest-overlap check covers the material pairs that can touch: a soft, very cohesive
+/// material no sphere or wall uses does not refuse the scene; as a wall's, it does.
+#[test]
+fn only_touching_material_pairs_are_checked() {
+    let scene = |wall_material: &str| {
+        format!(
+            "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.01, 0.01, 0.01]\n\n\
+             [materials.wet]\ndensity = 2500.0\nyoung = 1e7\ncohesion_energy_density = 1e4\n\n\
+             [materials.goo]\ndensity = 1000.0\nyoung = 1e5\ncohesion_energy_density = 1e5\n\n\
+             [contact]\nnormal = \"hertz\"\n\n\
+             [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\
+             material = \"{wall_material}\"\n\n\
+             [[particles]]\ntype = \"lattice\"\nradius = 0.0005\nmin = [0.002, 0.002, 0.002]\n\
+             count = [2, 2, 2]\nmaterial = \"wet\"\n\n[time]\nsteps = 10\n"
+        )
+    };
+    load(&scene("wet"));
+    let err = scene::parse_str(&scene("goo"), Path::new("cohesion.toml"), &[])
+        .expect_err("a goo wall against wet spheres sinks too deep");
+    assert!(err.to_string().contains("\"wet\" against \"goo\""), "{err}");
+}

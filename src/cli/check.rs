@@ -192,12 +192,11 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The `workers` lines: how `workers` workers would share the blocks.
-/// One line per cohesive material pair: its mixed k, how deep a contact at rest sinks, and
-/// how many times the weight of the pair's smallest sphere the attraction at rest is (the
-/// Bond number), between two spheres and on a wall of the second material.
+/// One line per cohesive material pair that can touch: its mixed k, how deep a contact at
+/// rest sinks, and the cohesive Bond number, the pull-off force over the weight of the
+/// pair's lightest smallest sphere, between two spheres and on a wall of either material.
 fn print_cohesion(scene: &scene::Scene) {
-    use grainflow::physics::cohesion::{rest_attraction, rest_overlap_ratio};
+    use grainflow::physics::cohesion::{pull_off_force, rest_overlap_ratio};
     use grainflow::physics::mixing::{arithmetic_mean, effective_young};
     if scene.model.cohesion == grainflow::physics::CohesionModel::None {
         return;
@@ -205,49 +204,60 @@ fn print_cohesion(scene: &scene::Scene) {
     let extents = plan::extents(scene);
     let weight = scene.gravity.length();
     let mats = &scene.materials;
-    for (a, ma) in mats.iter().enumerate() {
-        for (b, mb) in mats.iter().enumerate().skip(a) {
-            let (pa, pb) = (&ma.props, &mb.props);
-            let k = arithmetic_mean(pa.cohesion_energy_density, pb.cohesion_energy_density);
-            if k == 0.0 {
-                continue;
-            }
-            let e_star = effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
-            let mut line = format!(
-                "cohesion   {}–{}: k = {k:.4e} J/m³, a contact at rest sinks to {:.4} R*",
-                ma.name,
-                mb.name,
-                rest_overlap_ratio(k, e_star)
-            );
-            let (ea, eb) = (extents[a], extents[b]);
-            let bond = |r_eff: f64, mass: f64| rest_attraction(k, e_star, r_eff) / (mass * weight);
-            if weight > 0.0 {
-                if let (Some(ea), Some(eb)) = (ea, eb) {
-                    let (ra, rb) = (ea.min_radius, eb.min_radius);
-                    line += &format!(
-                        "; at rest it pulls {:.3} × the smallest sphere's weight between two spheres",
-                        bond(ra * rb / (ra + rb), ea.min_mass.min(eb.min_mass))
-                    );
-                }
-                for (sphere, wall) in [(ea, b), (eb, a)] {
-                    let on_wall = scene.walls.iter().any(|w| usize::from(w.material) == wall);
-                    if let (Some(e), true) = (sphere, on_wall) {
-                        line += &format!(
-                            ", {:.3} × on a {} wall",
-                            bond(e.min_radius, e.min_mass),
-                            mats[wall].name
-                        );
-                    }
-                    if a == b {
-                        break;
-                    }
-                }
-            }
-            println!("{line}");
+    let pairs =
+        scene::touching_material_pairs(mats.len(), &scene.particles, &scene.inlets, &scene.walls);
+    let is_wall = |m: usize| scene.walls.iter().any(|w| usize::from(w.material) == m);
+    for (a, b) in pairs {
+        let (ma, mb) = (&mats[a], &mats[b]);
+        let (pa, pb) = (&ma.props, &mb.props);
+        let k = arithmetic_mean(pa.cohesion_energy_density, pb.cohesion_energy_density);
+        if k == 0.0 {
+            continue;
         }
+        let e_star = effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+        let mut line = format!(
+            "cohesion   {}–{}: k = {k:.4e} J/m³, a contact at rest sinks to {:.4} R*",
+            ma.name,
+            mb.name,
+            rest_overlap_ratio(k, e_star)
+        );
+        let bond = |r_eff: f64, mass: f64| pull_off_force(k, e_star, r_eff) / (mass * weight);
+        let mut bonds = Vec::new();
+        if weight > 0.0 {
+            let (ea, eb) = (extents[a], extents[b]);
+            if let (Some(ea), Some(eb)) = (ea, eb) {
+                let (ra, rb) = (ea.min_radius, eb.min_radius);
+                bonds.push(format!(
+                    "{:.3} between two spheres",
+                    bond(ra * rb / (ra + rb), ea.min_mass.min(eb.min_mass))
+                ));
+            }
+            let sides = if a == b {
+                vec![(ea, b)]
+            } else {
+                vec![(ea, b), (eb, a)]
+            };
+            for (sphere, wall) in sides {
+                if let (Some(e), true) = (sphere, is_wall(wall)) {
+                    bonds.push(format!(
+                        "{:.3} on a {} wall",
+                        bond(e.min_radius, e.min_mass),
+                        mats[wall].name
+                    ));
+                }
+            }
+        }
+        if !bonds.is_empty() {
+            line += &format!(
+                "; Bond number (pull-off force / smallest sphere's weight) {}",
+                bonds.join(", ")
+            );
+        }
+        println!("{line}");
     }
 }
 
+/// The `workers` lines: how `workers` workers would share the blocks.
 fn print_placement(
     args: &CheckArgs,
     workers: u32,

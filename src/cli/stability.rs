@@ -22,9 +22,10 @@ pub struct StabilityArgs {
         value_delimiter = ','
     )]
     integrators: Vec<String>,
-    /// Normal contact laws to search (comma-separated).
-    #[arg(long, default_value = "hooke,hertz", value_delimiter = ',')]
-    laws: Vec<String>,
+    /// Normal contact laws to search (comma-separated; default hooke,hertz, or hertz alone
+    /// for a cohesive scene, which the linear spring cannot run).
+    #[arg(long, value_delimiter = ',')]
+    laws: Option<Vec<String>>,
     /// Steps of each probe run.
     #[arg(long, default_value_t = 2000)]
     steps: u64,
@@ -44,11 +45,21 @@ pub(super) fn stability(args: StabilityArgs) -> anyhow::Result<()> {
             args.tolerance
         );
     }
+    let laws = args.laws.clone().unwrap_or_else(|| {
+        let cohesive = grainflow::scene::load(&args.scene.scene, &args.scene.overrides)
+            .is_ok_and(|s| s.model.cohesion != grainflow::physics::CohesionModel::None);
+        if cohesive {
+            eprintln!("cohesive scene: searching hertz only (cohesion needs it)");
+            vec!["hertz".to_string()]
+        } else {
+            vec!["hooke".to_string(), "hertz".to_string()]
+        }
+    });
     let limits = stability::search(
         &args.scene.scene,
         &args.scene.overrides,
         &args.integrators,
-        &args.laws,
+        &laws,
         args.steps,
         args.tolerance,
         |what, p| match &p.diverged {

@@ -94,7 +94,14 @@ pub fn parse_str(text: &str, source: &Path, overrides: &[String]) -> Result<Scen
     settings::check_blocks(&top, &run, (domain_min, domain_max), r_max, neighbour.skin)?;
     settings::check_adaptive_window(&top, &run, &time)?;
     let divergence = settings::divergence(&top)?;
-    validate::check_cohesion(&top, &model, &materials, divergence.max_overlap_ratio)?;
+    let touching = model::touching_material_pairs(materials.len(), &particles, &inlets, &walls);
+    validate::check_cohesion(
+        &top,
+        &model,
+        &materials,
+        &touching,
+        divergence.max_overlap_ratio,
+    )?;
 
     Ok(Scene {
         source: source.to_path_buf(),

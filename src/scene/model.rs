@@ -330,6 +330,37 @@ pub enum RadiusSpec {
     },
 }
 
+/// The material pairs `(a, b)`, `a ≤ b`, whose bodies can touch: two materials of
+/// spheres (the `particles` or the `inlets`), or a sphere's and a wall's.
+pub fn touching_material_pairs(
+    materials: usize,
+    particles: &InitialParticles,
+    inlets: &[InletSpec],
+    walls: &[WallSpec],
+) -> Vec<(usize, usize)> {
+    let mut sphere = vec![false; materials];
+    let mut wall = vec![false; materials];
+    for &m in particles
+        .material
+        .iter()
+        .chain(inlets.iter().map(|i| &i.material))
+    {
+        sphere[usize::from(m)] = true;
+    }
+    for w in walls {
+        wall[usize::from(w.material)] = true;
+    }
+    let mut out = Vec::new();
+    for a in 0..materials {
+        for b in a..materials {
+            if (sphere[a] && (sphere[b] || wall[b])) || (sphere[b] && wall[a]) {
+                out.push((a, b));
+            }
+        }
+    }
+    out
+}
+
 /// The largest radius (m) of the `particles` and of the spheres the `inlets` may add.
 pub(crate) fn max_radius(particles: &InitialParticles, inlets: &[InletSpec]) -> f64 {
     inlets

@@ -282,52 +282,59 @@ fn materials_table<'a>(root: &Tab<'a>, name: &str) -> Result<Tab<'a>, SceneError
 
 /// Refuses a cohesion so strong against the Hertz spring that a contact at rest would sink
 /// past half the divergence threshold (`max_overlap_ratio` of the smaller radius): the run
-/// would stop as diverged, or its overlaps mean nothing physical.
+/// would stop as diverged, or its overlaps mean nothing physical. Only the material pairs
+/// that can touch (`pairs`, see [`super::model::touching_material_pairs`]) count.
 pub(crate) fn check_cohesion(
     root: &Tab<'_>,
     model: &ModelSpec,
     mats: &[Material],
+    pairs: &[(usize, usize)],
     max_overlap_ratio: f64,
 ) -> Result<(), SceneError> {
     if model.cohesion != CohesionModel::Sjkr {
         return Ok(());
     }
     let limit = 0.5 * max_overlap_ratio;
-    for (ia, a) in mats.iter().enumerate() {
-        for b in &mats[ia..] {
-            let (pa, pb) = (&a.props, &b.props);
-            let k = crate::physics::mixing::arithmetic_mean(
-                pa.cohesion_energy_density,
-                pb.cohesion_energy_density,
-            );
-            let e_star =
-                crate::physics::mixing::effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
-            // δ*/R*, and R* ≤ the smaller radius (a wall's R* is the sphere's radius).
-            let ratio = crate::physics::cohesion::rest_overlap_ratio(k, e_star);
-            if ratio > limit {
-                // The largest k the pair may have: ratio scales as k².
-                let most = k * (limit / ratio).sqrt();
-                let named = if pa.cohesion_energy_density >= pb.cohesion_energy_density {
-                    a
-                } else {
-                    b
-                };
-                let pair = if a.name == b.name {
-                    format!("\"{}\" on itself", a.name)
-                } else {
-                    format!("\"{}\" against \"{}\"", a.name, b.name)
-                };
-                return Err(materials_table(root, &named.name)?
-                    .req("cohesion_energy_density", "")?
-                    .invalid(format!(
-                        "{pair}: a contact at rest would sink to {:.3} of the effective radius \
-                         (E* = {e_star:.3e} Pa, mixed k = {k:.3e} J/m³), past half of \
-                         divergence.max_overlap_ratio = {max_overlap_ratio}: keep the pair's \
-                         mixed cohesion below {most:.3e} J/m³ or raise young",
-                        ratio
-                    )));
-            }
+    for &(ia, ib) in pairs {
+        let (a, b) = (&mats[ia], &mats[ib]);
+        let (pa, pb) = (&a.props, &b.props);
+        let k = crate::physics::mixing::arithmetic_mean(
+            pa.cohesion_energy_density,
+            pb.cohesion_energy_density,
+        );
+        let e_star =
+            crate::physics::mixing::effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+        // δ*/R*, and R* ≤ the smaller radius (a wall's R* is the sphere's radius).
+        let ratio = crate::physics::cohesion::rest_overlap_ratio(k, e_star);
+        if ratio <= limit {
+            continue;
         }
+        // The largest k the pair may have: the ratio scales as k².
+        let most = k * (limit / ratio).sqrt();
+        let named = if pa.cohesion_energy_density >= pb.cohesion_energy_density {
+            a
+        } else {
+            b
+        };
+        let pair = if ia == ib {
+            format!("\"{}\" on itself", a.name)
+        } else {
+            format!("\"{}\" against \"{}\"", a.name, b.name)
+        };
+        // Past the radius the small-overlap estimate means nothing but "far too deep".
+        let depth = if ratio < 1.0 {
+            format!("to {ratio:.3} of the effective radius")
+        } else {
+            "deeper than the effective radius".to_string()
+        };
+        return Err(materials_table(root, &named.name)?
+            .req("cohesion_energy_density", "")?
+            .invalid(format!(
+                "{pair}: a contact at rest would sink {depth} (E* = {e_star:.3e} Pa, mixed \
+                 k = {k:.3e} J/m³), past half of divergence.max_overlap_ratio = \
+                 {max_overlap_ratio}: keep the pair's mixed cohesion below {most:.3e} J/m³ or \
+                 raise young"
+            )));
     }
     Ok(())
 }

@@ -19,7 +19,15 @@
 //! which the scene checks against the divergence threshold. A linear spring has no such
 //! rest point (both forces grow as δ), so the scene refuses cohesion with `hooke`. The
 //! attraction softens a contact (its stiffness is −2π k R*), so it lowers no critical
-//! step.
+//! step; but a contact that snaps shut from rest overshoots to about (5/4)² δ*, deeper
+//! than the adaptive step's impact estimate (which counts the Hertz spring only) foresees:
+//! there the step is some 12 % above its target, within the safety fraction.
+//!
+//! LIGGGHTS' tangential model sees the attraction by default (`tangential_reduce off`);
+//! here, as with its `tangential_reduce on`, the Coulomb and rolling limits see the
+//! repulsive force only, which at rest is the attraction itself, so a sticky contact holds
+//! more friction than a dry one under the same net load, none of it lost to cohesion. Edge
+//! and corner contacts of meshes and cone rims use the plane's area.
 
 use std::f64::consts::PI;
 
@@ -88,11 +96,14 @@ pub fn rest_overlap_ratio(energy_density: f64, e_star: f64) -> f64 {
     s * s
 }
 
-/// The attraction (N) of a contact at rest (the small-overlap area 2π R* δ* at
-/// δ* = [`rest_overlap_ratio`] · R*), for a pair of effective radius `r_eff` (m): over a
-/// sphere's weight, the pair's Bond number.
-pub fn rest_attraction(energy_density: f64, e_star: f64, r_eff: f64) -> f64 {
-    2.0 * PI * energy_density * r_eff * r_eff * rest_overlap_ratio(energy_density, e_star)
+/// The pull-off force (N) of a pair of effective radius `r_eff` (m): the largest net
+/// attraction, max over δ of 2π k R* δ − 4/3 E* sqrt(R*) δ^{3/2} (small-overlap area),
+/// (2/3) π³ k³ R*² / E*², reached at δ = π² k² R* / E*², 4/9 of the rest overlap. Over a
+/// sphere's weight, the pair's cohesive Bond number: above 1, a sphere can hang from
+/// another (or a wall) against gravity.
+pub fn pull_off_force(energy_density: f64, e_star: f64, r_eff: f64) -> f64 {
+    let k = energy_density;
+    2.0 / 3.0 * PI.powi(3) * k * k * k * r_eff * r_eff / (e_star * e_star)
 }
 
 #[cfg(test)]
@@ -166,6 +177,20 @@ mod tests {
         }
         assert_eq!(contact_area(&kin(r, 0.0, r, true)), 0.0);
         assert_eq!(contact_area(&kin(2.0 * r, -1e-6, r / 2.0, false)), 0.0);
+    }
+
+    #[test]
+    fn pull_off_is_the_largest_net_attraction() {
+        let (k, e_star, r_eff) = (4e4, 2.7e6, 7e-4);
+        let net =
+            |d: f64| 2.0 * PI * k * r_eff * d - 4.0 / 3.0 * e_star * r_eff.sqrt() * d.powf(1.5);
+        let rest = rest_overlap_ratio(k, e_star) * r_eff;
+        let best = (1..=10_000)
+            .map(|i| net(rest * i as f64 / 10_000.0))
+            .fold(f64::MIN, f64::max);
+        let want = pull_off_force(k, e_star, r_eff);
+        assert!((best / want - 1.0).abs() < 1e-6, "{best} vs {want}");
+        assert!((net(4.0 / 9.0 * rest) / want - 1.0).abs() < 1e-12);
     }
 
     #[test]
