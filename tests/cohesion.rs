@@ -14,7 +14,7 @@
 //! (`cargo test --release --test cohesion -- --nocapture`).
 
 mod common;
-use common::{assert_rel, opts, v3};
+use common::{assert_rel, opts, sphere};
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -45,15 +45,6 @@ fn material(k: f64) -> String {
         "[materials.wet]\ndensity = {DENSITY:?}\nyoung = {YOUNG:?}\npoisson = {POISSON:?}\n\
          restitution = 0.3\nfriction = 0.0\ncohesion_energy_density = {k:?}\n\n\
          [contact]\nnormal = \"hertz\"\n\n"
-    )
-}
-
-fn sphere(centre: DVec3, r: f64, v: DVec3) -> String {
-    format!(
-        "[[particles]]\ntype = \"lattice\"\nradius = {r:?}\nmin = {}\ncount = [1, 1, 1]\n\
-         velocity = {}\n\n",
-        v3(centre - DVec3::splat(r)),
-        v3(v)
     )
 }
 

@@ -19,7 +19,7 @@
 //! Every figure is printed (`cargo test --release --test physics_mesh -- --nocapture`).
 
 mod common;
-use common::{assert_rel, opts, v3};
+use common::{assert_rel, opts, sphere};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -72,16 +72,6 @@ fn run(scene: &Scene, threads: usize) -> RunSummary {
     let mut o = opts(false);
     o.threads = Some(threads);
     sim::run(scene, &o).unwrap_or_else(|e| panic!("run failed: {e}"))
-}
-
-/// One sphere of radius `r` at `centre`, moving at `v`.
-fn sphere(centre: DVec3, r: f64, v: DVec3) -> String {
-    format!(
-        "[[particles]]\ntype = \"lattice\"\nradius = {r:?}\nmin = {}\ncount = [1, 1, 1]\n\
-         velocity = {}\n\n",
-        v3(centre - DVec3::splat(r)),
-        v3(v)
-    )
 }
 
 /// A sphere (r = 5 mm, m = 1.31 g) released 1 nm above the mesh, left for 0.1 s (the damped

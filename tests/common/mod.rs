@@ -16,6 +16,17 @@ pub fn v3(v: DVec3) -> String {
     format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z)
 }
 
+/// One sphere of radius `r` centred at `centre`, moving at `v`: a one-sphere lattice
+/// source.
+pub fn sphere(centre: DVec3, r: f64, v: DVec3) -> String {
+    format!(
+        "[[particles]]\ntype = \"lattice\"\nradius = {r:?}\nmin = {}\ncount = [1, 1, 1]\n\
+         velocity = {}\n\n",
+        v3(centre - DVec3::splat(r)),
+        v3(v)
+    )
+}
+
 /// |got − want| / |want|.
 pub fn rel(got: f64, want: f64) -> f64 {
     (got - want).abs() / want.abs()
