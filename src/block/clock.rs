@@ -300,6 +300,7 @@ mod tests {
                         coefficient: 1e6,
                         exponent: 1.5,
                     },
+                    attraction: 0.0,
                 }],
                 fixed_bound: f64::INFINITY,
             },

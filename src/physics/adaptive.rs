@@ -9,7 +9,8 @@
 //! [`StepModel::stable_step`] without knowing the law's types.
 //!
 //! For a state (largest impact speed v, deepest overlap δ₀): the deepest overlap an impact
-//! at v reaches, from ½ m* v² = ∫₀^δ F, is δ = ((q+1) m* v²/(2c))^{1/(q+1)} for F = c δ^q;
+//! at v reaches, from ½ m* v² = ∫₀^δ F, is δ = ((q+1) m* v²/(2c))^{1/(q+1)} for F = c δ^q
+//! (with a cohesion's attraction a δ, its work a δ²/2 joins the kinetic energy);
 //! the tangent stiffness k = c q δ^(q−1) at max(δ, δ₀) gives ω = sqrt(k/m*) and the damped
 //! velocity-Verlet limit (2/ω)(sqrt(1+ζ²) − ζ). The tangential and rolling sub-models keep
 //! the bounds of the critical step: constant for the linear springs (Cundall–Strack, EPSD);
@@ -36,17 +37,51 @@ pub struct ContactMode {
     pub zeta: f64,
     /// The normal elastic force law F(δ) (N): how deep an impact goes.
     pub force: PowerLaw,
+    /// A cohesion's attraction per unit overlap (N/m; 0 dry), whose work deepens impacts.
+    pub attraction: f64,
 }
 
 impl ContactMode {
-    /// Overlap (m) a head-on impact at relative speed `v` (m/s) reaches, undamped.
+    /// Overlap (m) a head-on impact at relative speed `v` (m/s) reaches, undamped: where
+    /// the spring's work c δ^(q+1)/(q+1) equals ½ m* v² plus the attraction's a δ²/2
+    /// (with cohesion even a contact closing from rest goes that deep).
     pub fn impact_overlap(&self, v: f64) -> f64 {
         let q = self.force.exponent;
         let c = self.force.coefficient;
-        if v <= 0.0 || c <= 0.0 {
+        let a = self.attraction;
+        if c <= 0.0 {
             return 0.0;
         }
-        ((q + 1.0) * self.m_eff * v * v / (2.0 * c)).powf(1.0 / (q + 1.0))
+        let kinetic = 0.5 * self.m_eff * v * v;
+        // A linear spring never carries an attraction (the scene refuses cohesion there).
+        if a <= 0.0 || q <= 1.0 {
+            if v <= 0.0 {
+                return 0.0;
+            }
+            return ((q + 1.0) * self.m_eff * v * v / (2.0 * c)).powf(1.0 / (q + 1.0));
+        }
+        // Spring work less attraction work less the kinetic energy: negative up to the
+        // root, then growing (q + 1 > 2); bracket it by doubling, then bisect.
+        let excess = |d: f64| c * d.powf(q + 1.0) / (q + 1.0) - 0.5 * a * d * d - kinetic;
+        let mut hi = ((q + 1.0) * a / (2.0 * c))
+            .powf(1.0 / (q - 1.0))
+            .max(1e-300);
+        if kinetic > 0.0 {
+            hi = hi.max(((q + 1.0) * kinetic / c).powf(1.0 / (q + 1.0)));
+        }
+        while excess(hi) < 0.0 {
+            hi *= 2.0;
+        }
+        let mut lo = 0.0;
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if excess(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi
     }
 
     /// The stable step (s) of this mode at overlap `delta` (m); infinite without stiffness.
@@ -98,6 +133,7 @@ impl StepModel {
                         m_eff: pair.m_eff,
                         zeta,
                         force: N::force_law(&pc.normal, pair.r_eff),
+                        attraction: C::attraction_per_overlap(&pc.cohesion, pair.r_eff),
                     });
                     let pair = super::timestep::PairBound {
                         zeta,
@@ -197,5 +233,46 @@ mod tests {
         assert!((ratio - 100f64.powf(0.2)).abs() < 1e-6, "{ratio}");
         // No contact, no motion: nothing bounds the step.
         assert!(m.stable_step(0.0, 0.0).is_infinite());
+    }
+
+    #[test]
+    fn a_cohesive_impact_goes_deeper_by_the_attractions_work() {
+        let mut wet = glass();
+        wet.cohesion_energy_density = 2e5;
+        let spec = ModelSpec {
+            normal: NormalModel::Hertz,
+            tangential: TangentialModel::None,
+            rolling: RollingModel::None,
+            cohesion: CohesionModel::Sjkr,
+        };
+        let r = 1e-3;
+        let extent = ParticleExtent {
+            min_radius: r,
+            min_mass: sphere_mass(r, 2500.0),
+        };
+        let m = StepModel::new(&spec, &[wet], &[Some(extent)]);
+        let pp = m.modes[1];
+        let (c, a) = (pp.force.coefficient, pp.attraction);
+        assert!((a - 2.0 * std::f64::consts::PI * 2e5 * 0.5e-3).abs() < 1e-9 * a);
+        // From rest the contact snaps shut to (5/4)² of its rest overlap (a/c)².
+        let rest = (a / c) * (a / c);
+        let snap = pp.impact_overlap(0.0);
+        assert!(
+            (snap / (1.5625 * rest) - 1.0).abs() < 1e-12,
+            "{snap} vs {rest}"
+        );
+        // At speed: the spring's work is the kinetic energy plus the attraction's.
+        for v in [0.01, 0.3, 3.0] {
+            let d = pp.impact_overlap(v);
+            let work = c * d.powf(2.5) / 2.5;
+            let wanted = 0.5 * pp.m_eff * v * v + 0.5 * a * d * d;
+            assert!(
+                (work / wanted - 1.0).abs() < 1e-12,
+                "v {v}: {work} vs {wanted}"
+            );
+            assert!(d > model(NormalModel::Hertz).modes[1].impact_overlap(v));
+        }
+        // Resting contacts now bound the step.
+        assert!(m.stable_step(0.0, 0.0).is_finite());
     }
 }

@@ -174,6 +174,9 @@ pub trait Cohesion: Send + Sync + 'static {
     fn mix(a: &MaterialProps, b: &MaterialProps) -> Self::Coeffs;
     /// The magnitude (N, ≥ 0) of the force pulling the two bodies together.
     fn attraction(c: &Self::Coeffs, k: &ContactKinematics) -> f64;
+    /// The attraction per unit overlap (N/m) at small overlaps, for a pair of effective
+    /// radius `r_eff` (m): what the adaptive time step adds to an impact's energy balance.
+    fn attraction_per_overlap(c: &Self::Coeffs, r_eff: f64) -> f64;
 }
 
 /// Component of `v` in the tangent plane of the unit normal `n`: v − (v·n) n.

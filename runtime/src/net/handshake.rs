@@ -35,8 +35,8 @@ use super::frame::{Frame, FrameKind, DEFAULT_MAX_FRAME_BYTES};
 /// cylinders and turn; 7: wall faces may be removed at a time, and be mesh triangles that
 /// turn; 8: statistics reports carry the sums of the scene's regions; 9: scenes have sinks,
 /// and statistics reports what they removed; 10: scenes have inlets, and statistics reports
-/// what they let in; 11: materials have a cohesion energy density, and the contact model a
-/// cohesion slot).
+/// what they let in; 11: materials have a cohesion energy density, the contact model a
+/// cohesion slot, and the adaptive step's contact modes an attraction).
 pub const PROTOCOL_VERSION: u32 = 11;
 
 /// Time each side gives the other to complete its part of the handshake.

@@ -19,4 +19,8 @@ impl Cohesion for NoCohesion {
     fn attraction(_: &(), _: &ContactKinematics) -> f64 {
         0.0
     }
+
+    fn attraction_per_overlap(_: &(), _: f64) -> f64 {
+        0.0
+    }
 }

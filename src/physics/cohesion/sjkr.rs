@@ -19,9 +19,9 @@
 //! which the scene checks against the divergence threshold. A linear spring has no such
 //! rest point (both forces grow as δ), so the scene refuses cohesion with `hooke`. The
 //! attraction softens a contact (its stiffness is −2π k R*), so it lowers no critical
-//! step; but a contact that snaps shut from rest overshoots to about (5/4)² δ*, deeper
-//! than the adaptive step's impact estimate (which counts the Hertz spring only) foresees:
-//! there the step is some 12 % above its target, within the safety fraction.
+//! step; but a contact that snaps shut from rest overshoots to about (5/4)² δ*, where the
+//! Hertz spring is stiffer: the adaptive step's impact depth counts the attraction's work
+//! (see [`crate::physics::adaptive`]).
 //!
 //! LIGGGHTS' tangential model sees the attraction by default (`tangential_reduce off`);
 //! here, as with its `tangential_reduce on`, the Coulomb and rolling limits see the
@@ -64,6 +64,11 @@ impl Cohesion for Sjkr {
             return 0.0;
         }
         c.energy_density * contact_area(k)
+    }
+
+    /// 2π k R*: the area is about 2π R* δ at small overlaps.
+    fn attraction_per_overlap(c: &SjkrCoeffs, r_eff: f64) -> f64 {
+        2.0 * PI * c.energy_density * r_eff
     }
 }
 

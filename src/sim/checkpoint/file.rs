@@ -34,7 +34,7 @@ const MAGIC: &[u8] = b"GRAINFLOW CHECKPOINT\n";
 /// turn; 6: the blocks count and weigh the particles of the scene's regions; 7: scenes have
 /// sinks, and the blocks count what they removed; 8: scenes have inlets, and the blocks
 /// count what they let in and the next batch of each; 9: materials have a cohesion energy
-/// density, and laws a cohesion slot).
+/// density, laws a cohesion slot, and the adaptive step's contact modes an attraction).
 pub const VERSION: u32 = 9;
 
 /// What [`Header::writer`] says of this build.
