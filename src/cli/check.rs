@@ -144,9 +144,18 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         } else {
             "to the end".to_string()
         };
+        let batch = match i.batch_mass {
+            None => format!("{} sphere(s)", i.count),
+            Some(m) => format!(
+                "{:.4e} kg ({:.4e} kg/s, at most {} sphere(s))",
+                m,
+                m / i.every,
+                i.count
+            ),
+        };
         println!(
-            "inlet      {}: [{}, {}, {}]..[{}, {}, {}] m (within the domain), {} sphere(s) every {} s from {} s {until}: {batches} batch(es) in this run, at most {} sphere(s) (stats.csv: {}_inserted, {}_inserted_mass)",
-            i.name, i.min.x, i.min.y, i.min.z, i.max.x, i.max.y, i.max.z, i.count, i.every, i.start,
+            "inlet      {}: [{}, {}, {}]..[{}, {}, {}] m (within the domain), {batch} every {} s from {} s {until}: {batches} batch(es) in this run, at most {} sphere(s) (stats.csv: {}_inserted, {}_inserted_mass)",
+            i.name, i.min.x, i.min.y, i.min.z, i.max.x, i.max.y, i.max.z, i.every, i.start,
             batches * u64::from(i.count), i.name, i.name
         );
     }

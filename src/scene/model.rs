@@ -274,8 +274,11 @@ pub struct InletSpec {
     pub density: f64,
     /// Velocity of every new sphere (m/s).
     pub velocity: DVec3,
-    /// Spheres per batch.
+    /// Spheres per batch; with `batch_mass`, the most a batch may hold.
     pub count: u32,
+    /// A batch's mass target (kg; `mass_rate × every`): the batch holds the spheres, drawn
+    /// in turn, whose mass comes closest to it. `None`: `count` spheres.
+    pub batch_mass: Option<f64>,
     /// Time between batches (s).
     pub every: f64,
     /// Time of the first batch (s).

@@ -29,7 +29,17 @@ const MAX_FRACTION: f64 = 0.3;
 const MAX_BATCH: u64 = 1_000_000;
 
 const KEYS: &[&str] = &[
-    "name", "min", "max", "radius", "material", "velocity", "count", "every", "start", "until",
+    "name",
+    "min",
+    "max",
+    "radius",
+    "material",
+    "velocity",
+    "count",
+    "mass_rate",
+    "every",
+    "start",
+    "until",
 ];
 
 /// Reads `[[inlets]]`; `domain` clips the boxes, `columns` are the statistics columns
@@ -67,17 +77,43 @@ pub(crate) fn inlets(
             .map(|f| f.vec3())
             .transpose()?
             .unwrap_or(DVec3::ZERO);
-        let cf = t.req("count", ": the number of spheres in each batch")?;
-        let count = cf.u64()?;
-        if count == 0 || count > MAX_BATCH {
-            return Err(cf.invalid(format!("must be in 1..={MAX_BATCH}")));
-        }
         let every = t.num(
             "every",
             None,
             |v| v > 0.0,
             "must be > 0 (s between batches)",
         )?;
+        let density = mats[material as usize].props.density;
+        let sphere = |r: f64| crate::particles::sphere_mass(r, density);
+        // Spheres per batch (at most, with a mass rate) and the batch's mass target.
+        let (cf, count, batch_mass) = match (t.get("count"), t.get("mass_rate")) {
+            (Some(_), Some(m)) => {
+                return Err(m.invalid("give count or mass_rate, not both"));
+            }
+            (None, None) => {
+                return Err(t.missing(
+                    "count",
+                    ": the number of spheres in each batch (or mass_rate, kg/s)",
+                ));
+            }
+            (Some(cf), None) => {
+                let n = cf.u64()?;
+                (cf, n, None)
+            }
+            (None, Some(mf)) => {
+                let rate = mf.f64_where(|v| v > 0.0 && v.is_finite(), "must be > 0 (kg/s)")?;
+                let target = rate * every;
+                // The batch is the spheres, drawn in turn, whose mass comes closest to
+                // the target: at most one more than the lightest spheres would need.
+                let most = (target / sphere(radius.min())).floor() + 1.0;
+                (mf, most.min(MAX_BATCH as f64 + 1.0) as u64, Some(target))
+            }
+        };
+        if count == 0 || count > MAX_BATCH {
+            return Err(cf.invalid(format!(
+                "must give 1..={MAX_BATCH} spheres a batch ({count} here)"
+            )));
+        }
         let start = t.num("start", Some(0.0), |v| v >= 0.0, "must be ≥ 0 (s)")?;
         let until = match t.get("until") {
             Some(f) => f.f64_where(|v| v > start, &format!("must exceed start = {start} (s)"))?,
@@ -96,11 +132,20 @@ pub(crate) fn inlets(
             )));
         }
         let ball = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-        let fraction = count as f64 * ball(r) / (hi - lo).element_product();
+        // The solid volume of a batch, at most: `count` of the largest spheres, or the
+        // mass target's volume and one largest sphere past it.
+        let solid = match batch_mass {
+            None => count as f64 * ball(r),
+            Some(m) => m / density + ball(r),
+        };
+        let fraction = solid / (hi - lo).element_product();
         if fraction > MAX_FRACTION {
+            let what = match batch_mass {
+                None => format!("{count} spheres of up to {}", fmt_len(r)),
+                Some(m) => format!("{} kg of spheres a batch", fmt_num(m)),
+            };
             return Err(cf.invalid(format!(
-                "{count} spheres of up to {} would fill {} % of the inlet's box, more than the {} % a batch may: make the box larger or the count smaller (and `every` shorter for the same rate)",
-                fmt_len(r),
+                "{what} would fill {} % of the inlet's box, more than the {} % a batch may: make the box larger or the batches smaller (and `every` shorter for the same rate)",
                 fmt_num(100.0 * fraction),
                 fmt_num(100.0 * MAX_FRACTION)
             )));
@@ -111,9 +156,10 @@ pub(crate) fn inlets(
             max: hi,
             radius,
             material,
-            density: mats[material as usize].props.density,
+            density,
             velocity,
             count: count as u32,
+            batch_mass,
             every,
             start,
             until,
@@ -148,7 +194,24 @@ impl InletSpec {
         let rr = CounterRng::new(seed, stream(index, b, 0));
         let pr = CounterRng::new(seed, stream(index, b, 1));
         let n = u64::from(self.count);
-        let radii: Vec<f64> = (0..n).map(|k| self.radius.draw(&rr, k)).collect();
+        let radii: Vec<f64> = match self.batch_mass {
+            None => (0..n).map(|k| self.radius.draw(&rr, k)).collect(),
+            Some(target) => {
+                // Spheres in turn while the batch's mass gets closer to the target.
+                let mut radii = Vec::new();
+                let mut mass = 0.0;
+                for k in 0..n {
+                    let r = self.radius.draw(&rr, k);
+                    let next = mass + crate::particles::sphere_mass(r, self.density);
+                    if (next - target).abs() >= (target - mass).abs() {
+                        break;
+                    }
+                    radii.push(r);
+                    mass = next;
+                }
+                radii
+            }
+        };
         let mut grid = CellGrid::new(2.0 * self.radius.max());
         let mut placed: Vec<(DVec3, f64)> = Vec::with_capacity(radii.len());
         for (k, &r) in radii.iter().enumerate() {
