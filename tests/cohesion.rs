@@ -6,6 +6,7 @@
 //! - two spheres of different radii in free space, touching at rest, settle where the Hertz
 //!   spring balances k·A of their intersection circle, their centre of mass unmoved, the
 //!   same bits whether the contact lies within a block or across two;
+//! - a sphere hangs under a ceiling when its Bond number exceeds 1 and falls off below;
 //! - a cohesive pile with friction and rolling resistance gives the same bits on one block
 //!   and on eight.
 //!
@@ -225,4 +226,49 @@ fn only_touching_material_pairs_are_checked() {
     let err = scene::parse_str(&scene("goo"), Path::new("cohesion.toml"), &[])
         .expect_err("a goo wall against wet spheres sinks too deep");
     assert!(err.to_string().contains("\"wet\" against \"goo\""), "{err}");
+}
+
+/// A 1 mm sphere stuck under a ceiling: with a cohesion whose Bond number on the wall (the
+/// pull-off force `check` prints, (2/3) π³ k³ r² / E*², over the weight) is 1.2, it hangs
+/// where the attraction less the Hertz spring carries its weight (the deeper root of the
+/// balance, bisection; within 1e-6); at 0.8 no such point exists and it falls off, at g t
+/// once free (within 5 %: it lets go within a few ms). Both start at rest at the weightless
+/// rest overlap.
+#[test]
+fn a_sphere_hangs_under_a_ceiling_when_its_bond_number_exceeds_one() {
+    let r = 1e-3f64;
+    let ceiling = 0.004;
+    let (m, e) = (mass(r), e_star());
+    let area = |d: f64| PI * (r * r - (r - d) * (r - d));
+    for bond in [1.2f64, 0.8] {
+        // Pull-off = bond · m g, for the small-overlap area.
+        let k = (bond * m * G * e * e / (2.0 / 3.0 * PI.powi(3) * r * r)).cbrt();
+        let rest = 9.0 * PI * PI * k * k * r / (4.0 * e * e);
+        let text = format!(
+            "[domain]\nmin = [-0.003, -0.003, -0.2]\nmax = [0.003, 0.003, 0.0041]\n\
+             gravity = [0.0, 0.0, -9.81]\n\n{}\
+             [[walls]]\ntype = \"plane\"\npoint = [0.0, 0.0, {ceiling:?}]\nnormal = [0.0, 0.0, -1.0]\n\n\
+             {}max_wall_overlap = 0.01\n\n\
+             [time]\ndt = 1e-5\nsteps = 5000\n",
+            material(k),
+            sphere(DVec3::new(0.0, 0.0, ceiling - r + rest), r, DVec3::ZERO)
+        );
+        let s = run(&load(&text));
+        let (z, vz) = (s.final_state.x[0].z, s.final_state.v[0].z);
+        if bond > 1.0 {
+            // Net attraction k A − Hertz = m g, decreasing past its peak near 4/9 of `rest`.
+            let hang = bisect(
+                |d| -(k * area(d) - hertz(r, d) - m * G),
+                4.0 / 9.0 * rest,
+                rest,
+            );
+            let overlap = r - (ceiling - z);
+            assert_rel("hanging overlap under a ceiling", overlap, hang, 1e-6);
+            assert!(vz.abs() < 1e-9, "still moving: {vz}");
+        } else {
+            // Free within a few ms of the start: fallen about g t²/2 = 12 mm, at g t.
+            assert!(ceiling - z > 0.01, "it should have fallen: {z}");
+            assert_rel("falling speed", -vz, G * 0.05, 0.05);
+        }
+    }
 }
