@@ -3,7 +3,7 @@
 //!
 //! - a sphere on a plane under gravity comes to rest where the Hertz spring carries its
 //!   weight plus the attraction k·A of the plane's cut, A = π δ (2r − δ);
-//! - two spheres of different radii in free space, touching at rest, settle where the Hertz
+//! - two spheres of different radii meeting slowly in free space stick and settle where the Hertz
 //!   spring balances k·A of their intersection circle, their centre of mass unmoved, the
 //!   same bits whether the contact lies within a block or across two;
 //! - a sphere hangs under a ceiling when its Bond number exceeds 1 and falls off below;

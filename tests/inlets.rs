@@ -173,63 +173,74 @@ fn free_fall_from_an_inlet_is_the_same_bytes_on_any_blocks() {
 }
 
 /// A feed by mass (`mass_rate` instead of `count`) in free fall, where every sphere offered
-/// enters: each batch's mass, read from `feed_inserted_mass` at its entry step, lies within
-/// half the largest sphere's mass of `mass_rate × every`, their mean within a quarter of
-/// it, the batch sizes vary with the radii drawn, and the bytes are the same on 2×2×4
-/// blocks.
+/// enters. Batch b holds round((b + 1) ν) − round(b ν) spheres, ν = `mass_rate × every`
+/// over the mean sphere mass (here from E[r³] = (max⁴ − min⁴) / (4 (max − min)) of the
+/// uniform radii), so the counts add up to the rate; with equal spheres the mass fed by
+/// every batch's step is within half a sphere of `mass_rate` × its time. The bytes are the
+/// same on 2×2×4 blocks.
 #[test]
-fn a_feed_by_mass_holds_each_batch_within_half_a_sphere_of_its_target() {
+fn a_feed_by_mass_follows_its_rate() {
     let rate = 0.004;
-    let text = |blocks| {
-        fall_text(blocks).replace(
-            &format!("count = {COUNT}"),
-            &format!("mass_rate = {rate:?}"),
-        )
-    };
-    let (stats, final_state) = run(&text([1, 1, 1]), 1);
-    let (h, rows) = table(&stats);
-    let (step, inserted, mass) = (
-        col(&h, "step"),
-        col(&h, "feed_inserted"),
-        col(&h, "feed_inserted_mass"),
-    );
-    let at = |n: u64, c: usize| {
-        rows.iter()
-            .find(|r| r[step] as u64 == n)
-            .map(|r| r[c])
-            .unwrap_or_else(|| panic!("no row at step {n}"))
-    };
     let target = rate * EVERY;
-    let largest = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * 0.0005f64.powi(3);
-    let (mut errors, mut sizes) = (Vec::new(), Vec::new());
-    let mut b = 0;
-    while due(b + 1) < STEPS {
-        let (n0, n1) = (due(b), due(b + 1));
-        let before = if n0 == 0 { 0.0 } else { at(n0 - 1, mass) };
-        let batch = at(n1 - 1, mass) - before;
-        let before_count = if n0 == 0 { 0.0 } else { at(n0 - 1, inserted) };
-        sizes.push(at(n1 - 1, inserted) - before_count);
-        errors.push(batch - target);
-        assert!(
-            (batch - target).abs() <= 0.5 * largest,
-            "batch {b}: {batch:e} kg for a target of {target:e} kg"
+    let uniform = "radius = { distribution = \"uniform\", min = 0.0003, max = 0.0005 }";
+    for equal in [false, true] {
+        let text = |blocks| {
+            let t = fall_text(blocks).replace(
+                &format!("count = {COUNT}"),
+                &format!("mass_rate = {rate:?}"),
+            );
+            if equal {
+                t.replace(uniform, "radius = 0.0004")
+            } else {
+                t
+            }
+        };
+        let (stats, final_state) = run(&text([1, 1, 1]), 1);
+        let (h, rows) = table(&stats);
+        let (step, inserted, mass) = (
+            col(&h, "step"),
+            col(&h, "feed_inserted"),
+            col(&h, "feed_inserted_mass"),
         );
-        b += 1;
+        let at = |n: u64, c: usize| {
+            rows.iter()
+                .find(|r| r[step] as u64 == n)
+                .map(|r| r[c])
+                .unwrap_or_else(|| panic!("no row at step {n}"))
+        };
+        let (lo, hi) = if equal {
+            (0.0004f64, 0.0004f64)
+        } else {
+            (0.0003f64, 0.0005)
+        };
+        let mean_cube = if equal {
+            lo.powi(3)
+        } else {
+            (hi.powi(4) - lo.powi(4)) / (4.0 * (hi - lo))
+        };
+        let sphere = |r3: f64| 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r3;
+        let nu = target / sphere(mean_cube);
+        let mut b = 0u64;
+        while due(b) < STEPS - 1 {
+            let n = due(b);
+            let want = ((b + 1) as f64 * nu).round();
+            assert_eq!(at(n, inserted), want, "spheres fed by batch {b}");
+            if equal {
+                let fed = at(n, mass);
+                let wanted = (b + 1) as f64 * target;
+                assert!(
+                    (fed - wanted).abs() <= 0.5 * sphere(lo.powi(3)) * (1.0 + 1e-12),
+                    "batch {b}: {fed:e} kg fed for {wanted:e} kg"
+                );
+            }
+            b += 1;
+        }
+        assert!(b >= 10, "{b} batches");
+        eprintln!("{b} batches of {nu:.4} spheres on average (equal radii: {equal})");
+        let many = run(&text([2, 2, 4]), 2);
+        assert_same_lines(&stats, &many.0, "stats.csv");
+        assert_same_lines(&final_state, &many.1, "final_state.csv");
     }
-    assert!(errors.len() >= 10, "{} batches", errors.len());
-    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-    eprintln!(
-        "{} batches of {sizes:?} spheres, mean error {mean:e} kg (largest sphere {largest:e} kg)",
-        errors.len()
-    );
-    assert!(mean.abs() <= 0.25 * largest, "mean error {mean:e} kg");
-    assert!(
-        sizes.iter().any(|&n| n != sizes[0]),
-        "every batch the same size: {sizes:?}"
-    );
-    let many = run(&text([2, 2, 4]), 2);
-    assert_same_lines(&stats, &many.0, "stats.csv");
-    assert_same_lines(&final_state, &many.1, "final_state.csv");
 }
 
 /// A box holding 150 spheres at the start, fed from the top with batches of 60 spheres every

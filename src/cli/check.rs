@@ -144,12 +144,10 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
         } else {
             "to the end".to_string()
         };
-        let batch = match i.batch_mass {
+        let batch = match i.batch_spheres {
             None => format!("{} sphere(s)", i.count),
-            Some(m) => format!(
-                "{:.4e} kg ({:.4e} kg/s, at most {} sphere(s))",
-                m,
-                m / i.every,
+            Some(nu) => format!(
+                "{nu:.3} sphere(s) on average (a mass rate; at most {})",
                 i.count
             ),
         };

@@ -254,7 +254,7 @@ pub struct Scene {
 }
 
 /// An inlet: every `every` seconds from `start` until `until`, a batch of `count` spheres
-/// is placed at random in the box (without overlap among them, from the run's seed, the
+/// (or, with a mass rate, as many as `batch_spheres` gives) is placed at random in the box (without overlap among them, from the run's seed, the
 /// inlet's index and the batch's), and each sphere that would touch no other sphere and no
 /// wall at that time enters the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -274,11 +274,11 @@ pub struct InletSpec {
     pub density: f64,
     /// Velocity of every new sphere (m/s).
     pub velocity: DVec3,
-    /// Spheres per batch; with `batch_mass`, the most a batch may hold.
+    /// Spheres per batch; with `batch_spheres`, the most a batch may hold.
     pub count: u32,
-    /// A batch's mass target (kg; `mass_rate × every`): the batch holds the spheres, drawn
-    /// in turn, whose mass comes closest to it. `None`: `count` spheres.
-    pub batch_mass: Option<f64>,
+    /// With a mass rate, the spheres a batch holds on average, ν = `mass_rate × every` over
+    /// the mean sphere mass: batch b holds round((b + 1) ν) − round(b ν). `None`: `count`.
+    pub batch_spheres: Option<f64>,
     /// Time between batches (s).
     pub every: f64,
     /// Time of the first batch (s).

@@ -307,11 +307,9 @@ fn run_with_law<L: ContactLaw>(inputs: RunWithLaw<'_>, law: L) -> Result<RunSumm
     } = inputs;
     let model = law.describe();
     let substeps = crate::block::clock::substeps(scene.time.integrator);
-    // Moving walls and inlets bring energy in, and cohesion turns adhesion into motion as
-    // contacts snap shut: the energy watch has no budget to hold to.
-    let energy_enters = faces.iter().any(WallFace::moves)
-        || !scene.inlets.is_empty()
-        || scene.model.cohesion != crate::physics::CohesionModel::None;
+    // Moving walls and inlets bring energy in: the energy watch has no budget to hold to.
+    // (Cohesion's part, bounded, is in the budget: see `prepare`.)
+    let energy_enters = faces.iter().any(WallFace::moves) || !scene.inlets.is_empty();
     let with_checkpoints = writes_checkpoints(scene, opts, &executor) || opts.resume.is_some();
     if plan.adaptive.is_some() && matches!(executor, Executor::LocalSegments(_)) {
         // The packing test executor's segments must reach their ends; checkpoints, in

@@ -98,6 +98,7 @@ pub(super) fn prepare<L: ContactLaw>(
     for (k, &b) in owner.iter().enumerate() {
         stores[b as usize].push_owned(&initial_state(scene, &particles, k));
     }
+    budget += cohesion_budget(scene, &particles);
     drop(owner);
     drop(particles);
     let blocks = stores
@@ -118,4 +119,34 @@ pub fn lowest_point(scene: &Scene) -> glam::DVec3 {
         }
     }
     p
+}
+
+/// Contacts a sphere takes part in, at most, for the energy bound of cohesion: the
+/// coordination number of the densest packing of equal spheres, 12 (each pair counted
+/// twice, which leaves room for wall contacts).
+const MAX_CONTACTS_PER_SPHERE: f64 = 12.0;
+
+/// What cohesion can turn into motion at any time (J): every sphere in its most contacts,
+/// each at the deepest well of the scene's touching material pairs (at the largest
+/// radius). The energy watch adds it to the initial energy; 0 for a dry scene.
+fn cohesion_budget(scene: &Scene, particles: &InitialParticles) -> f64 {
+    use crate::physics::cohesion::well_energy;
+    use crate::physics::mixing::{arithmetic_mean, effective_young};
+    if scene.model.cohesion == crate::physics::CohesionModel::None {
+        return 0.0;
+    }
+    let mats = &scene.materials;
+    let r = particles.max_radius();
+    let deepest =
+        crate::scene::touching_material_pairs(mats.len(), particles, &scene.inlets, &scene.walls)
+            .into_iter()
+            .map(|(a, b)| {
+                let (pa, pb) = (&mats[a].props, &mats[b].props);
+                let k = arithmetic_mean(pa.cohesion_energy_density, pb.cohesion_energy_density);
+                let e_star = effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+                // A wall's R* is the sphere's radius: the largest a pair can have.
+                well_energy(k, e_star, r)
+            })
+            .fold(0.0, f64::max);
+    MAX_CONTACTS_PER_SPHERE * particles.len() as f64 * deepest
 }

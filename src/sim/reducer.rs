@@ -63,7 +63,7 @@ pub(crate) struct Reducer {
 
 impl Reducer {
     /// Sets up the reducer of a run: statistics file, VTK series, progress bar, energy
-    /// watch against `budget` (J; none when `energy_enters`: moving walls, inlets or cohesion). A run resumed from a
+    /// watch against `budget` (J; none when `energy_enters`: moving walls or inlets). A run resumed from a
     /// checkpoint (`resumed`: its reducer's state and the time step) continues the files
     /// and figures the checkpoint's run left instead of starting new ones.
     pub(crate) fn for_run(

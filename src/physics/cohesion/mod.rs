@@ -8,4 +8,4 @@ mod none;
 mod sjkr;
 
 pub use none::NoCohesion;
-pub use sjkr::{contact_area, pull_off_force, rest_overlap_ratio, Sjkr, SjkrCoeffs};
+pub use sjkr::{contact_area, pull_off_force, rest_overlap_ratio, well_energy, Sjkr, SjkrCoeffs};

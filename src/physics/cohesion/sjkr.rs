@@ -111,6 +111,16 @@ pub fn pull_off_force(energy_density: f64, e_star: f64, r_eff: f64) -> f64 {
     2.0 / 3.0 * PI.powi(3) * k * k * k * r_eff * r_eff / (e_star * e_star)
 }
 
+/// The energy (J) a contact of effective radius `r_eff` (m) releases as it snaps shut
+/// from touching to rest, the depth of its well: ∫₀^δ* (2π k R* δ − 4/3 E* sqrt(R*) δ^{3/2})
+/// dδ = 2π k R* δ*² / 10 (small-overlap area). Cohesion is conservative: a contact gives
+/// it back as it separates, so at any time the attraction has turned at most this much per
+/// contact into motion.
+pub fn well_energy(energy_density: f64, e_star: f64, r_eff: f64) -> f64 {
+    let rest = rest_overlap_ratio(energy_density, e_star) * r_eff;
+    2.0 * PI * energy_density * r_eff * rest * rest / 10.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,6 +192,23 @@ mod tests {
         }
         assert_eq!(contact_area(&kin(r, 0.0, r, true)), 0.0);
         assert_eq!(contact_area(&kin(2.0 * r, -1e-6, r / 2.0, false)), 0.0);
+    }
+
+    #[test]
+    fn the_well_is_the_net_attractions_work_to_the_rest_overlap() {
+        let (k, e_star, r_eff) = (4e4, 2.7e6, 7e-4);
+        let rest = rest_overlap_ratio(k, e_star) * r_eff;
+        let n = 100_000;
+        let h = rest / n as f64;
+        // Midpoint rule on 2π k R* δ − 4/3 E* sqrt(R*) δ^{3/2}.
+        let work: f64 = (0..n)
+            .map(|i| {
+                let d = (i as f64 + 0.5) * h;
+                (2.0 * PI * k * r_eff * d - 4.0 / 3.0 * e_star * r_eff.sqrt() * d.powf(1.5)) * h
+            })
+            .sum();
+        let want = well_energy(k, e_star, r_eff);
+        assert!((work / want - 1.0).abs() < 1e-8, "{work} vs {want}");
     }
 
     #[test]

@@ -84,9 +84,9 @@ pub(crate) fn inlets(
             "must be > 0 (s between batches)",
         )?;
         let density = mats[material as usize].props.density;
-        let sphere = |r: f64| crate::particles::sphere_mass(r, density);
-        // Spheres per batch (at most, with a mass rate) and the batch's mass target.
-        let (cf, count, batch_mass) = match (t.get("count"), t.get("mass_rate")) {
+        // Spheres per batch (at most, with a mass rate) and, with a mass rate, how many
+        // a batch holds on average.
+        let (cf, count, batch_spheres) = match (t.get("count"), t.get("mass_rate")) {
             (Some(_), Some(m)) => {
                 return Err(m.invalid("give count or mass_rate, not both"));
             }
@@ -102,11 +102,18 @@ pub(crate) fn inlets(
             }
             (None, Some(mf)) => {
                 let rate = mf.f64_where(|v| v > 0.0 && v.is_finite(), "must be > 0 (kg/s)")?;
-                let target = rate * every;
-                // The batch is the spheres, drawn in turn, whose mass comes closest to
-                // the target: at most one more than the lightest spheres would need.
-                let most = (target / sphere(radius.min())).floor() + 1.0;
-                (mf, most.min(MAX_BATCH as f64 + 1.0) as u64, Some(target))
+                let mean_mass = density * 4.0 / 3.0 * std::f64::consts::PI * radius.mean_cube();
+                let spheres = rate * every / mean_mass;
+                if spheres > MAX_BATCH as f64 {
+                    return Err(mf.invalid(format!(
+                        "{} kg a batch (mass_rate × every) is {} spheres of the mean mass {} kg: at most {MAX_BATCH} a batch (make `every` shorter)",
+                        fmt_num(rate * every),
+                        fmt_num(spheres),
+                        fmt_num(mean_mass)
+                    )));
+                }
+                // round((b + 1) ν) − round(b ν) ≤ ⌊ν⌋ + 1.
+                (mf, spheres.floor() as u64 + 1, Some(spheres))
             }
         };
         if count == 0 || count > MAX_BATCH {
@@ -132,17 +139,14 @@ pub(crate) fn inlets(
             )));
         }
         let ball = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-        // The solid volume of a batch, at most: `count` of the largest spheres, or the
-        // mass target's volume and one largest sphere past it.
-        let solid = match batch_mass {
-            None => count as f64 * ball(r),
-            Some(m) => m / density + ball(r),
-        };
-        let fraction = solid / (hi - lo).element_product();
+        let fraction = count as f64 * ball(r) / (hi - lo).element_product();
         if fraction > MAX_FRACTION {
-            let what = match batch_mass {
+            let what = match batch_spheres {
                 None => format!("{count} spheres of up to {}", fmt_len(r)),
-                Some(m) => format!("{} kg of spheres a batch", fmt_num(m)),
+                Some(_) => format!(
+                    "up to {count} spheres (mass_rate × every) of up to {}",
+                    fmt_len(r)
+                ),
             };
             return Err(cf.invalid(format!(
                 "{what} would fill {} % of the inlet's box, more than the {} % a batch may: make the box larger or the batches smaller (and `every` shorter for the same rate)",
@@ -159,7 +163,7 @@ pub(crate) fn inlets(
             density,
             velocity,
             count: count as u32,
-            batch_mass,
+            batch_spheres,
             every,
             start,
             until,
@@ -193,25 +197,13 @@ impl InletSpec {
     pub fn batch(&self, seed: u64, index: usize, b: u64) -> Vec<(DVec3, f64)> {
         let rr = CounterRng::new(seed, stream(index, b, 0));
         let pr = CounterRng::new(seed, stream(index, b, 1));
-        let n = u64::from(self.count);
-        let radii: Vec<f64> = match self.batch_mass {
-            None => (0..n).map(|k| self.radius.draw(&rr, k)).collect(),
-            Some(target) => {
-                // Spheres in turn while the batch's mass gets closer to the target.
-                let mut radii = Vec::new();
-                let mut mass = 0.0;
-                for k in 0..n {
-                    let r = self.radius.draw(&rr, k);
-                    let next = mass + crate::particles::sphere_mass(r, self.density);
-                    if (next - target).abs() >= (target - mass).abs() {
-                        break;
-                    }
-                    radii.push(r);
-                    mass = next;
-                }
-                radii
-            }
+        // With a mass rate, batch b holds round((b + 1) ν) − round(b ν) spheres: the count
+        // the mean sphere mass gives, rounded so that the batches add up.
+        let n = match self.batch_spheres {
+            None => u64::from(self.count),
+            Some(nu) => ((b + 1) as f64 * nu).round() as u64 - (b as f64 * nu).round() as u64,
         };
+        let radii: Vec<f64> = (0..n).map(|k| self.radius.draw(&rr, k)).collect();
         let mut grid = CellGrid::new(2.0 * self.radius.max());
         let mut placed: Vec<(DVec3, f64)> = Vec::with_capacity(radii.len());
         for (k, &r) in radii.iter().enumerate() {

@@ -144,6 +144,52 @@ impl Radius {
         }
     }
 
+    /// The mean cube of the radius, E[r³] (m³): a sphere's mean volume over 4π/3.
+    pub(crate) fn mean_cube(&self) -> f64 {
+        match self {
+            Radius::Const(r) => r * r * r,
+            Radius::Uniform { min, max } if max > min => {
+                (max.powi(4) - min.powi(4)) / (4.0 * (max - min))
+            }
+            Radius::Uniform { min, .. } => min * min * min,
+            Radius::Normal { mean, std, .. } if *std == 0.0 => mean * mean * mean,
+            Radius::Normal {
+                mean,
+                std,
+                min,
+                max,
+            } => {
+                // Simpson's rule on the truncated density, far finer than its curvature.
+                let n = 2000;
+                let h = (max - min) / n as f64;
+                let (mut weight, mut moment) = (0.0, 0.0);
+                for i in 0..=n {
+                    let r = min + h * i as f64;
+                    let c = if i == 0 || i == n {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
+                    let density = (-0.5 * ((r - mean) / std).powi(2)).exp();
+                    weight += c * density;
+                    moment += c * density * r * r * r;
+                }
+                moment / weight
+            }
+            Radius::Discrete { values, cum } => {
+                let mut previous = 0.0;
+                let mut moment = 0.0;
+                for (v, &c) in values.iter().zip(cum) {
+                    moment += (c - previous) * v * v * v;
+                    previous = c;
+                }
+                moment / previous
+            }
+        }
+    }
+
     /// The radius of particle `k` (m), from `rng`.
     pub(crate) fn draw(&self, rng: &CounterRng, k: u64) -> f64 {
         match self {
