@@ -19,117 +19,81 @@ command -v liggghts >/dev/null || { echo "error: no liggghts binary; run apt-get
 (cd "$root" && cargo build --release --quiet)
 work="$(mktemp -d /tmp/grainflow-cohesion.XXXXXX)"
 echo "work directory: $work" >&2
+
+# The sections both cases share: the material with cohesion $1, the law, the steps.
+shared() {
+  cat <<TOML
+gravity = [0.0, 0.0, 0.0]
+
+[materials.m]
+density = 2500.0
+young = 1e7
+poisson = 0.3
+restitution = 0.5
+friction = 0.0
+cohesion_energy_density = $1
+
+[contact]
+normal = "hertz"
+
+[time]
+dt = 1e-6
+steps = 5000
+
+[output]
+vtk_every = 0
+
+TOML
+}
+
+# One sphere of radius 1 mm with its lower corner at $1 moving at $2.
+sphere() {
+  printf '[[particles]]\ntype = "lattice"\nradius = 0.001\nmin = %s\ncount = [1, 1, 1]\nvelocity = %s\n\n' "$1" "$2"
+}
+
+# Runs grainflow on $work/$1.toml and prints case ($1), speed ($2), k ($3) and the
+# effective restitution and final gap of both codes, from LIGGGHTS' "z vz" or "dx dv" ($4).
+compare() {
+  "$root/target/release/grainflow" run "$work/$1.toml" --quiet --threads 1 --out "$work/$1" >/dev/null
+  python3 - "$1" "$2" "$3" "$4" "$work/$1/final_state.csv" <<'PY'
+import csv, math, sys
+case, v, k, lig, path = sys.argv[1], float(sys.argv[2]), sys.argv[3], sys.argv[4].split(), sys.argv[5]
+rows = sorted(csv.DictReader(open(path)), key=lambda r: int(r["id"]))
+if case == "pair":
+    gap = float(rows[1]["x"]) - float(rows[0]["x"]) - 0.002
+    e = (float(rows[1]["vx"]) - float(rows[0]["vx"])) / v
+    lgap = float(lig[1]) - 0.002
+else:
+    gap = float(rows[0]["z"]) - 0.001
+    e = float(rows[0]["vz"]) / v
+    lgap = float(lig[1]) - 0.001
+le = float(lig[3]) / v
+digits = float("inf") if gap == lgap else -math.log10(abs(gap - lgap) / abs(lgap))
+print(f"{case:<5} {v:<8g} {k:<6} {e:16.9f} {le:16.9f} {gap:17.9e} {lgap:17.9e} {digits:7.1f}")
+PY
+}
+
 printf '%-5s %-8s %-6s %16s %16s %17s %17s %7s\n' "case" "v (m/s)" "k" "e_eff grainflow" "e_eff LIGGGHTS" "gap grainflow" "gap LIGGGHTS" "digits"
 for kk in "$k" 0; do
   for v in 0.002 0.005 0.01 0.02 0.05 0.1 0.3; do
     vh=$(python3 -c "print($v / 2)")
     lig=$(cd "$work" && liggghts -var k "$kk" -var vh "$vh" -in "$here/liggghts/cohesion_impact.in" \
       -log none | sed -n 's/^RESULT //p')
-    cat > "$work/scene.toml" <<TOML
-[domain]
-min = [-0.005, -0.005, -0.005]
-max = [0.005, 0.005, 0.005]
-gravity = [0.0, 0.0, 0.0]
-
-[materials.m]
-density = 2500.0
-young = 1e7
-poisson = 0.3
-restitution = 0.5
-friction = 0.0
-cohesion_energy_density = $kk
-
-[contact]
-normal = "hertz"
-
-[[particles]]
-type = "lattice"
-radius = 0.001
-min = [-0.0020005, -0.001, -0.001]
-count = [1, 1, 1]
-velocity = [$vh, 0.0, 0.0]
-
-[[particles]]
-type = "lattice"
-radius = 0.001
-min = [0.0000005, -0.001, -0.001]
-count = [1, 1, 1]
-velocity = [-$vh, 0.0, 0.0]
-
-[time]
-dt = 1e-6
-steps = 5000
-
-[output]
-vtk_every = 0
-TOML
-    "$root/target/release/grainflow" run "$work/scene.toml" --quiet --threads 1 --out "$work/gf" >/dev/null
-    python3 - "$v" "$kk" "$lig" "$work/gf/final_state.csv" <<'PY'
-import csv, sys
-v, k, lig, path = float(sys.argv[1]), sys.argv[2], sys.argv[3].split(), sys.argv[4]
-rows = sorted(csv.DictReader(open(path)), key=lambda r: int(r["id"]))
-dx = float(rows[1]["x"]) - float(rows[0]["x"])
-dv = float(rows[1]["vx"]) - float(rows[0]["vx"])
-ldx, ldv = float(lig[1]), float(lig[3])
-import math
-# Agreement of the final separation (gap = distance − 2r, which the contact forces set),
-# in significant digits.
-gap, lgap = dx - 0.002, ldx - 0.002
-digits = float("inf") if gap == lgap else -math.log10(abs(gap - lgap) / abs(lgap))
-print(f"pair  {v:<8g} {k:<6} {dv / v:16.9f} {ldv / v:16.9f} {gap:17.9e} {lgap:17.9e} {digits:7.1f}")
-PY
+    { printf '[domain]\nmin = [-0.005, -0.005, -0.005]\nmax = [0.005, 0.005, 0.005]\n'
+      shared "$kk"
+      sphere "[-0.0020005, -0.001, -0.001]" "[$vh, 0.0, 0.0]"
+      sphere "[0.0000005, -0.001, -0.001]" "[-$vh, 0.0, 0.0]"; } > "$work/pair.toml"
+    compare pair "$v" "$kk" "$lig"
   done
 done
-
 for kk in "$k" 0; do
   for v in 0.002 0.01 0.1 0.3; do
     lig=$(cd "$work" && liggghts -var k "$kk" -var v "$v" -in "$here/liggghts/cohesion_wall.in" \
       -log none | sed -n 's/^RESULT //p')
-    cat > "$work/wall.toml" <<TOML
-[domain]
-min = [-0.005, -0.005, -0.001]
-max = [0.005, 0.005, 0.009]
-gravity = [0.0, 0.0, 0.0]
-
-[materials.m]
-density = 2500.0
-young = 1e7
-poisson = 0.3
-restitution = 0.5
-friction = 0.0
-cohesion_energy_density = $kk
-
-[contact]
-normal = "hertz"
-
-[[walls]]
-type = "plane"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-
-[[particles]]
-type = "lattice"
-radius = 0.001
-min = [-0.001, -0.001, 0.0000005]
-count = [1, 1, 1]
-velocity = [0.0, 0.0, -$v]
-
-[time]
-dt = 1e-6
-steps = 5000
-
-[output]
-vtk_every = 0
-TOML
-    "$root/target/release/grainflow" run "$work/wall.toml" --quiet --threads 1 --out "$work/gfw" >/dev/null
-    python3 - "$v" "$kk" "$lig" "$work/gfw/final_state.csv" <<'PY'
-import csv, math, sys
-v, k, lig, path = float(sys.argv[1]), sys.argv[2], sys.argv[3].split(), sys.argv[4]
-row = next(csv.DictReader(open(path)))
-gap, lgap = float(row["z"]) - 0.001, float(lig[1]) - 0.001
-e, le = float(row["vz"]) / v, float(lig[3]) / v
-digits = float("inf") if gap == lgap else -math.log10(abs(gap - lgap) / abs(lgap))
-print(f"wall  {v:<8g} {k:<6} {e:16.9f} {le:16.9f} {gap:17.9e} {lgap:17.9e} {digits:7.1f}")
-PY
+    { printf '[domain]\nmin = [-0.005, -0.005, -0.001]\nmax = [0.005, 0.005, 0.009]\n'
+      shared "$kk"
+      printf '[[walls]]\ntype = "plane"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n\n'
+      sphere "[-0.001, -0.001, 0.0000005]" "[0.0, 0.0, -$v]"; } > "$work/wall.toml"
+    compare wall "$v" "$kk" "$lig"
   done
 done
