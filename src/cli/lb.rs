@@ -246,14 +246,9 @@ fn draw_lb(history: &History, file: &Path, output: &Path, size: (u32, u32)) -> a
         .y_label_area_size(80)
         .build_cartesian_2d(0u64..end, 0.0..ymax)
         .map_err(|e| plot_err(&e))?;
-    chart
-        .configure_mesh()
+    grainflow::output::chart::house_axes(&mut chart.configure_mesh())
         .x_desc("step")
         .y_desc("compute time per window (s)")
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .light_line_style(RGBColor(240, 240, 240))
         .draw()
         .map_err(|e| plot_err(&e))?;
     // Migrations: a dashed vertical line at the step boundary where blocks moved, with a

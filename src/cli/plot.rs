@@ -204,14 +204,9 @@ fn draw_stats(
     } else {
         a.y.clone()
     };
-    chart
-        .configure_mesh()
+    grainflow::output::chart::house_axes(&mut chart.configure_mesh())
         .x_desc(a.x.as_str())
         .y_desc(y_desc)
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .light_line_style(RGBColor(240, 240, 240))
         .draw()
         .map_err(|e| plot_err(&e))?;
     for (k, (name, points)) in curves.iter().enumerate() {

@@ -303,8 +303,7 @@ where
         .y_label_area_size(70)
         .build_cartesian_2d(0.5..xmax, 0.0..ymax)
         .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
+    grainflow::output::chart::house_axes(&mut chart.configure_mesh())
         .x_labels((2.0 * xmax) as usize)
         .x_label_formatter(&|x: &f64| {
             if x.fract() == 0.0 {
@@ -315,10 +314,6 @@ where
         })
         .x_desc("cores (threads, or workers of one thread)")
         .y_desc(format!("speed-up over {}", points[0].mode.label()))
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .light_line_style(RGBColor(240, 240, 240))
         .draw()
         .map_err(|e| err(&e))?;
     let grey = RGBColor(150, 150, 150);

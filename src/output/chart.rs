@@ -1,8 +1,10 @@
-//! What every chart shares: the embedded font (no system fonts are needed), the boxed
-//! legend, and the error type of a drawing.
+//! What every chart shares: the embedded font (no system fonts are needed), the axes'
+//! style, the boxed legend, and the error type of a drawing.
 
 use std::sync::OnceLock;
 
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::Ranged;
 use plotters::prelude::*;
 
 /// Why a chart could not be drawn.
@@ -33,6 +35,22 @@ pub fn ensure_font() -> Result<(), ChartError> {
     } else {
         Err(ChartError("the embedded font cannot be read".into()))
     }
+}
+
+/// The axes' house style on `mesh`: labels in 16 points, axis titles in 18, a light grey
+/// grid. Returns `mesh` for the chart's own settings.
+pub fn house_axes<'m, 'a, 'b, X, Y, DB>(
+    mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>,
+) -> &'m mut MeshStyle<'a, 'b, X, Y, DB>
+where
+    X: Ranged,
+    Y: Ranged,
+    DB: DrawingBackend,
+{
+    mesh.label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(240, 240, 240))
 }
 
 /// The series legend, boxed on a white ground at `position`, in `font_size` points.
