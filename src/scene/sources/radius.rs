@@ -273,4 +273,38 @@ mod tests {
         }
         assert!((7_300..7_700).contains(&big), "{big}");
     }
+
+    /// E[r³] of every kind against the mean of 2 000 000 of its own draws (the sampler and
+    /// the integral are independent code): within 0.5 %, 3.7 standard errors of the most
+    /// spread one (the discrete, its r³ varying by 1.9 × its mean).
+    #[test]
+    fn mean_cube_is_the_draws_mean() {
+        let rng = CounterRng::new(5, 11);
+        let kinds = [
+            Radius::Const(1e-3),
+            Radius::Uniform {
+                min: 3e-4,
+                max: 5e-4,
+            },
+            Radius::Normal {
+                mean: 1e-3,
+                std: 3e-4,
+                min: 4e-4,
+                max: 1.3e-3,
+            },
+            Radius::Discrete {
+                values: vec![1e-3, 2e-3, 5e-4],
+                cum: vec![1.0, 1.5, 4.0],
+            },
+        ];
+        let n = 2_000_000;
+        for kind in &kinds {
+            let drawn = (0..n).map(|k| kind.draw(&rng, k).powi(3)).sum::<f64>() / n as f64;
+            let want = kind.mean_cube();
+            assert!(
+                (drawn / want - 1.0).abs() < 5e-3,
+                "{kind:?}: draws {drawn:e}, mean_cube {want:e}"
+            );
+        }
+    }
 }
