@@ -188,7 +188,8 @@ fn two_cohesive_spheres_settle_at_the_rest_overlap_of_their_contact_circle() {
 }
 
 /// A pile of 600 cohesive spheres with friction and rolling resistance, poured into a box:
-/// the same bits on one block and one thread as on 2×2×2 blocks and two threads.
+/// the same bits on one block and one thread as on 2×2×2 blocks and two threads, and not
+/// those of the same pour dry.
 #[test]
 fn a_cohesive_pour_gives_the_same_bits_on_any_blocks() {
     let mut text = common::pour_scene("hertz", "constant");
@@ -202,8 +203,14 @@ fn a_cohesive_pour_gives_the_same_bits_on_any_blocks() {
         grainflow::physics::CohesionModel::Sjkr,
         "auto picks sjkr for a cohesive material"
     );
-    let s = common::assert_same_bits_on_blocks(&scene, [2, 2, 2], "cohesive pour");
-    assert!(s.final_state.len() == 600);
+    let wet = common::assert_same_bits_on_blocks(&scene, [2, 2, 2], "cohesive pour");
+    // The attraction acted: the same pour dry ends elsewhere.
+    let dry = run(&load(&common::pour_scene("hertz", "constant")));
+    assert_ne!(
+        common::bits(&wet.final_state),
+        common::bits(&dry.final_state),
+        "the cohesive pour ended as the dry one"
+    );
 }
 
 /// The rest-overlap check covers the material pairs that can touch: a soft, very cohesive

@@ -203,8 +203,7 @@ pub(super) fn check(args: CheckArgs) -> anyhow::Result<()> {
 /// rest sinks, and the cohesive Bond number, the pull-off force over the weight of the
 /// pair's lightest smallest sphere, between two spheres and on a wall of either material.
 fn print_cohesion(scene: &scene::Scene) {
-    use grainflow::physics::cohesion::{pull_off_force, rest_overlap_ratio};
-    use grainflow::physics::mixing::{arithmetic_mean, effective_young};
+    use grainflow::physics::cohesion::{pair_constants, pull_off_force, rest_overlap_ratio};
     if scene.model.cohesion == grainflow::physics::CohesionModel::None {
         return;
     }
@@ -217,11 +216,10 @@ fn print_cohesion(scene: &scene::Scene) {
     for (a, b) in pairs {
         let (ma, mb) = (&mats[a], &mats[b]);
         let (pa, pb) = (&ma.props, &mb.props);
-        let k = arithmetic_mean(pa.cohesion_energy_density, pb.cohesion_energy_density);
+        let (k, e_star) = pair_constants(pa, pb);
         if k == 0.0 {
             continue;
         }
-        let e_star = effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
         let mut line = format!(
             "cohesion   {}–{}: k = {k:.4e} J/m³, a contact at rest sinks to {:.4} R*",
             ma.name,

@@ -298,12 +298,7 @@ pub(crate) fn check_cohesion(
     for &(ia, ib) in pairs {
         let (a, b) = (&mats[ia], &mats[ib]);
         let (pa, pb) = (&a.props, &b.props);
-        let k = crate::physics::mixing::arithmetic_mean(
-            pa.cohesion_energy_density,
-            pb.cohesion_energy_density,
-        );
-        let e_star =
-            crate::physics::mixing::effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+        let (k, e_star) = crate::physics::cohesion::pair_constants(pa, pb);
         // δ*/R*, and R* ≤ the smaller radius (a wall's R* is the sphere's radius).
         let ratio = crate::physics::cohesion::rest_overlap_ratio(k, e_star);
         if ratio <= limit {

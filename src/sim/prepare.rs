@@ -130,8 +130,7 @@ const MAX_CONTACTS_PER_SPHERE: f64 = 12.0;
 /// each at the deepest well of the scene's touching material pairs (at the largest
 /// radius). The energy watch adds it to the initial energy; 0 for a dry scene.
 fn cohesion_budget(scene: &Scene, particles: &InitialParticles) -> f64 {
-    use crate::physics::cohesion::well_energy;
-    use crate::physics::mixing::{arithmetic_mean, effective_young};
+    use crate::physics::cohesion::{pair_constants, well_energy};
     if scene.model.cohesion == crate::physics::CohesionModel::None {
         return 0.0;
     }
@@ -141,9 +140,7 @@ fn cohesion_budget(scene: &Scene, particles: &InitialParticles) -> f64 {
         crate::scene::touching_material_pairs(mats.len(), particles, &scene.inlets, &scene.walls)
             .into_iter()
             .map(|(a, b)| {
-                let (pa, pb) = (&mats[a].props, &mats[b].props);
-                let k = arithmetic_mean(pa.cohesion_energy_density, pb.cohesion_energy_density);
-                let e_star = effective_young(pa.young, pa.poisson, pb.young, pb.poisson);
+                let (k, e_star) = pair_constants(&mats[a].props, &mats[b].props);
                 // A wall's R* is the sphere's radius: the largest a pair can have.
                 well_energy(k, e_star, r)
             })

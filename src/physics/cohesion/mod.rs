@@ -8,4 +8,6 @@ mod none;
 mod sjkr;
 
 pub use none::NoCohesion;
-pub use sjkr::{contact_area, pull_off_force, rest_overlap_ratio, well_energy, Sjkr, SjkrCoeffs};
+pub use sjkr::{
+    contact_area, pair_constants, pull_off_force, rest_overlap_ratio, well_energy, Sjkr, SjkrCoeffs,
+};

@@ -93,6 +93,18 @@ pub fn contact_area(k: &ContactKinematics) -> f64 {
     PI * a2.max(0.0)
 }
 
+/// The cohesion energy density k (J/m³) and the Hertz modulus E* (Pa) of a contact between
+/// materials `a` and `b`, by the law's own mixing rules ([`Sjkr`] and
+/// [`Hertz`](crate::physics::normal::Hertz)): what the rest overlap, the pull-off force and
+/// the well depend on.
+pub fn pair_constants(a: &MaterialProps, b: &MaterialProps) -> (f64, f64) {
+    use crate::physics::submodel::Normal;
+    (
+        Sjkr::mix(a, b).energy_density,
+        crate::physics::normal::Hertz::mix(a, b).e_star,
+    )
+}
+
 /// The overlap δ*/R* of a contact at rest under the pair's cohesion `energy_density` (J/m³)
 /// and Hertz modulus `e_star` (Pa), with no other load: (3π k / (2E*))², from
 /// 4/3 E* sqrt(R*) δ^{3/2} = 2π k R* δ.
